@@ -1,0 +1,77 @@
+"""The controller's model of the hand alone (no object): x_i, J_H, M(theta), g(theta).
+
+It evaluates the hand-only MuJoCo model built from the same :class:`HandDescription` as the
+simulator, through MuJoCo's own kinematics, composite-rigid-body and RNE routines, which is
+both exact and faster than numpy loops. The same class can serve a real hand: only the
+description has to match the hardware.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from .hand_description import HandDescription
+from .mjcf import build_mjcf
+
+
+class HandModel:
+    """Kinematic and dynamic terms of the hand at a joint configuration.
+
+    Call :meth:`update` with the joint angles, then read the attributes:
+
+    Attributes:
+        tips: fingertip positions, palm frame, shape (N, 3).
+        jac: positional hand Jacobian J_H, shape (3N, 4N) (block diagonal).
+        jac_rot: rotational Jacobian of the fingertip frames, shape (3N, 4N).
+        gravity: joint torques g(theta) that hold the hand against gravity, shape (4N,).
+    """
+
+    def __init__(self, hand: HandDescription) -> None:
+        self.hand = hand
+        self.model = mujoco.MjModel.from_xml_string(build_mjcf(hand))
+        self.data = mujoco.MjData(self.model)
+        self.n = hand.n_fingers
+        self.nv = self.model.nv
+        self._site_ids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, s)
+                          for s in hand.tip_sites]
+        self.tips = np.zeros((self.n, 3))
+        self.jac = np.zeros((3 * self.n, self.nv))
+        self.jac_rot = np.zeros((3 * self.n, self.nv))
+        self.gravity = np.zeros(self.nv)
+        self._jp = np.zeros((3, self.nv))
+        self._jr = np.zeros((3, self.nv))
+
+    def update(self, q: NDArray[np.float64], *, rotational: bool = False) -> None:
+        """Evaluate every term at joint angles ``q`` (4N,) [rad]."""
+        m, d = self.model, self.data
+        d.qpos[:] = q
+        d.qvel[:] = 0.0
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_crb(m, d)
+        mujoco.mj_factorM(m, d)
+        mujoco.mj_rne(m, d, 0, self.gravity)  # with qvel = 0 the bias is gravity alone
+        self.tips[:] = d.site_xpos[self._site_ids]
+        for i, sid in enumerate(self._site_ids):
+            mujoco.mj_jacSite(m, d, self._jp, self._jr if rotational else None, sid)
+            self.jac[3 * i:3 * i + 3] = self._jp
+            if rotational:
+                self.jac_rot[3 * i:3 * i + 3] = self._jr
+
+    def solve_mass(self, rhs: NDArray[np.float64]) -> NDArray[np.float64]:
+        """M(theta)^-1 applied to the rows of ``rhs`` (k, 4N); returns (k, 4N).
+
+        Uses MuJoCo's sparse L^T D L factorization computed in :meth:`update`.
+        """
+        rhs = np.ascontiguousarray(rhs, dtype=float)
+        out = np.empty_like(rhs)
+        mujoco.mj_solveM(self.model, self.data, out, rhs)
+        return out
+
+    def mass_matrix(self) -> NDArray[np.float64]:
+        """Dense M(theta), shape (4N, 4N)."""
+        full = np.zeros((self.nv, self.nv))
+        mujoco.mj_fullM(self.model, full, self.data.qM)
+        return full

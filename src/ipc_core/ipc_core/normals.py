@@ -1,0 +1,128 @@
+"""Surface normals per finger: from simulated contacts or from the object's pose and shape.
+
+The extractor is what the ``surface_normals`` node runs. It keeps the last normal of a finger
+whose contact flickers (up to ``hold_time``), marks each finger valid or not, and can add seeded
+angular noise to emulate a sensor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .objects import ObjectSpec
+from .rotations import quat_to_mat
+from .simulation import Contacts
+from .validation import fail, positive
+
+SOURCES = ("contacts", "geometry")
+
+
+@dataclass(frozen=True)
+class NormalsConfig:
+    """Settings of the normal extractor.
+
+    Attributes:
+        n_fingers: number of fingers.
+        source: 'contacts' (from /hand_sim/contacts) or 'geometry' (object pose + shape).
+        hold_time: how long a finger's last normal stays valid after its contact vanished [s].
+        noise_std: standard deviation of the angular noise added to each normal [rad].
+        seed: seed of the noise generator.
+    """
+
+    n_fingers: int = 4
+    source: str = "contacts"
+    hold_time: float = 0.05
+    noise_std: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.n_fingers, int) or self.n_fingers < 1:
+            raise fail("NormalsConfig", "n_fingers", self.n_fingers, "an integer >= 1")
+        if self.source not in SOURCES:
+            raise fail("NormalsConfig", "source", self.source, f"one of {SOURCES}")
+        positive("NormalsConfig", "hold_time", self.hold_time, allow_zero=True)
+        positive("NormalsConfig", "noise_std", self.noise_std, allow_zero=True)
+
+
+@dataclass
+class FingerNormals:
+    """Per-finger result (palm frame).
+
+    Attributes:
+        points: contact position per finger (N, 3).
+        normals: outward unit normal per finger (N, 3).
+        valid: whether the finger has a current or held normal (N,).
+        stamp: time of the contacts they were computed from [s].
+    """
+
+    points: NDArray[np.float64]
+    normals: NDArray[np.float64]
+    valid: NDArray[np.bool_]
+    stamp: float
+
+
+class NormalExtractor:
+    """Stateful per-finger normal extraction (hold-last-normal, optional noise)."""
+
+    def __init__(self, config: NormalsConfig, obj: ObjectSpec | None = None,
+                 tip_radius: tuple[float, ...] | None = None) -> None:
+        if config.source == "geometry" and (obj is None or tip_radius is None):
+            raise fail("NormalExtractor", "obj", obj,
+                       "an ObjectSpec and the fingertip radii for the 'geometry' source")
+        self.config = config
+        self.obj = obj
+        self.tip_radius = None if tip_radius is None else np.asarray(tip_radius, dtype=float)
+        self.rng = np.random.default_rng(config.seed)
+        n = config.n_fingers
+        self._points = np.zeros((n, 3))
+        self._normals = np.zeros((n, 3))
+        self._seen = np.full(n, -np.inf)
+
+    def reset(self) -> None:
+        self._seen[:] = -np.inf
+
+    def _noisy(self, normals: NDArray[np.float64]) -> NDArray[np.float64]:
+        if self.config.noise_std <= 0.0:
+            return normals
+        perturbed = normals + self.rng.normal(0.0, self.config.noise_std, normals.shape)
+        return perturbed / np.linalg.norm(perturbed, axis=1, keepdims=True)
+
+    def _result(self, stamp: float) -> FingerNormals:
+        valid = (stamp - self._seen) <= self.config.hold_time
+        return FingerNormals(self._points.copy(), self._normals.copy(), valid, stamp)
+
+    def from_contacts(self, contacts: Contacts, stamp: float) -> FingerNormals:
+        """Force-weighted mean normal and point of each finger's fingertip contacts."""
+        n = self.config.n_fingers
+        fingers = contacts.finger
+        mask = (fingers >= 0) & (fingers < n)
+        if np.any(mask):
+            idx = fingers[mask]
+            w = np.maximum(contacts.force_normal[mask], 1e-9)
+            wsum = np.bincount(idx, weights=w, minlength=n)
+            has = wsum > 0
+            nsum = np.stack([np.bincount(idx, weights=w * contacts.normals[mask, k], minlength=n)
+                             for k in range(3)], axis=1)
+            psum = np.stack([np.bincount(idx, weights=w * contacts.points[mask, k], minlength=n)
+                             for k in range(3)], axis=1)
+            norms = np.linalg.norm(nsum[has], axis=1, keepdims=True)
+            self._normals[has] = self._noisy(nsum[has] / norms)
+            self._points[has] = psum[has] / wsum[has, None]
+            self._seen[has] = stamp
+        return self._result(stamp)
+
+    def from_geometry(self, object_pos: NDArray[np.float64], object_quat: NDArray[np.float64],
+                      tips: NDArray[np.float64], stamp: float) -> FingerNormals:
+        """Normals of the surface points closest to the fingertips (a vision stand-in)."""
+        if self.obj is None or self.tip_radius is None:
+            raise fail("NormalExtractor", "obj", self.obj, "set for the 'geometry' source")
+        rot = quat_to_mat(object_quat)
+        local = (tips - object_pos) @ rot
+        normals = np.array([rot @ self.obj.closest_normal(p) for p in local])
+        self._normals[:] = self._noisy(normals)
+        self._points[:] = tips - self.tip_radius[:, None] * normals
+        self._seen[:] = stamp
+        return self._result(stamp)

@@ -1,0 +1,186 @@
+"""In-process closed loop: simulation + normal extractor + controller, no ROS.
+
+The loop order is the same as the ROS graph's in lockstep mode, so both give the same
+trajectory: at tick k the controller sees state k and the normals computed from the contacts
+of state k-1 (state 0 for the first tick), as a sensor pipeline with one step of latency
+would deliver them; then the simulator steps with the torques.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .controller import IpcController
+from .controller_config import ControllerConfig
+from .grasp import GraspSpec, InitialGrasp
+from .hand_description import HandDescription, thesis_hand
+from .normals import NormalExtractor, NormalsConfig
+from .objects import ObjectSpec
+from .rotations import mat_to_quat
+from .scenario import Scenario, desired_pose
+from .simulation import HandSimulation
+from .virtual_frame import virtual_frame
+from .dh_kinematics import hand_tips_and_jacobian
+
+
+def object_com_in_virtual_frame(hand: HandDescription, initial: InitialGrasp
+                                ) -> NDArray[np.float64]:
+    """The object's centre of mass in the initial virtual frame (for gravity compensation)."""
+    tips, _ = hand_tips_and_jacobian(hand.fingers, initial.q)
+    vf = virtual_frame(tips, hand.frame_pairs)
+    return vf.rot.T @ (initial.object_pos - vf.pos)
+
+
+def controller_config_for(hand: HandDescription, obj: ObjectSpec, initial: InitialGrasp,
+                          **overrides: Any) -> ControllerConfig:
+    """Controller defaults (section 4.2 gains) with the object's mass, inertia and COM."""
+    base: dict[str, Any] = {
+        "n_fingers": hand.n_fingers,
+        "object_mass": obj.mass,
+        "object_inertia": float(np.mean(obj.inertia_diag)),
+        "object_com_virtual": tuple(object_com_in_virtual_frame(hand, initial)),
+        "gravity": hand.gravity,
+        "torque_limit": hand.torque_limit,
+        "rest_length": 0.15 * hand.length_unit,
+    }
+    base.update(overrides)
+    return ControllerConfig(**base)
+
+
+@dataclass
+class Recording:
+    """Time series of one run; every array has the run's steps along axis 0."""
+
+    arrays: dict[str, NDArray[np.float64]] = field(default_factory=dict)
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __getitem__(self, key: str) -> NDArray[np.float64]:
+        return self.arrays[key]
+
+    def save(self, path: str) -> None:
+        np.savez_compressed(path, **self.arrays)
+
+
+RECORDED = {
+    "t": 1, "object_pos": 3, "object_quat": 4, "frame_pos": 3, "frame_quat": 4,
+    "desired_pos": 3, "desired_quat": 4, "force": 3, "torque": 3, "quat_error": 3,
+    "potential": 1, "kinetic": 1, "external_wrench": 6, "object_gravity": 1,
+    "compensation": 1, "saturated": 1,
+}
+
+
+class InProcessRunner:
+    """Runs a :class:`Scenario` on a hand/object pair with IPC or IPC-IF.
+
+    Args:
+        hand: hand description (default: the thesis hand).
+        obj: object (default: the thesis's sphere).
+        config_overrides: ControllerConfig fields to change from the defaults.
+        grasp: initial-grasp placement.
+        normals: normal extractor settings (default: from contacts).
+        record_energy: also record the kinetic energy (costs one mass-matrix product a step).
+    """
+
+    def __init__(self, hand: HandDescription | None = None, obj: ObjectSpec | None = None,
+                 config_overrides: dict[str, Any] | None = None,
+                 grasp: GraspSpec | None = None, normals: NormalsConfig | None = None,
+                 record_energy: bool = False) -> None:
+        self.hand = hand or thesis_hand()
+        self.obj = obj or ObjectSpec()
+        self.sim = HandSimulation(self.hand, self.obj, grasp)
+        self.config = controller_config_for(self.hand, self.obj, self.sim.initial,
+                                            **(config_overrides or {}))
+        self.controller = IpcController(self.hand, self.config)
+        ncfg = normals or NormalsConfig(n_fingers=self.hand.n_fingers)
+        self.extractor = NormalExtractor(ncfg, self.obj, self.hand.tip_radius)
+        self.record_energy = record_energy
+
+    def _normals(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+        sim = self.sim
+        if self.extractor.config.source == "geometry":
+            tips = np.array([sim.data.site(s).xpos for s in self.hand.tip_sites])
+            res = self.extractor.from_geometry(sim.object_pos, sim.object_quat, tips, sim.time)
+        else:
+            res = self.extractor.from_contacts(sim.contacts(), sim.time)
+        return res.normals, res.points, res.valid
+
+    def run(self, scenario: Scenario, progress: Any = None) -> Recording:
+        """Run the scenario from the initial grasp; returns the recording."""
+        sim, ctl = self.sim, self.controller
+        sim.reset()
+        self.extractor.reset()
+        ctl.reset()
+        ctl.set_config(self.config)
+        n, nj = self.hand.n_fingers, self.hand.n_joints
+        pos0, rot0 = ctl.current_frame(sim.q.copy())
+        steps = int(round(scenario.duration / self.hand.timestep))
+        rec = {k: np.zeros((steps, w)) for k, w in RECORDED.items()}
+        rec.update({"internal": np.zeros((steps, n)), "tau": np.zeros((steps, nj)),
+                    "q": np.zeros((steps, nj)), "contact_force": np.zeros((steps, n)),
+                    "contact_count": np.zeros((steps, n))})
+        normals, points, valid = self._normals()
+        last_offset: tuple[float, ...] | None = None
+        compensation = False
+        for k in range(steps):
+            t = sim.time
+            translation, rotation = scenario.pose_offset(t)
+            offset = (*translation, *rotation)
+            if offset != last_offset:
+                pos_d, rot_d = desired_pose(pos0, rot0, translation, rotation)
+                ctl.set_desired(pos_d, mat_to_quat(rot_d))
+                last_offset = offset
+            if scenario.gravity_on_at is not None and t >= scenario.gravity_on_at - 1e-12:
+                if not sim.object_gravity:
+                    sim.set_object_gravity(True)
+            if (scenario.compensation_on_at is not None and not compensation
+                    and t >= scenario.compensation_on_at - 1e-12):
+                compensation = True
+                ctl.set_config(ctl.config.with_changes(gravity_compensation=True))
+            wrench = scenario.wrench(t)
+            sim.set_external_wrench(wrench[:3], wrench[3:])
+            out = ctl.compute(sim.q, sim.qd, normals if valid.all() else None,
+                              points if valid.all() else None)
+            # record the state the controller saw and what it commanded
+            rec["t"][k] = t
+            rec["object_pos"][k] = sim.object_pos
+            rec["object_quat"][k] = sim.object_quat
+            rec["frame_pos"][k] = out.frame_pos
+            rec["frame_quat"][k] = mat_to_quat(out.frame_rot)
+            rec["desired_pos"][k] = ctl.pos_des
+            rec["desired_quat"][k] = mat_to_quat(ctl.rot_des)
+            rec["force"][k] = out.force
+            rec["torque"][k] = out.torque
+            rec["quat_error"][k] = out.quat_error
+            rec["potential"][k] = out.potential
+            rec["external_wrench"][k] = wrench
+            rec["object_gravity"][k] = sim.object_gravity
+            rec["compensation"][k] = compensation
+            rec["saturated"][k] = out.saturated
+            rec["internal"][k] = out.internal
+            rec["tau"][k] = out.tau
+            rec["q"][k] = sim.q
+            if self.record_energy:
+                rec["kinetic"][k] = sim.kinetic_energy()
+            sim.step(out.tau)
+            contacts = sim.contacts()
+            tipmask = contacts.finger >= 0
+            rec["contact_force"][k] = np.bincount(contacts.finger[tipmask],
+                                                  weights=contacts.force_normal[tipmask],
+                                                  minlength=n)[:n]
+            rec["contact_count"][k] = np.bincount(contacts.finger[tipmask], minlength=n)[:n]
+            if self.extractor.config.source == "geometry":
+                normals, points, valid = self._normals()
+            else:
+                res = self.extractor.from_contacts(contacts, sim.time)
+                normals, points, valid = res.normals, res.points, res.valid
+            if progress is not None:
+                progress(k, steps)
+        for key in ("t", "potential", "kinetic", "object_gravity", "compensation", "saturated"):
+            rec[key] = rec[key][:, 0]
+        meta = {"scenario": scenario.name, "mode": ctl.config.mode, "hand": self.hand.name,
+                "object": self.obj.shape, "timestep": self.hand.timestep}
+        return Recording(rec, meta)

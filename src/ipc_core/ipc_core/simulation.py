@@ -1,0 +1,192 @@
+"""MuJoCo simulation of the hand holding an object (what the ``hand_sim`` node steps).
+
+Torque (motor) actuation, an external wrench on the object's centre of mass, object gravity
+switchable at run time (through MuJoCo's per-body gravity compensation, which cancels gravity
+on the object exactly while the hand keeps its own), and contact extraction in the message
+layout of ``/hand_sim/contacts``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import ModelError
+from .grasp import GraspSpec, InitialGrasp, solve_initial_grasp
+from .hand_description import HandDescription
+from .mjcf import OBJECT_BODY, ContactParams, build_mjcf
+from .objects import ObjectSpec
+
+
+@dataclass
+class Contacts:
+    """Contacts of the object with the hand, palm frame; K contacts.
+
+    Attributes:
+        points: contact positions (K, 3).
+        normals: unit normals pointing out of the object (K, 3).
+        force_normal: normal force magnitude (K,) [N], >= 0.
+        force_t1: tangential force along the first tangent of the contact frame (K,).
+        force_t2: tangential force along the second tangent (K,).
+        finger: finger index (K,), -1 when the hand geom is not a fingertip.
+    """
+
+    points: NDArray[np.float64]
+    normals: NDArray[np.float64]
+    force_normal: NDArray[np.float64]
+    force_t1: NDArray[np.float64]
+    force_t2: NDArray[np.float64]
+    finger: NDArray[np.int64]
+
+    @staticmethod
+    def empty() -> Contacts:
+        z = np.zeros((0, 3))
+        e = np.zeros(0)
+        return Contacts(z, z.copy(), e, e.copy(), e.copy(), np.zeros(0, dtype=np.int64))
+
+    def __len__(self) -> int:
+        return int(self.force_normal.size)
+
+
+class HandSimulation:
+    """The hand and the object in MuJoCo.
+
+    Args:
+        hand: the hand description.
+        obj: the object.
+        grasp: how the initial grasp is placed.
+        contact: contact settings.
+    """
+
+    def __init__(self, hand: HandDescription, obj: ObjectSpec, grasp: GraspSpec | None = None,
+                 contact: ContactParams | None = None) -> None:
+        self.hand = hand
+        self.obj = obj
+        self.initial: InitialGrasp = solve_initial_grasp(hand, obj, grasp)
+        self.xml = build_mjcf(hand, obj, self.initial.object_pos, self.initial.object_quat,
+                              self.initial.q, contact)
+        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.nu = hand.n_joints
+        self.object_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, OBJECT_BODY)
+        self.object_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, OBJECT_BODY)
+        jnt = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, OBJECT_BODY)
+        self._obj_qpos = int(m.jnt_qposadr[jnt])
+        self._obj_qvel = int(m.jnt_dofadr[jnt])
+        self._geom_finger = np.full(m.ngeom, -1, dtype=np.int64)
+        for i, f in enumerate(hand.fingers):
+            gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{f.name}_link3")
+            self._geom_finger[gid] = i
+        self._hand_geoms = np.zeros(m.ngeom, dtype=bool)
+        for f in hand.fingers:
+            for k in range(3):
+                self._hand_geoms[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM,
+                                                   f"{f.name}_link{k + 1}")] = True
+        if self._obj_qpos != hand.n_joints:
+            raise ModelError("the object's free joint must follow the hand joints in qpos")
+        self._force6 = np.zeros(6)
+        self.reset()
+
+    # -- state ------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Back to the initial grasp, at rest, time 0, object gravity off, no wrench."""
+        mujoco.mj_resetDataKeyframe(self.model, self.data, 0)
+        self.set_object_gravity(False)
+        self.data.xfrc_applied[:] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    @property
+    def q(self) -> NDArray[np.float64]:
+        return self.data.qpos[: self.nu]
+
+    @property
+    def qd(self) -> NDArray[np.float64]:
+        return self.data.qvel[: self.nu]
+
+    @property
+    def applied_torque(self) -> NDArray[np.float64]:
+        """Actuator torques of the last step (after the ctrlrange clamp)."""
+        return self.data.actuator_force
+
+    @property
+    def object_pos(self) -> NDArray[np.float64]:
+        return self.data.qpos[self._obj_qpos:self._obj_qpos + 3]
+
+    @property
+    def object_quat(self) -> NDArray[np.float64]:
+        return self.data.qpos[self._obj_qpos + 3:self._obj_qpos + 7]
+
+    @property
+    def object_gravity(self) -> bool:
+        return bool(self.model.body_gravcomp[self.object_body] == 0.0)
+
+    def set_object_gravity(self, on: bool) -> None:
+        """Switch gravity on the object (the hand's links always feel gravity)."""
+        self.model.body_gravcomp[self.object_body] = 0.0 if on else 1.0
+
+    def set_external_wrench(self, force: NDArray[np.float64], torque: NDArray[np.float64]
+                            ) -> None:
+        """External force [N] and torque [N m] on the object's centre of mass, palm frame."""
+        self.data.xfrc_applied[self.object_body, :3] = force
+        self.data.xfrc_applied[self.object_body, 3:] = torque
+
+    def get_state(self) -> NDArray[np.float64]:
+        """Full physics state (for checkpoints, e.g. a divergence fallback)."""
+        spec = mujoco.mjtState.mjSTATE_PHYSICS
+        state = np.empty(mujoco.mj_stateSize(self.model, spec))
+        mujoco.mj_getState(self.model, self.data, state, spec)
+        return state
+
+    def set_state(self, state: NDArray[np.float64]) -> None:
+        mujoco.mj_setState(self.model, self.data, state, mujoco.mjtState.mjSTATE_PHYSICS)
+        mujoco.mj_forward(self.model, self.data)
+
+    def is_finite(self) -> bool:
+        d = self.data
+        return bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
+
+    # -- stepping ---------------------------------------------------------------------------
+    def step(self, tau: NDArray[np.float64]) -> None:
+        """Apply joint torques ``tau`` (4N,) [N m] for one time step."""
+        self.data.ctrl[:] = tau
+        mujoco.mj_step(self.model, self.data)
+
+    def kinetic_energy(self) -> float:
+        """Kinetic energy of hand and object."""
+        mv = np.empty(self.model.nv)
+        mujoco.mj_mulM(self.model, self.data, mv, self.data.qvel)
+        return 0.5 * float(self.data.qvel @ mv)
+
+    # -- contacts ---------------------------------------------------------------------------
+    def contacts(self) -> Contacts:
+        """Contacts between the object and the hand at the current state."""
+        d = self.data
+        ncon = d.ncon
+        if ncon == 0:
+            return Contacts.empty()
+        con = d.contact
+        g1 = np.asarray(con.geom1[:ncon])
+        g2 = np.asarray(con.geom2[:ncon])
+        obj = self.object_geom
+        sel = np.nonzero(((g1 == obj) & self._hand_geoms[g2]) | ((g2 == obj) & self._hand_geoms[g1]))[0]
+        k = sel.size
+        points = np.asarray(con.pos[:ncon])[sel]
+        frames = np.asarray(con.frame[:ncon])[sel]
+        sign = np.where(g1[sel] == obj, 1.0, -1.0)  # MuJoCo's normal points geom1 -> geom2
+        normals = frames[:, :3] * sign[:, None]
+        forces = np.zeros((k, 3))
+        for row, idx in enumerate(sel):
+            mujoco.mj_contactForce(self.model, d, int(idx), self._force6)
+            forces[row] = self._force6[:3]
+        hand_geom = np.where(g1[sel] == obj, g2[sel], g1[sel])
+        return Contacts(points=points, normals=normals, force_normal=forces[:, 0],
+                        force_t1=forces[:, 1] * sign, force_t2=forces[:, 2] * sign,
+                        finger=self._geom_finger[hand_geom])
