@@ -18,7 +18,6 @@ from numpy.typing import NDArray
 from .rotations import mat_to_quat
 
 
-
 def translational(pos: NDArray[np.float64], rot: NDArray[np.float64],
                   pos_des: NDArray[np.float64], stiffness: NDArray[np.float64]
                   ) -> tuple[float, NDArray[np.float64], NDArray[np.float64]]:

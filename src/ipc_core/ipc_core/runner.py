@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from .controller import IpcController
 from .controller_config import ControllerConfig
+from .dh_kinematics import hand_tips_and_jacobian
 from .grasp import GraspSpec, InitialGrasp
 from .hand_description import HandDescription, thesis_hand
 from .normals import NormalExtractor, NormalsConfig
@@ -24,7 +25,6 @@ from .rotations import mat_to_quat
 from .scenario import Scenario, desired_pose
 from .simulation import HandSimulation
 from .virtual_frame import virtual_frame
-from .dh_kinematics import hand_tips_and_jacobian
 
 
 def object_com_in_virtual_frame(hand: HandDescription, initial: InitialGrasp
