@@ -42,23 +42,50 @@ class HandModel:
         self.gravity = np.zeros(self.nv)
         self._jp = np.zeros((3, self.nv))
         self._jr = np.zeros((3, self.nv))
+        # cached views of MjData (each attribute access of the bindings builds a new array)
+        self._qpos = self.data.qpos
+        self._qvel = self.data.qvel
+        self._site_xpos = self.data.site_xpos
+        self._site_idx = np.asarray(self._site_ids, dtype=np.intp)
+        self._views_of: tuple[object, object] = (None, None)
+        self._jac_rows: list[NDArray[np.float64]] = []
+        self._jac_rot_rows: list[NDArray[np.float64]] = []
 
     def update(self, q: NDArray[np.float64], *, rotational: bool = False) -> None:
         """Evaluate every term at joint angles ``q`` (4N,) [rad]."""
         m, d = self.model, self.data
-        d.qpos[:] = q
-        d.qvel[:] = 0.0
+        self._qpos[:] = q
+        self._qvel[:] = 0.0
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
         mujoco.mj_crb(m, d)
         mujoco.mj_factorM(m, d)
         mujoco.mj_rne(m, d, 0, self.gravity)  # with qvel = 0 the bias is gravity alone
-        self.tips[:] = d.site_xpos[self._site_ids]
+        np.take(self._site_xpos, self._site_idx, axis=0, out=self.tips)
+        if self._views_of[0] is not self.jac or self._views_of[1] is not self.jac_rot:
+            self._make_row_views()
+        jp_rows, jr_rows = self._jac_rows, self._jac_rot_rows
+        if jp_rows and (jr_rows or not rotational):
+            # MuJoCo writes straight into the (contiguous) 3-row blocks of J_H
+            for i, sid in enumerate(self._site_ids):
+                mujoco.mj_jacSite(m, d, jp_rows[i], jr_rows[i] if rotational else None, sid)
+            return
         for i, sid in enumerate(self._site_ids):
             mujoco.mj_jacSite(m, d, self._jp, self._jr if rotational else None, sid)
             self.jac[3 * i:3 * i + 3] = self._jp
             if rotational:
                 self.jac_rot[3 * i:3 * i + 3] = self._jr
+
+    def _make_row_views(self) -> None:
+        """Views of the 3-row blocks of jac / jac_rot; empty when they cannot be written to."""
+        def rows(mat: NDArray[np.float64]) -> list[NDArray[np.float64]]:
+            out = [mat[3 * i:3 * i + 3] for i in range(self.n)]
+            ok = all(isinstance(r, np.ndarray) and r.flags.c_contiguous and r.flags.writeable
+                     and r.dtype == np.float64 and r.shape == (3, self.nv) for r in out)
+            return out if ok else []
+        self._jac_rows = rows(self.jac)
+        self._jac_rot_rows = rows(self.jac_rot)
+        self._views_of = (self.jac, self.jac_rot)
 
     def solve_mass(self, rhs: NDArray[np.float64]) -> NDArray[np.float64]:
         """M(theta)^-1 applied to the rows of ``rhs`` (k, 4N); returns (k, 4N).
@@ -73,5 +100,5 @@ class HandModel:
     def mass_matrix(self) -> NDArray[np.float64]:
         """Dense M(theta), shape (4N, 4N)."""
         full = np.zeros((self.nv, self.nv))
-        mujoco.mj_fullM(self.model, full, self.data.qM)
+        mujoco.mj_fullM(self.model, self.data, full)
         return full

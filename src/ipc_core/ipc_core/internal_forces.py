@@ -12,15 +12,76 @@ tau = J_H^T n f (3.105 with the normals restored).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
+
+try:  # the gufunc behind np.linalg.svd; private, so fall back to the public call without it
+    from numpy.linalg import _umath_linalg as _ul
+    _SVD_F = _ul.svd_f
+except (ImportError, AttributeError):  # pragma: no cover - depends on the numpy build
+    _SVD_F = None
 
 
 def grasp_matrix(normals_in: NDArray[np.float64], points: NDArray[np.float64],
                  origin: NDArray[np.float64]) -> NDArray[np.float64]:
     """G (6, N) of unit inward normals (N, 3) applied at ``points`` (N, 3) about ``origin``."""
-    lever = points - origin
-    return np.vstack([normals_in.T, np.cross(lever, normals_in).T])
+    normals_in = np.asarray(normals_in, dtype=float)
+    lever = np.asarray(points, dtype=float) - origin
+    grasp = np.empty((6, normals_in.shape[0]))
+    grasp[:3] = normals_in.T
+    lx, ly, lz = lever.T
+    nx, ny, nz = normals_in.T
+    np.subtract(ly * nz, lz * ny, out=grasp[3])
+    np.subtract(lz * nx, lx * nz, out=grasp[4])
+    np.subtract(lx * ny, ly * nx, out=grasp[5])
+    return grasp
+
+
+def _grasp_matrix_f(normals_in: list[list[float]], points: list[list[float]],
+                    origin: list[float]) -> NDArray[np.float64]:
+    """:func:`grasp_matrix` from nested float lists."""
+    ox, oy, oz = origin
+    rows: list[list[float]] = [[], [], [], [], [], []]
+    r0, r1, r2, r3, r4, r5 = rows
+    for (nx, ny, nz), (px, py, pz) in zip(normals_in, points):
+        lx, ly, lz = px - ox, py - oy, pz - oz
+        r0.append(nx)
+        r1.append(ny)
+        r2.append(nz)
+        r3.append(ly * nz - lz * ny)
+        r4.append(lz * nx - lx * nz)
+        r5.append(lx * ny - ly * nx)
+    return np.array(rows)
+
+
+_EYE: dict[int, NDArray[np.float64]] = {}
+
+
+def _eye(n: int) -> NDArray[np.float64]:
+    """A cached identity; never handed out (always used in an expression making a copy)."""
+    eye = _EYE.get(n)
+    if eye is None:
+        eye = _EYE[n] = np.eye(n)
+        eye.flags.writeable = False
+    return eye
+
+
+def _svd_full(grasp: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(s, vt) of np.linalg.svd(grasp, full_matrices=True), without its Python overhead.
+
+    Calls the same LAPACK gufunc as numpy (identical bits); any non-finite result (a
+    non-converged SVD, inf/nan input) is recomputed by np.linalg.svd itself, so errors and
+    results are exactly numpy's.
+    """
+    if _SVD_F is not None and grasp.dtype == np.float64 and grasp.ndim == 2:
+        with np.errstate(all="ignore"):
+            _, s, vt = _SVD_F(grasp, signature="d->ddd")
+        if math.isfinite(float(s @ s)) and math.isfinite(float(vt[0] @ vt[0])):
+            return s, vt
+    _, s, vt = np.linalg.svd(grasp, full_matrices=True)
+    return s, vt
 
 
 def null_projector(grasp: NDArray[np.float64], rank_tol: float) -> NDArray[np.float64]:
@@ -35,7 +96,8 @@ def null_projector(grasp: NDArray[np.float64], rank_tol: float) -> NDArray[np.fl
     internal forces stay continuous in the geometry. Exactly degenerate directions (s = 0)
     are always kept, so G f = 0 holds exactly for the ideal geometry.
     """
-    _, s, vt = np.linalg.svd(grasp, full_matrices=True)
+    grasp = np.asarray(grasp)
+    s, vt = _svd_full(grasp)
     n = grasp.shape[1]
     if s.size == 0 or s[0] <= 0.0:
         return np.eye(n)
@@ -43,7 +105,7 @@ def null_projector(grasp: NDArray[np.float64], rank_tol: float) -> NDArray[np.fl
     x = np.clip((np.log10(ratio) - np.log10(rank_tol)), 0.0, 1.0)
     removal = x * x * (3.0 - 2.0 * x)
     rows = vt[: s.size]
-    return np.eye(n) - (rows.T * removal) @ rows
+    return _eye(n) - (rows.T * removal) @ rows
 
 
 def internal_forces(normals_in: NDArray[np.float64], points: NDArray[np.float64],

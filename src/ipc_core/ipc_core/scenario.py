@@ -96,9 +96,9 @@ def builtin_scenarios(length_unit: float = 1.0) -> dict[str, Scenario]:
         "hold": Scenario("hold", 10.0),
         "rotz": Scenario("rotz", 3.0, steps_rotz),
         "tranx": Scenario("tranx", 3.0, steps_tranx),
-        "demo": Scenario("demo", 5.0, (PoseStep(0.2, rotation=(0.0, 0.0, 0.6)),
-                                       PoseStep(2.6, translation=(tr, 0.0, 0.0),
-                                                rotation=(0.0, 0.0, 0.6)))),
+        # rotz(0.6) from the initial grasp, then tranx(0.40) from the initial grasp
+        "demo": Scenario("demo", 6.0, (PoseStep(0.2, rotation=(0.0, 0.0, 0.6)),
+                                       PoseStep(2.6, translation=(tr, 0.0, 0.0)))),
         "staircase": Scenario("staircase", 0.2 + 6 * staircase.staircase_axis_time + 0.3,
                               wrench=staircase),
         "gravity": Scenario("gravity", 2.5, gravity_on_at=0.3, compensation_on_at=1.3),
