@@ -1,3 +1,25 @@
-# Parameters of the `hand_sim` node (ros2 run hand_sim_pkg hand_sim --ros-args --params-file <this>).
+# Parameters of the `hand_sim` node
+#   python -m hand_sim_pkg.hand_sim_node --ros-args --params-file hand_sim_pkg/config/hand_sim.yaml
+#   ros2 run hand_sim_pkg hand_sim --ros-args --params-file <install>/share/hand_sim_pkg/config/hand_sim.yaml
 hand_sim:
-  ros__parameters: {}
+  ros__parameters:
+    hand: thesis                # thesis | thesis3 | dlr_hand2 (read-only)
+    object_shape: sphere        # sphere | cylinder | box (read-only)
+    object_size: [0.27]         # sphere (r,), cylinder (r, half_h), box (hx, hy, hz)
+    object_mass: 0.8
+    object_friction: 1.0
+    timestep: 0.0               # [s]; 0 = the hand's default (656.25 us, thesis Table 4.2)
+    mode: lockstep              # lockstep | realtime
+    speed_factor: 1.0           # realtime: sim seconds per wall second
+    command_timeout: 0.5        # watchdog [s] (wall time)
+    handshake_period: 0.2       # lockstep: re-publish state 0 until the first command [s]
+    watchdog_kp: 50.0           # watchdog joint hold PD (+ MuJoCo bias forces)
+    watchdog_kd: 2.0
+    object_gravity: false       # switchable at run time (ros2 param set / set_parameters)
+    scenario: ""                # built-in scenario whose gravity_on_at event to apply
+    gravity_on_at: -1.0         # [s], < 0 never
+    wrench_lockstep: false      # lockstep: wait for the wrench stamped t_k too
+    max_sim_time: 0.0           # exit after this sim time [s], 0 = forever
+    start_paused: false
+    trajectory_file: ""         # npz of (t, object pos, quat, q, qd) per state, at exit
+    stats_file: ""              # json run statistics (rtf, rate, late steps, trips), at exit

@@ -1,3 +1,12 @@
-# Parameters of the `surface_normals` node (ros2 run surface_normals_pkg surface_normals --ros-args --params-file <this>).
+# Parameters of the `surface_normals` node
+#   python -m surface_normals_pkg.surface_normals_node --ros-args --params-file surface_normals_pkg/config/surface_normals.yaml
 surface_normals:
-  ros__parameters: {}
+  ros__parameters:
+    use_sim_time: true
+    hand: thesis
+    source: contacts            # contacts (/hand_sim/contacts) | geometry (object pose + shape)
+    object_shape: sphere        # geometry source only
+    object_size: [0.27]
+    hold_time: 0.05             # keep a vanished finger's last normal for [s]
+    noise_std: 0.0              # angular noise [rad]
+    seed: 0

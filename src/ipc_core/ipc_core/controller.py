@@ -12,8 +12,10 @@ projected by the dynamically consistent N = I - J^T Lambda J M^-1 (3.81-3.83).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
@@ -21,10 +23,10 @@ from .controller_config import ControllerConfig
 from .errors import ConfigError
 from .hand_description import HandDescription
 from .hand_model import HandModel
-from .internal_forces import internal_forces
-from .potentials import connection, nullspace_coupling, rotational, translational
-from .rotations import quat_to_mat
-from .virtual_frame import virtual_frame, virtual_frame_jacobians
+from .internal_forces import _grasp_matrix_f, null_projector
+from .potentials import _connection_f, _rotational_f, _translational_f
+from .rotations import mat_to_quat, quat_to_mat
+from .virtual_frame import _frame_floats, virtual_frame
 
 
 @dataclass
@@ -82,6 +84,22 @@ class IpcController:
         self.rot_des = np.eye(3)
         self._last_normals: NDArray[np.float64] | None = None
         self._last_points: NDArray[np.float64] | None = None
+        # preallocated work arrays of compute() (never handed out)
+        n, nv = self.n, self.model.nv
+        self._rows = np.zeros((6 + 4 * n, nv))
+        self._rows_top, self._rows_jac = self._rows[:6 + n], self._rows[6 + n:]
+        self._minv = np.zeros((6 + 4 * n, nv))
+        self._minv_top, self._minv_jac = self._minv[:6 + n], self._minv[6 + n:]
+        self._z = np.zeros(6 + 4 * n)
+        self._z_top, self._z_tail = self._z[:6 + n], self._z[6 + n:]
+        self._tf = np.zeros((n, 3))
+        self._tf_flat = self._tf.reshape(-1)
+        self._tau0 = np.zeros(nv)
+        self._pos_coef = [1.0 / n if k % 3 == r else 0.0 for r in range(3)
+                          for k in range(3 * n)]
+        self._distinct_pairs = len(set(self.pairs[0]) | set(self.pairs[1])) == 4
+        self._prep_cfg: ControllerConfig | None = None
+        self._prep: _Prepared | None = None
 
     # -- set-points and gains ---------------------------------------------------------------
     def set_config(self, config: ControllerConfig) -> None:
@@ -125,78 +143,246 @@ class IpcController:
             The :class:`ControlOutput` of this tick.
         """
         cfg = self.config
-        n = self.n
-        hm = self.model
-        hm.update(q)
-        jac = hm.jac
-        tips = hm.tips
-        vf = virtual_frame(tips, self.pairs)
-        rot = vf.rot
-        j_pos, j_rot = virtual_frame_jacobians(vf, jac, n, self.pairs)
-
-        v_t, g_pos, g_om_t = translational(vf.pos, rot, self.pos_des, cfg.k_trans)
-        v_r, g_om_r, eps = rotational(rot, self.rot_des, cfg.k_rot)
-        force = -g_pos
-        torque = -(g_om_t + g_om_r)
-        wrench_f, wrench_m = force, torque
-        if cfg.gravity_compensation:
-            weight = -cfg.object_mass * np.asarray(cfg.gravity)  # what the hand must carry
-            lever = rot @ np.asarray(cfg.object_com_virtual)
-            wrench_f = force + weight
-            wrench_m = torque + np.cross(lever, weight)
-
-        # internal forces: connection springs (IPC) or projected normal forces (IPC-IF)
-        v_c, grad_tips, lengths, units = connection(tips, cfg.k_conn, cfg.l_rest)
+        prep = self._prep if self._prep_cfg is cfg else self._prepare(cfg)
+        self.model.update(q)
+        frame = self._stage_frame(prep)
+        pot = self._stage_potentials(prep, frame)
         fallback = ""
-        if cfg.mode == "ipc_if":
+        if prep.if_mode:
             if normals_out is not None:
                 self._last_normals = np.asarray(normals_out, dtype=float)
                 self._last_points = (None if contact_points is None
                                      else np.asarray(contact_points, dtype=float))
             if self._last_normals is None:
                 fallback = "ipc"
-        normals = self._last_normals
-        if cfg.mode == "ipc" or normals is None:
-            tip_forces = -grad_tips
-            internal = cfg.k_conn * (lengths - cfg.l_rest)
-            potential = v_t + v_r + v_c
+        internal = self._stage_internal(prep, frame, pot)
+        self._stage_damping(prep, frame, pot, qd)
+        v_n = self._stage_nullspace(prep, q, qd)
+        return self._stage_output(prep, frame, pot, internal, v_n, fallback)
+
+    # The tick in stages (what compute() runs; scripts/bench.py times them one by one).
+    # Notation: rows = [J_xo; J_o,r; J_conn; J_H] (6 + 4N, 4N), z the matching generalized
+    # wrench, so that tau = rows^T z + tau0 + g with the null-space terms folded into z.
+    def _prepare(self, cfg: ControllerConfig) -> _Prepared:
+        self._prep = _Prepared(cfg, self.n)
+        self._prep_cfg = cfg
+        return self._prep
+
+    def _stage_frame(self, prep: _Prepared) -> tuple[list[float], list[float], NDArray[np.float64],
+                                    NDArray[np.float64], float, list[list[float]],
+                                    list[list[float]]]:
+        """Virtual frame and the rows J_xo, J_o,r, J_conn; also the connection terms."""
+        n = self.n
+        tips_l = self.model.tips.tolist()
+        pos_l, rot_l, du, dv, cond = _frame_floats(tips_l, self.pairs)
+        flat = np.array(pos_l + rot_l)
+        # connection springs (always needed: J_conn enters the damping design)
+        v_c, grad_tips, lengths, units = _connection_f(tips_l, prep.k_conn, prep.l_rest)
+        # selection rows: J_xo = mean of the blocks, J_o,r = du (B_a - B_b) + dv (B_c - B_d),
+        # J_conn,i = u_i^T (B_i - J_xo)
+        (a, b), (c, d) = self.pairs
+        nn = 3 * n
+        inv_n = 1.0 / n
+        coef = self._pos_coef[:]  # flat (6 + N) x 3N, row-major
+        if self._distinct_pairs:
+            for r in range(0, 9, 3):
+                row = [0.0] * nn
+                du0, du1, du2 = du[r], du[r + 1], du[r + 2]
+                dv0, dv1, dv2 = dv[r], dv[r + 1], dv[r + 2]
+                row[3 * a:3 * a + 3] = (du0, du1, du2)
+                row[3 * b:3 * b + 3] = (-du0, -du1, -du2)
+                row[3 * c:3 * c + 3] = (dv0, dv1, dv2)
+                row[3 * d:3 * d + 3] = (-dv0, -dv1, -dv2)
+                coef += row
         else:
-            points = tips if self._last_points is None else self._last_points
-            internal, _ = internal_forces(-normals, points, vf.pos,
-                                          cfg.f_internal, cfg.grasp_rank_tol)
-            internal = np.clip(internal, 0.0, cfg.tip_force_limit)
-            tip_forces = -normals * internal[:, None]
-            potential = v_t + v_r
+            for r in range(0, 9, 3):
+                row = [0.0] * nn
+                for blk, mat, sgn in ((a, du, 1.0), (b, du, -1.0), (c, dv, 1.0), (d, dv, -1.0)):
+                    o = 3 * blk
+                    row[o] += sgn * mat[r]
+                    row[o + 1] += sgn * mat[r + 1]
+                    row[o + 2] += sgn * mat[r + 2]
+                coef += row
+        for i, (ux, uy, uz) in enumerate(units):
+            mx, my, mz = -ux * inv_n, -uy * inv_n, -uz * inv_n
+            row = [mx, my, mz] * n
+            o = 3 * i
+            row[o:o + 3] = (ux + mx, uy + my, uz + mz)
+            coef += row
+        np.matmul(np.array(coef).reshape(6 + n, nn), self.model.jac, out=self._rows_top)
+        self._rows_jac[:] = self.model.jac
+        return (pos_l, rot_l, flat[0:3], flat[3:12].reshape(3, 3), cond, tips_l,
+                [v_c, grad_tips, lengths])
 
-        tau = j_pos.T @ wrench_f + j_rot.T @ wrench_m + jac.T @ tip_forces.reshape(-1)
+    def _stage_potentials(self, prep: _Prepared, frame: tuple) -> tuple:
+        """Object-level potentials and the commanded wrench (with gravity compensation)."""
+        pos_l, rot_l, _, rot = frame[0], frame[1], frame[2], frame[3]
+        v_t, g_pos, g_om_t = _translational_f(pos_l, rot_l, self.pos_des.tolist(), prep.kt)
+        quat = mat_to_quat(rot.T @ self.rot_des)
+        v_r, g_om_r = _rotational_f(quat.tolist(), rot_l, prep.kr)
+        force = [-g_pos[0], -g_pos[1], -g_pos[2]]
+        torque = [-(g_om_t[0] + g_om_r[0]), -(g_om_t[1] + g_om_r[1]),
+                  -(g_om_t[2] + g_om_r[2])]
+        wf, wm = force, torque
+        if prep.gravity_compensation:
+            wx, wy, wz = prep.weight
+            cx, cy, cz = prep.com
+            r = rot_l
+            lx = r[0] * cx + r[1] * cy + r[2] * cz
+            ly = r[3] * cx + r[4] * cy + r[5] * cz
+            lz = r[6] * cx + r[7] * cy + r[8] * cz
+            wf = [force[0] + wx, force[1] + wy, force[2] + wz]
+            wm = [torque[0] + (ly * wz - lz * wy), torque[1] + (lz * wx - lx * wz),
+                  torque[2] + (lx * wy - ly * wx)]
+        return v_t + v_r, force, torque, wf + wm, quat
 
-        # damping by the diagonal generalized inertia (3.87-3.99)
-        blocks = jac.reshape(n, 3, -1)
-        j_conn = np.einsum("ij,ijk->ik", units, blocks - j_pos[None])
-        j_tot = np.vstack([j_pos, j_rot, j_conn])
-        minv_rows = hm.solve_mass(np.vstack([j_tot, jac]))
-        minv_tot, minv_jac = minv_rows[: 6 + n], minv_rows[6 + n:]
-        inv_mass = np.einsum("ij,ij->i", j_tot, minv_tot)
-        mass_x = 1.0 / inv_mass
-        mass_x[:3] += cfg.object_mass
-        mass_x[3:6] += cfg.object_inertia
-        k_x = np.concatenate([np.einsum("ij,jk,ik->i", rot, cfg.k_trans, rot),
-                              np.einsum("ij,jk,ik->i", rot, cfg.k_rot, rot), cfg.k_conn])
-        ratios = np.repeat(np.asarray(cfg.damping_ratio), (3, 3, n))
-        d_x = 2.0 * ratios * np.sqrt(mass_x * k_x)
-        tau -= j_tot.T @ (d_x * (j_tot @ qd))
+    def _stage_internal(self, prep: _Prepared, frame: tuple, pot: tuple
+                        ) -> NDArray[np.float64]:
+        """Internal forces: springs (IPC) or projected normal forces (IPC-IF).
 
-        # null-space coupling theta_3 = alpha theta_4, dynamically consistent projection
-        v_n, grad_n = nullspace_coupling(q, cfg.null_stiffness, cfg.coupling, n)
-        tau0 = -grad_n - cfg.null_damping * qd
-        lam_rhs = np.linalg.solve(minv_jac @ jac.T, minv_jac @ tau0)
-        tau += tau0 - jac.T @ lam_rhs
+        Writes the fingertip forces into the J_H part of z; returns the 'internal' output.
+        """
+        v_c, grad_tips, lengths = frame[6]
+        normals = self._last_normals
+        tail = self._z_tail
+        if not prep.if_mode or normals is None:
+            tail[:] = [-x for g in grad_tips for x in g]
+            return np.array([k * (ln - l0) for k, ln, l0 in
+                             zip(prep.k_conn, lengths, prep.l_rest, strict=True)])
+        pts = self._last_points
+        points = frame[5] if pts is None else pts.tolist()
+        nrm = normals.tolist()
+        grasp = _grasp_matrix_f([[-x, -y, -z] for x, y, z in nrm], points, frame[0])
+        internal = null_projector(grasp, prep.rank_tol) @ prep.f_internal
+        internal = np.minimum(np.maximum(internal, 0.0), prep.tip_force_limit)
+        # What the soft rank decision (and the clamp) leaves as a resultant on the object is
+        # taken back through the virtual frame, whose wrench reaches the fingertips without
+        # an internal component: the squeeze then has no resultant at all.
+        residual = (np.asarray(grasp) @ internal).tolist()
+        wrench = pot[3]
+        for k in range(6):
+            wrench[k] -= residual[k]
+        np.multiply(normals, internal[:, None], out=self._tf)
+        np.negative(self._tf_flat, out=tail)
+        return internal
 
-        tau += hm.gravity
-        limit = cfg.torque_limit
-        tau_sat = np.clip(tau, -limit, limit)
+    def _stage_damping(self, prep: _Prepared, frame: tuple, pot: tuple,
+                       qd: NDArray[np.float64]) -> None:
+        """Damping from the diagonal generalized inertia (3.87-3.99) into z[:6+N]."""
+        hm = self.model
+        mujoco.mj_solveM(hm.model, hm.data, self._minv, self._rows)
+        top = self._rows_top
+        inv_mass = np.einsum("ij,ij->i", top, self._minv_top)
+        mass_x = 1.0 / inv_mass + prep.mass_add
+        r = frame[1]
+        k_x = _diag_rkrt(r, prep.kt, prep.kt_diag) + _diag_rkrt(r, prep.kr, prep.kr_diag)
+        d_x = prep.two_ratios * np.sqrt(mass_x * np.array(k_x + prep.k_conn))
+        np.subtract(np.array(pot[3] + prep.zeros_n), d_x * (top @ qd), out=self._z_top)
+
+    def _stage_nullspace(self, prep: _Prepared, q: NDArray[np.float64],
+                         qd: NDArray[np.float64]) -> float:
+        """Null-space coupling, dynamically consistent projection; returns V_N."""
+        n = self.n
+        ql, qdl = q.tolist(), qd.tolist()
+        k_n, c3, damp, alpha = prep.null_k, prep.null_c3, prep.null_d, prep.alpha
+        tau0 = []
+        ssq = 0.0
+        for i in range(n):
+            o = 4 * i
+            res = ql[o + 2] - alpha * ql[o + 3]
+            ssq += res * res
+            tau0 += [-0.0 - damp * qdl[o], -0.0 - damp * qdl[o + 1],
+                     -(k_n * res) - damp * qdl[o + 2], -(c3 * res) - damp * qdl[o + 3]]
+        tau0 = np.array(tau0)
+        self._tau0 = tau0
+        minv_jac = self._minv_jac
+        lam = _solve(minv_jac @ self.model.jac.T, minv_jac @ tau0)
+        self._z_tail -= lam
+        return 0.5 * k_n * ssq
+
+    def _stage_output(self, prep: _Prepared, frame: tuple, pot: tuple,
+                      internal: NDArray[np.float64], v_n: float, fallback: str
+                      ) -> ControlOutput:
+        tau = self._rows.T @ self._z
+        tau += self._tau0
+        tau += self.model.gravity
+        limit = prep.torque_limit
+        tau_sat = np.minimum(np.maximum(tau, -limit), limit)
+        potential = pot[0] if (prep.if_mode and self._last_normals is not None) \
+            else pot[0] + frame[6][0]
+        quat = pot[4]
         return ControlOutput(
-            tau=tau_sat, tau_unsaturated=tau, saturated=bool(np.any(tau_sat != tau)),
-            frame_pos=vf.pos, frame_rot=rot, force=force, torque=torque, internal=internal,
-            quat_error=eps, potential=potential + v_n, fallback=fallback,
-            conditioning=vf.conditioning)
+            tau=tau_sat, tau_unsaturated=tau, saturated=bool((tau_sat != tau).any()),
+            frame_pos=frame[2], frame_rot=frame[3], force=np.array(pot[1]),
+            torque=np.array(pot[2]), internal=internal, quat_error=quat[1:],
+            potential=potential + v_n, fallback=fallback, conditioning=frame[4])
+
+
+def _diag_rkrt(r: list[float], k: list[float], diagonal: bool) -> list[float]:
+    """diag(R K R^T) for R, K row-major (9)."""
+    if diagonal:
+        k0, k1, k2 = k[0], k[4], k[8]
+        return [r[0] * k0 * r[0] + r[1] * k1 * r[1] + r[2] * k2 * r[2],
+                r[3] * k0 * r[3] + r[4] * k1 * r[4] + r[5] * k2 * r[5],
+                r[6] * k0 * r[6] + r[7] * k1 * r[7] + r[8] * k2 * r[8]]
+    out = []
+    for i in (0, 3, 6):
+        a, b, c = r[i], r[i + 1], r[i + 2]
+        out.append((a * k[0] + b * k[3] + c * k[6]) * a + (a * k[1] + b * k[4] + c * k[7]) * b
+                   + (a * k[2] + b * k[5] + c * k[8]) * c)
+    return out
+
+
+try:  # the gufunc behind np.linalg.solve (private; the public call is the fallback)
+    from numpy.linalg import _umath_linalg as _ul
+    _SOLVE1 = _ul.solve1
+except (ImportError, AttributeError):  # pragma: no cover - depends on the numpy build
+    _SOLVE1 = None
+
+
+def _solve(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """np.linalg.solve(a, b) for float64 (k, k), (k,): the same LAPACK gufunc, less overhead.
+
+    A non-finite result (singular matrix, inf/nan input) is recomputed by np.linalg.solve,
+    so its result or LinAlgError is exactly numpy's.
+    """
+    if _SOLVE1 is not None:
+        with np.errstate(all="ignore"):
+            x = _SOLVE1(a, b, signature="dd->d")
+        if math.isfinite(float(x @ x)):
+            return x
+    return np.linalg.solve(a, b)
+
+
+class _Prepared:
+    """Per-configuration constants of the tick (rebuilt whenever ``config`` is replaced)."""
+
+    def __init__(self, cfg: ControllerConfig, n: int) -> None:
+        self.if_mode = cfg.mode == "ipc_if"
+        self.kt = np.asarray(cfg.k_trans, dtype=float).ravel().tolist()
+        self.kr = np.asarray(cfg.k_rot, dtype=float).ravel().tolist()
+        self.kt_diag = _is_diagonal(self.kt)
+        self.kr_diag = _is_diagonal(self.kr)
+        self.k_conn = np.asarray(cfg.k_conn, dtype=float).tolist()
+        self.l_rest = np.asarray(cfg.l_rest, dtype=float).tolist()
+        self.f_internal = np.asarray(cfg.f_internal, dtype=float)
+        self.rank_tol = cfg.grasp_rank_tol
+        self.tip_force_limit = cfg.tip_force_limit
+        self.torque_limit = cfg.torque_limit
+        self.gravity_compensation = bool(cfg.gravity_compensation)
+        self.weight = (-cfg.object_mass * np.asarray(cfg.gravity)).tolist()
+        self.com = np.asarray(cfg.object_com_virtual, dtype=float).tolist()
+        self.two_ratios = 2.0 * np.repeat(np.asarray(cfg.damping_ratio), (3, 3, n))
+        mass_add = np.zeros(6 + n)
+        mass_add[:3] += cfg.object_mass
+        mass_add[3:6] += cfg.object_inertia
+        self.mass_add = mass_add
+        self.zeros_n = [0.0] * n
+        self.null_k = cfg.null_stiffness
+        self.null_c3 = -cfg.coupling * cfg.null_stiffness
+        self.null_d = cfg.null_damping
+        self.alpha = cfg.coupling
+
+
+def _is_diagonal(k: list[float]) -> bool:
+    return all(k[i] == 0.0 for i in (1, 2, 3, 5, 6, 7))

@@ -43,17 +43,17 @@ def _grasp_matrix_f(normals_in: list[list[float]], points: list[list[float]],
                     origin: list[float]) -> NDArray[np.float64]:
     """:func:`grasp_matrix` from nested float lists."""
     ox, oy, oz = origin
-    rows: list[list[float]] = [[], [], [], [], [], []]
-    r0, r1, r2, r3, r4, r5 = rows
-    for (nx, ny, nz), (px, py, pz) in zip(normals_in, points):
+    n = len(normals_in)
+    flat = [0.0] * (6 * n)
+    for i, ((nx, ny, nz), (px, py, pz)) in enumerate(zip(normals_in, points, strict=True)):
         lx, ly, lz = px - ox, py - oy, pz - oz
-        r0.append(nx)
-        r1.append(ny)
-        r2.append(nz)
-        r3.append(ly * nz - lz * ny)
-        r4.append(lz * nx - lx * nz)
-        r5.append(lx * ny - ly * nx)
-    return np.array(rows)
+        flat[i] = nx
+        flat[n + i] = ny
+        flat[2 * n + i] = nz
+        flat[3 * n + i] = ly * nz - lz * ny
+        flat[4 * n + i] = lz * nx - lx * nz
+        flat[5 * n + i] = lx * ny - ly * nx
+    return np.array(flat).reshape(6, n)
 
 
 _EYE: dict[int, NDArray[np.float64]] = {}
@@ -68,20 +68,21 @@ def _eye(n: int) -> NDArray[np.float64]:
     return eye
 
 
-def _svd_full(grasp: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """(s, vt) of np.linalg.svd(grasp, full_matrices=True), without its Python overhead.
+def _svd_full(grasp: NDArray[np.float64]
+              ) -> tuple[NDArray[np.float64], NDArray[np.float64], bool]:
+    """(s, vt, finite) of np.linalg.svd(grasp, full_matrices=True), minus its Python overhead.
 
     Calls the same LAPACK gufunc as numpy (identical bits); any non-finite result (a
     non-converged SVD, inf/nan input) is recomputed by np.linalg.svd itself, so errors and
-    results are exactly numpy's.
+    results are exactly numpy's. ``finite`` is True when s and vt are known to be finite.
     """
     if _SVD_F is not None and grasp.dtype == np.float64 and grasp.ndim == 2:
         with np.errstate(all="ignore"):
             _, s, vt = _SVD_F(grasp, signature="d->ddd")
-        if math.isfinite(float(s @ s)) and math.isfinite(float(vt[0] @ vt[0])):
-            return s, vt
+        if math.isfinite(float(s @ s)) and math.isfinite(float(vt.ravel() @ vt.ravel())):
+            return s, vt, True
     _, s, vt = np.linalg.svd(grasp, full_matrices=True)
-    return s, vt
+    return s, vt, False
 
 
 def null_projector(grasp: NDArray[np.float64], rank_tol: float) -> NDArray[np.float64]:
@@ -97,13 +98,24 @@ def null_projector(grasp: NDArray[np.float64], rank_tol: float) -> NDArray[np.fl
     are always kept, so G f = 0 holds exactly for the ideal geometry.
     """
     grasp = np.asarray(grasp)
-    s, vt = _svd_full(grasp)
+    s, vt, finite = _svd_full(grasp)
     n = grasp.shape[1]
     if s.size == 0 or s[0] <= 0.0:
         return np.eye(n)
-    ratio = np.maximum(s / s[0], 1e-300)
-    x = np.clip((np.log10(ratio) - np.log10(rank_tol)), 0.0, 1.0)
-    removal = x * x * (3.0 - 2.0 * x)
+    if finite:  # the same smoothstep on floats (a handful of values: cheaper than numpy)
+        s_l = s.tolist()
+        s0 = s_l[0]
+        log_tol = math.log10(rank_tol)
+        weights = []
+        for value in s_l:
+            x = math.log10(max(value / s0, 1e-300)) - log_tol
+            x = 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
+            weights.append(x * x * (3.0 - 2.0 * x))
+        removal = np.array(weights)
+    else:
+        ratio = np.maximum(s / s[0], 1e-300)
+        x = np.clip((np.log10(ratio) - np.log10(rank_tol)), 0.0, 1.0)
+        removal = x * x * (3.0 - 2.0 * x)
     rows = vt[: s.size]
     return _eye(n) - (rows.T * removal) @ rows
 

@@ -7,6 +7,7 @@ angular noise to emulate a sensor.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -97,21 +98,40 @@ class NormalExtractor:
     def from_contacts(self, contacts: Contacts, stamp: float) -> FingerNormals:
         """Force-weighted mean normal and point of each finger's fingertip contacts."""
         n = self.config.n_fingers
-        fingers = contacts.finger
-        mask = (fingers >= 0) & (fingers < n)
-        if np.any(mask):
-            idx = fingers[mask]
-            w = np.maximum(contacts.force_normal[mask], 1e-9)
-            wsum = np.bincount(idx, weights=w, minlength=n)
-            has = wsum > 0
-            nsum = np.stack([np.bincount(idx, weights=w * contacts.normals[mask, k], minlength=n)
-                             for k in range(3)], axis=1)
-            psum = np.stack([np.bincount(idx, weights=w * contacts.points[mask, k], minlength=n)
-                             for k in range(3)], axis=1)
-            norms = np.linalg.norm(nsum[has], axis=1, keepdims=True)
-            self._normals[has] = self._noisy(nsum[has] / norms)
-            self._points[has] = psum[has] / wsum[has, None]
-            self._seen[has] = stamp
+        # per-finger sums in contact order (the same additions np.bincount makes)
+        sums: dict[int, list[float]] = {}
+        for f, fn, (nx, ny, nz), (px, py, pz) in zip(
+                contacts.finger.tolist(), contacts.force_normal.tolist(),
+                contacts.normals.tolist(), contacts.points.tolist(), strict=True):
+            if 0 <= f < n:
+                w = max(fn, 1e-9)  # np.maximum(fn, 1e-9), nan-propagating like it
+                acc = sums.get(f)
+                if acc is None:
+                    acc = sums[f] = [0.0] * 7
+                acc[0] += w
+                acc[1] += w * nx
+                acc[2] += w * ny
+                acc[3] += w * nz
+                acc[4] += w * px
+                acc[5] += w * py
+                acc[6] += w * pz
+        has = sorted(f for f, acc in sums.items() if acc[0] > 0)
+        if has:
+            nrm = []
+            pts = []
+            for f in has:
+                ws, nx, ny, nz, px, py, pz = sums[f]
+                norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+                nrm.append([nx / norm, ny / norm, nz / norm])
+                pts.append([px / ws, py / ws, pz / ws])
+            if len(has) == n:
+                self._normals[:] = self._noisy(np.array(nrm))
+                self._points[:] = pts
+                self._seen[:] = stamp
+            else:
+                self._normals[has] = self._noisy(np.array(nrm))
+                self._points[has] = pts
+                self._seen[has] = stamp
         return self._result(stamp)
 
     def from_geometry(self, object_pos: NDArray[np.float64], object_quat: NDArray[np.float64],

@@ -12,10 +12,31 @@ against central finite differences in ``tests/unit/test_gradients.py``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
 from .rotations import mat_to_quat
+
+
+def _translational_f(pos: list[float], rot: list[float], pos_des: list[float],
+                     stiffness: list[float]) -> tuple[float, list[float], list[float]]:
+    """:func:`translational` on floats: rot and stiffness row-major (9)."""
+    ex, ey, ez = pos[0] - pos_des[0], pos[1] - pos_des[1], pos[2] - pos_des[2]
+    r0, r1, r2, r3, r4, r5, r6, r7, r8 = rot
+    bx = r0 * ex + r3 * ey + r6 * ez  # R^T e
+    by = r1 * ex + r4 * ey + r7 * ez
+    bz = r2 * ex + r5 * ey + r8 * ez
+    k = stiffness
+    kx = k[0] * bx + k[1] * by + k[2] * bz
+    ky = k[3] * bx + k[4] * by + k[5] * bz
+    kz = k[6] * bx + k[7] * by + k[8] * bz
+    gx = r0 * kx + r1 * ky + r2 * kz
+    gy = r3 * kx + r4 * ky + r5 * kz
+    gz = r6 * kx + r7 * ky + r8 * kz
+    return (0.5 * (bx * kx + by * ky + bz * kz), [gx, gy, gz],
+            [gy * ez - gz * ey, gz * ex - gx * ez, gx * ey - gy * ex])
 
 
 def translational(pos: NDArray[np.float64], rot: NDArray[np.float64],
@@ -31,11 +52,28 @@ def translational(pos: NDArray[np.float64], rot: NDArray[np.float64],
     Returns:
         (V, grad_pos (3,), grad_omega (3,)).
     """
-    err = pos - pos_des
-    err_b = rot.T @ err
-    k_err = stiffness @ err_b
-    grad_pos = rot @ k_err
-    return 0.5 * float(err_b @ k_err), grad_pos, np.cross(grad_pos, err)
+    value, grad_pos, grad_omega = _translational_f(
+        np.asarray(pos, dtype=float).tolist(), np.asarray(rot, dtype=float).ravel().tolist(),
+        np.asarray(pos_des, dtype=float).tolist(),
+        np.asarray(stiffness, dtype=float).ravel().tolist())
+    return value, np.array(grad_pos), np.array(grad_omega)
+
+
+def _rotational_f(quat: list[float], rot: list[float], stiffness: list[float]
+                  ) -> tuple[float, list[float]]:
+    """:func:`rotational` on floats from quat(R_o^T R_des); returns (V, grad_omega)."""
+    eta, ex, ey, ez = quat
+    k = stiffness
+    kx = k[0] * ex + k[1] * ey + k[2] * ez
+    ky = k[3] * ex + k[4] * ey + k[5] * ez
+    kz = k[6] * ex + k[7] * ey + k[8] * ez
+    wx = eta * kx + (ey * kz - ez * ky)
+    wy = eta * ky + (ez * kx - ex * kz)
+    wz = eta * kz + (ex * ky - ey * kx)
+    r0, r1, r2, r3, r4, r5, r6, r7, r8 = rot
+    return (2.0 * (ex * kx + ey * ky + ez * kz),
+            [-2.0 * (r0 * wx + r1 * wy + r2 * wz), -2.0 * (r3 * wx + r4 * wy + r5 * wz),
+             -2.0 * (r6 * wx + r7 * wy + r8 * wz)])
 
 
 def rotational(rot: NDArray[np.float64], rot_des: NDArray[np.float64],
@@ -54,11 +92,11 @@ def rotational(rot: NDArray[np.float64], rot_des: NDArray[np.float64],
     Returns:
         (V, grad_omega (3,), eps (3,)).
     """
+    rot = np.asarray(rot, dtype=float)
     quat = mat_to_quat(rot.T @ rot_des)
-    eta, eps = quat[0], quat[1:]
-    k_eps = stiffness @ eps
-    grad_omega = -2.0 * (rot @ (eta * k_eps + np.cross(eps, k_eps)))
-    return 2.0 * float(eps @ k_eps), grad_omega, eps
+    value, grad_omega = _rotational_f(quat.tolist(), rot.ravel().tolist(),
+                                      np.asarray(stiffness, dtype=float).ravel().tolist())
+    return value, np.array(grad_omega), quat[1:]
 
 
 def connection(tips: NDArray[np.float64], stiffness: NDArray[np.float64],
@@ -76,13 +114,42 @@ def connection(tips: NDArray[np.float64], stiffness: NDArray[np.float64],
         The spring force on fingertip i is -k_i (|dx_i| - l_i) u_i; grad_tips sums to zero,
         so the springs never exert a resultant force on the grasp.
     """
-    delta = tips - tips.mean(axis=0)
-    lengths = np.sqrt(np.einsum("ij,ij->i", delta, delta))
-    units = delta / lengths[:, None]
-    stretch = stiffness * (lengths - rest_length)
-    weighted = stretch[:, None] * units
-    grad = weighted - weighted.mean(axis=0)
-    return 0.5 * float(stretch @ (lengths - rest_length)), grad, lengths, units
+    value, grad, lengths, units = _connection_f(
+        np.asarray(tips, dtype=float).tolist(), np.asarray(stiffness, dtype=float).tolist(),
+        np.asarray(rest_length, dtype=float).tolist())
+    return value, np.array(grad), np.array(lengths), np.array(units)
+
+
+def _connection_f(tips: list[list[float]], stiffness: list[float], rest_length: list[float]
+                  ) -> tuple[float, list[list[float]], list[float], list[list[float]]]:
+    """:func:`connection` on nested float lists (same summation order as numpy's)."""
+    n = len(tips)
+    mx, my, mz = tips[0]
+    for t in tips[1:]:
+        mx += t[0]
+        my += t[1]
+        mz += t[2]
+    mx, my, mz = mx / n, my / n, mz / n
+    lengths, units, weighted = [], [], []
+    value = 0.0
+    for i, t in enumerate(tips):
+        dx, dy, dz = t[0] - mx, t[1] - my, t[2] - mz
+        length = math.sqrt(dx * dx + dy * dy + dz * dz)
+        ux, uy, uz = dx / length, dy / length, dz / length
+        ext = length - rest_length[i]
+        stretch = stiffness[i] * ext
+        value += stretch * ext
+        lengths.append(length)
+        units.append([ux, uy, uz])
+        weighted.append((stretch * ux, stretch * uy, stretch * uz))
+    wx, wy, wz = weighted[0]
+    for w in weighted[1:]:
+        wx += w[0]
+        wy += w[1]
+        wz += w[2]
+    wx, wy, wz = wx / n, wy / n, wz / n
+    grad = [[w[0] - wx, w[1] - wy, w[2] - wz] for w in weighted]
+    return 0.5 * value, grad, lengths, units
 
 
 def nullspace_coupling(q: NDArray[np.float64], stiffness: float, alpha: float,

@@ -8,6 +8,7 @@ would deliver them; then the simulator steps with the torques.
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -118,21 +119,35 @@ class InProcessRunner:
         n, nj = self.hand.n_fingers, self.hand.n_joints
         pos0, rot0 = ctl.current_frame(sim.q.copy())
         steps = int(round(scenario.duration / self.hand.timestep))
-        rec = {k: np.zeros((steps, w)) for k, w in RECORDED.items()}
-        rec.update({"internal": np.zeros((steps, n)), "tau": np.zeros((steps, nj)),
-                    "q": np.zeros((steps, nj)), "contact_force": np.zeros((steps, n)),
-                    "contact_count": np.zeros((steps, n))})
+        # one row per step: the columns of every recorded series, in the order of ``layout``
+        layout = list(RECORDED.items()) + [("internal", n), ("tau", nj), ("q", nj),
+                                           ("contact_force", n), ("contact_count", n)]
+        width = sum(w for _, w in layout)
+        post = width - 2 * n  # contact_force, contact_count: filled in after the step
+        buf = np.zeros((steps, width))
         normals, points, valid = self._normals()
+        geometry = self.extractor.config.source == "geometry"
+        qpos = sim.data.qpos
+        obj = sim._obj_qpos
+        # pose_offset(t) only changes when t passes one of the (sorted) step times
+        fast_pose = type(scenario).pose_offset is Scenario.pose_offset
+        step_times = [s.time for s in scenario.pose_steps]
+        active = -2
         last_offset: tuple[float, ...] | None = None
+        desired_rot: Any = None
+        desired_quat: list[float] = []
         compensation = False
         for k in range(steps):
             t = sim.time
-            translation, rotation = scenario.pose_offset(t)
-            offset = (*translation, *rotation)
-            if offset != last_offset:
-                pos_d, rot_d = desired_pose(pos0, rot0, translation, rotation)
-                ctl.set_desired(pos_d, mat_to_quat(rot_d))
-                last_offset = offset
+            index = bisect.bisect_right(step_times, t) if fast_pose else -1
+            if index != active or not fast_pose:
+                active = index
+                translation, rotation = scenario.pose_offset(t)
+                offset = (*translation, *rotation)
+                if offset != last_offset:
+                    pos_d, rot_d = desired_pose(pos0, rot0, translation, rotation)
+                    ctl.set_desired(pos_d, mat_to_quat(rot_d))
+                    last_offset = offset
             if scenario.gravity_on_at is not None and t >= scenario.gravity_on_at - 1e-12:
                 if not sim.object_gravity:
                     sim.set_object_gravity(True)
@@ -142,43 +157,44 @@ class InProcessRunner:
                 ctl.set_config(ctl.config.with_changes(gravity_compensation=True))
             wrench = scenario.wrench(t)
             sim.set_external_wrench(wrench[:3], wrench[3:])
-            out = ctl.compute(sim.q, sim.qd, normals if valid.all() else None,
-                              points if valid.all() else None)
+            all_valid = bool(valid.all())
+            out = ctl.compute(sim.q, sim.qd, normals if all_valid else None,
+                              points if all_valid else None)
             # record the state the controller saw and what it commanded
-            rec["t"][k] = t
-            rec["object_pos"][k] = sim.object_pos
-            rec["object_quat"][k] = sim.object_quat
-            rec["frame_pos"][k] = out.frame_pos
-            rec["frame_quat"][k] = mat_to_quat(out.frame_rot)
-            rec["desired_pos"][k] = ctl.pos_des
-            rec["desired_quat"][k] = mat_to_quat(ctl.rot_des)
-            rec["force"][k] = out.force
-            rec["torque"][k] = out.torque
-            rec["quat_error"][k] = out.quat_error
-            rec["potential"][k] = out.potential
-            rec["external_wrench"][k] = wrench
-            rec["object_gravity"][k] = sim.object_gravity
-            rec["compensation"][k] = compensation
-            rec["saturated"][k] = out.saturated
-            rec["internal"][k] = out.internal
-            rec["tau"][k] = out.tau
-            rec["q"][k] = sim.q
-            if self.record_energy:
-                rec["kinetic"][k] = sim.kinetic_energy()
+            if ctl.rot_des is not desired_rot:
+                desired_rot = ctl.rot_des
+                desired_quat = mat_to_quat(desired_rot).tolist()
+            ql = qpos.tolist()
+            buf[k, :post] = (
+                [t] + ql[obj:obj + 7] + out.frame_pos.tolist()
+                + mat_to_quat(out.frame_rot).tolist() + ctl.pos_des.tolist() + desired_quat
+                + out.force.tolist() + out.torque.tolist() + out.quat_error.tolist()
+                + [out.potential, sim.kinetic_energy() if self.record_energy else 0.0]
+                + np.asarray(wrench, dtype=float).tolist()
+                + [float(sim.object_gravity), float(compensation), float(out.saturated)]
+                + out.internal.tolist() + out.tau.tolist() + ql[:nj])
             sim.step(out.tau)
             contacts = sim.contacts()
-            tipmask = contacts.finger >= 0
-            rec["contact_force"][k] = np.bincount(contacts.finger[tipmask],
-                                                  weights=contacts.force_normal[tipmask],
-                                                  minlength=n)[:n]
-            rec["contact_count"][k] = np.bincount(contacts.finger[tipmask], minlength=n)[:n]
-            if self.extractor.config.source == "geometry":
+            force_sum = [0.0] * n
+            count = [0.0] * n
+            for f, fn in zip(contacts.finger.tolist(), contacts.force_normal.tolist(),
+                             strict=True):
+                if 0 <= f < n:
+                    force_sum[f] += fn
+                    count[f] += 1.0
+            buf[k, post:] = force_sum + count
+            if geometry:
                 normals, points, valid = self._normals()
             else:
                 res = self.extractor.from_contacts(contacts, sim.time)
                 normals, points, valid = res.normals, res.points, res.valid
             if progress is not None:
                 progress(k, steps)
+        rec: dict[str, NDArray[np.float64]] = {}
+        col = 0
+        for key, w in layout:
+            rec[key] = buf[:, col:col + w].copy()
+            col += w
         for key in ("t", "potential", "kinetic", "object_gravity", "compensation", "saturated"):
             rec[key] = rec[key][:, 0]
         meta = {"scenario": scenario.name, "mode": ctl.config.mode, "hand": self.hand.name,

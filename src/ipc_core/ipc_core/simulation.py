@@ -89,6 +89,14 @@ class HandSimulation:
         if self._obj_qpos != hand.n_joints:
             raise ModelError("the object's free joint must follow the hand joints in qpos")
         self._force6 = np.zeros(6)
+        self._hand_list: list[bool] = self._hand_geoms.tolist()
+        self._finger_list: list[int] = self._geom_finger.tolist()
+        # cached views of MjData arrays (each attribute access of the bindings builds a new
+        # array object; the views stay valid for the lifetime of self.data)
+        self._qpos_all = self.data.qpos
+        self._qvel_all = self.data.qvel
+        self._ctrl = self.data.ctrl
+        self._xfrc = self.data.xfrc_applied
         self.reset()
 
     # -- state ------------------------------------------------------------------------------
@@ -105,11 +113,11 @@ class HandSimulation:
 
     @property
     def q(self) -> NDArray[np.float64]:
-        return self.data.qpos[: self.nu]
+        return self._qpos_all[: self.nu]
 
     @property
     def qd(self) -> NDArray[np.float64]:
-        return self.data.qvel[: self.nu]
+        return self._qvel_all[: self.nu]
 
     @property
     def applied_torque(self) -> NDArray[np.float64]:
@@ -118,11 +126,11 @@ class HandSimulation:
 
     @property
     def object_pos(self) -> NDArray[np.float64]:
-        return self.data.qpos[self._obj_qpos:self._obj_qpos + 3]
+        return self._qpos_all[self._obj_qpos:self._obj_qpos + 3]
 
     @property
     def object_quat(self) -> NDArray[np.float64]:
-        return self.data.qpos[self._obj_qpos + 3:self._obj_qpos + 7]
+        return self._qpos_all[self._obj_qpos + 3:self._obj_qpos + 7]
 
     @property
     def object_gravity(self) -> bool:
@@ -135,8 +143,8 @@ class HandSimulation:
     def set_external_wrench(self, force: NDArray[np.float64], torque: NDArray[np.float64]
                             ) -> None:
         """External force [N] and torque [N m] on the object's centre of mass, palm frame."""
-        self.data.xfrc_applied[self.object_body, :3] = force
-        self.data.xfrc_applied[self.object_body, 3:] = torque
+        self._xfrc[self.object_body, :3] = force
+        self._xfrc[self.object_body, 3:] = torque
 
     def get_state(self) -> NDArray[np.float64]:
         """Full physics state (for checkpoints, e.g. a divergence fallback)."""
@@ -156,7 +164,7 @@ class HandSimulation:
     # -- stepping ---------------------------------------------------------------------------
     def step(self, tau: NDArray[np.float64]) -> None:
         """Apply joint torques ``tau`` (4N,) [N m] for one time step."""
-        self.data.ctrl[:] = tau
+        self._ctrl[:] = tau
         mujoco.mj_step(self.model, self.data)
 
     def kinetic_energy(self) -> float:
@@ -173,20 +181,31 @@ class HandSimulation:
         if ncon == 0:
             return Contacts.empty()
         con = d.contact
-        g1 = np.asarray(con.geom1[:ncon])
-        g2 = np.asarray(con.geom2[:ncon])
         obj = self.object_geom
-        sel = np.nonzero(((g1 == obj) & self._hand_geoms[g2]) | ((g2 == obj) & self._hand_geoms[g1]))[0]
-        k = sel.size
-        points = np.asarray(con.pos[:ncon])[sel]
-        frames = np.asarray(con.frame[:ncon])[sel]
-        sign = np.where(g1[sel] == obj, 1.0, -1.0)  # MuJoCo's normal points geom1 -> geom2
-        normals = frames[:, :3] * sign[:, None]
-        forces = np.zeros((k, 3))
+        hand = self._hand_list
+        gf = self._finger_list
+        sel: list[int] = []
+        signs: list[float] = []
+        fingers: list[int] = []
+        for i, (g1, g2) in enumerate(con.geom[:ncon].tolist()):
+            # MuJoCo's normal points geom1 -> geom2
+            if g1 == obj and hand[g2]:
+                sel.append(i)
+                signs.append(1.0)
+                fingers.append(gf[g2])
+            elif g2 == obj and hand[g1]:
+                sel.append(i)
+                signs.append(-1.0)
+                fingers.append(gf[g1])
+        k = len(sel)
+        sign = np.array(signs)
+        points = con.pos[:ncon][sel]
+        normals = con.frame[:ncon][sel, :3]
+        normals *= sign[:, None]
+        forces = np.empty((k, 6))
+        m = self.model
         for row, idx in enumerate(sel):
-            mujoco.mj_contactForce(self.model, d, int(idx), self._force6)
-            forces[row] = self._force6[:3]
-        hand_geom = np.where(g1[sel] == obj, g2[sel], g1[sel])
-        return Contacts(points=points, normals=normals, force_normal=forces[:, 0],
+            mujoco.mj_contactForce(m, d, idx, forces[row])
+        return Contacts(points=points, normals=normals, force_normal=forces[:, 0].copy(),
                         force_t1=forces[:, 1] * sign, force_t2=forces[:, 2] * sign,
-                        finger=self._geom_finger[hand_geom])
+                        finger=np.array(fingers, dtype=np.int64))

@@ -12,6 +12,7 @@ rotation matrix; see :func:`virtual_frame`. Everything is in the palm (world) fr
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,11 +24,97 @@ def skew(v: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
-def _unit_and_projector(a: NDArray[np.float64]) -> tuple[NDArray[np.float64],
-                                                         NDArray[np.float64], float]:
-    norm = float(np.sqrt(a @ a))
-    unit = a / norm
-    return unit, (np.eye(3) - np.outer(unit, unit)) / norm, norm
+def _frame_floats(tips: list[list[float]], pairs: tuple[tuple[int, int], tuple[int, int]]
+                  ) -> tuple[list[float], list[float], list[float], list[float], float]:
+    """The virtual frame in plain float arithmetic (3-vectors are far cheaper as floats).
+
+    Args:
+        tips: fingertip positions as nested lists (N rows of 3).
+        pairs: the frame pairs.
+
+    Returns:
+        (pos (3), rot row-major (9), d_omega_du row-major (9), d_omega_dv row-major (9),
+        conditioning).
+
+    The derivative matrices use the closed form of
+    d omega = 1/2 sum_k [r_k x] dr_k with dr2 = -[r1 x] dr3 + [r3 x] dr1 for a right-handed
+    orthonormal frame ([r2 x][r3 x] = r3 r2^T, [r2 x][r1 x] = r1 r2^T, r3 . v = r3 . u = 0):
+
+        d omega/du = 1/2 [([r1 x] + r3 r2^T - m_u uh^T) / (|r1t| |u|)
+                          - (v r3^T - r1 (r2 x v)^T) / |r3t|],
+        d omega/dv = 1/2 [([r1 x] + r3 r2^T - m_v vh^T) / (|r1t| |v|)
+                          + (u r3^T - r1 (r2 x u)^T) / |r3t|],
+
+    with m_w = r1 x wh + (r2 . wh) r3. This is the same quantity as the projector-and-skew
+    products of the derivation, to rounding.
+    """
+    (a, b), (c, d) = pairs
+    ta, tb, tc, td = tips[a], tips[b], tips[c], tips[d]
+    ux, uy, uz = ta[0] - tb[0], ta[1] - tb[1], ta[2] - tb[2]
+    vx, vy, vz = tc[0] - td[0], tc[1] - td[1], tc[2] - td[2]
+    uu = ux * ux + uy * uy + uz * uz
+    vv = vx * vx + vy * vy + vz * vz
+    if uu == 0.0 or vv == 0.0:
+        raise FloatingPointError("virtual frame undefined: coincident fingertips")
+    nu, nv = math.sqrt(uu), math.sqrt(vv)
+    uhx, uhy, uhz = ux / nu, uy / nu, uz / nu
+    vhx, vhy, vhz = vx / nv, vy / nv, vz / nv
+    ax, ay, az = uhx + vhx, uhy + vhy, uhz + vhz            # r1 tilde
+    cx, cy, cz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx  # r3 tilde = u x v
+    aa = ax * ax + ay * ay + az * az
+    cc = cx * cx + cy * cy + cz * cz
+    if aa < 1e-24 or cc < 1e-24 * uu * vv:
+        raise FloatingPointError("virtual frame undefined: fingertip pairs are parallel")
+    n1, n3 = math.sqrt(aa), math.sqrt(cc)
+    r1x, r1y, r1z = ax / n1, ay / n1, az / n1
+    r3x, r3y, r3z = cx / n3, cy / n3, cz / n3
+    r2x, r2y, r2z = r3y * r1z - r3z * r1y, r3z * r1x - r3x * r1z, r3x * r1y - r3y * r1x
+    i3 = 1.0 / n3
+    # shared part [r1 x] + r3 r2^T (row-major)
+    s00, s01, s02 = r3x * r2x, r3x * r2y - r1z, r3x * r2z + r1y
+    s10, s11, s12 = r3y * r2x + r1z, r3y * r2y, r3y * r2z - r1x
+    s20, s21, s22 = r3z * r2x - r1y, r3z * r2y + r1x, r3z * r2z
+    out = []
+    for (hx, hy, hz), (wx, wy, wz), inv1, sgn in (
+            ((uhx, uhy, uhz), (vx, vy, vz), 1.0 / (n1 * nu), -1.0),
+            ((vhx, vhy, vhz), (ux, uy, uz), 1.0 / (n1 * nv), 1.0)):
+        k = r2x * hx + r2y * hy + r2z * hz
+        mx = r1y * hz - r1z * hy + k * r3x
+        my = r1z * hx - r1x * hz + k * r3y
+        mz = r1x * hy - r1y * hx + k * r3z
+        zx, zy, zz = r2y * wz - r2z * wy, r2z * wx - r2x * wz, r2x * wy - r2y * wx
+        f1, f3 = 0.5 * inv1, 0.5 * sgn * i3
+        out.append([
+            (s00 - mx * hx) * f1 + (wx * r3x - r1x * zx) * f3,
+            (s01 - mx * hy) * f1 + (wx * r3y - r1x * zy) * f3,
+            (s02 - mx * hz) * f1 + (wx * r3z - r1x * zz) * f3,
+            (s10 - my * hx) * f1 + (wy * r3x - r1y * zx) * f3,
+            (s11 - my * hy) * f1 + (wy * r3y - r1y * zy) * f3,
+            (s12 - my * hz) * f1 + (wy * r3z - r1y * zz) * f3,
+            (s20 - mz * hx) * f1 + (wz * r3x - r1z * zx) * f3,
+            (s21 - mz * hy) * f1 + (wz * r3y - r1z * zy) * f3,
+            (s22 - mz * hz) * f1 + (wz * r3z - r1z * zz) * f3])
+    n = len(tips)
+    px = py = pz = 0.0
+    for i, t in enumerate(tips):  # same summation order as tips.mean(axis=0)
+        if i == 0:
+            px, py, pz = t[0], t[1], t[2]
+        else:
+            px += t[0]
+            py += t[1]
+            pz += t[2]
+    sin_uv = n3 / (nu * nv)
+    return ([px / n, py / n, pz / n], [r1x, r2x, r3x, r1y, r2y, r3y, r1z, r2z, r3z],
+            out[0], out[1], float(min(sin_uv, 0.5 * n1)))
+
+
+def _frame_arrays(tips: list[list[float]], pairs: tuple[tuple[int, int], tuple[int, int]]
+                  ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64],
+                             NDArray[np.float64], float, list[float], list[float]]:
+    pos, rot, du, dv, cond = _frame_floats(tips, pairs)
+    flat = np.array(pos + rot + du + dv)
+    return (flat[0:3], flat[3:12].reshape(3, 3), flat[12:21].reshape(3, 3),
+            flat[21:30].reshape(3, 3), cond, pos, rot)
 
 
 @dataclass
@@ -58,33 +145,9 @@ def virtual_frame(tips: NDArray[np.float64], pairs: tuple[tuple[int, int], tuple
         FloatingPointError: when the frame is undefined (coincident or parallel fingertips);
             check :attr:`VirtualFrame.conditioning` of the previous tick to avoid it.
     """
-    (a, b), (c, d) = pairs
-    u = tips[a] - tips[b]
-    v = tips[c] - tips[d]
-    if u @ u == 0.0 or v @ v == 0.0:
-        raise FloatingPointError("virtual frame undefined: coincident fingertips")
-    uh, pu, _ = _unit_and_projector(u)
-    vh, pv, _ = _unit_and_projector(v)
-    r1t = uh + vh
-    r3t = np.cross(u, v)
-    if r1t @ r1t < 1e-24 or r3t @ r3t < 1e-24 * (u @ u) * (v @ v):
-        raise FloatingPointError("virtual frame undefined: fingertip pairs are parallel")
-    r1, p1, n1 = _unit_and_projector(r1t)
-    r3, p3, n3 = _unit_and_projector(r3t)
-    r2 = np.cross(r3, r1)
-    # derivatives of r1, r3 with respect to u and v
-    dr1_du, dr1_dv = p1 @ pu, p1 @ pv
-    dr3_du, dr3_dv = -p3 @ skew(v), p3 @ skew(u)
-    s1, s2, s3 = skew(r1), skew(r2), skew(r3)
-    # r2 = r3 x r1 -> dr2 = -[r1 x] dr3 + [r3 x] dr1
-    dr2_du = -s1 @ dr3_du + s3 @ dr1_du
-    dr2_dv = -s1 @ dr3_dv + s3 @ dr1_dv
-    d_omega_du = 0.5 * (s1 @ dr1_du + s2 @ dr2_du + s3 @ dr3_du)
-    d_omega_dv = 0.5 * (s1 @ dr1_dv + s2 @ dr2_dv + s3 @ dr3_dv)
-    sin_uv = n3 / (np.sqrt(u @ u) * np.sqrt(v @ v))
-    return VirtualFrame(pos=tips.mean(axis=0), rot=np.column_stack([r1, r2, r3]),
-                        d_omega_du=d_omega_du, d_omega_dv=d_omega_dv,
-                        conditioning=float(min(sin_uv, 0.5 * n1)))
+    pos, rot, d_du, d_dv, cond, _, _ = _frame_arrays(np.asarray(tips, dtype=float).tolist(),
+                                                      pairs)
+    return VirtualFrame(pos=pos, rot=rot, d_omega_du=d_du, d_omega_dv=d_dv, conditioning=cond)
 
 
 def virtual_frame_jacobians(frame: VirtualFrame, jac: NDArray[np.float64], n_fingers: int,

@@ -1,0 +1,138 @@
+"""ROS 2 node ``disturbance``: external wrench profiles on ``/hand_sim/external_wrench``.
+
+Runs on sim time: for every ``/clock`` tick t it publishes ``WrenchProfile(t)`` stamped t
+(none, step, impulse, sine, staircase; see ipc_core.disturbance). With ``kind: none`` it
+publishes one zero wrench on the first tick only. ``scenario: <name>`` takes the profile of a
+built-in scenario instead of the individual parameters. ``hand_sim`` with
+``wrench_lockstep: true`` waits for the wrench stamped t_k before stepping, so a disturbed
+lockstep run is deterministic too.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+import rclpy
+from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from ipc_core.disturbance import WrenchProfile
+from ipc_core.errors import IpcError
+from ipc_core.hand_description import hand_by_name
+from ipc_core.scenario import scenario_by_name
+
+QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                 reliability=ReliabilityPolicy.RELIABLE)
+PROFILE_PARAMS = ("kind", "wrench", "start", "duration", "frequency", "force_step",
+                  "torque_step", "step_time", "steps_per_axis", "rest_time")
+
+
+class DisturbanceNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("disturbance", **kwargs)
+        d = WrenchProfile()
+        for name in PROFILE_PARAMS:
+            value = getattr(d, name)
+            if isinstance(value, tuple):
+                value = [float(v) for v in value]
+            self.declare_parameter(name, value, ParameterDescriptor(
+                description=f"WrenchProfile.{name} (see ipc_core.disturbance)"))
+        self.declare_parameter("scenario", "", ParameterDescriptor(
+            description="take the wrench profile of this built-in scenario", read_only=True))
+        self.declare_parameter("hand", "thesis", ParameterDescriptor(
+            description="hand (for the scenario's length unit)", read_only=True))
+        self.declare_parameter("frame_id", "world", ParameterDescriptor(
+            description="frame of the published wrench (world/palm or object)"))
+        scen = self.get_parameter("scenario").value
+        if scen:
+            unit = hand_by_name(self.get_parameter("hand").value).length_unit
+            self.profile = scenario_by_name(scen, unit).wrench
+        else:
+            self.profile = self._build({})
+        self.frame_id = self.get_parameter("frame_id").value
+        self.add_on_set_parameters_callback(self._on_set)
+        self.pub = self.create_publisher(WrenchStamped, "/hand_sim/external_wrench", QOS)
+        self.create_subscription(Clock, "/clock", self._on_clock, QOS)
+        self.msg = WrenchStamped()
+        self.sent_zero = False
+        self.last_ns = -1
+        self.get_logger().info(f"disturbance ready: {self.profile}")
+
+    def _build(self, changes: dict[str, Any]) -> WrenchProfile:
+        kw = {n: changes.get(n, self.get_parameter(n).value) for n in PROFILE_PARAMS}
+        kw["wrench"] = tuple(kw["wrench"])
+        return WrenchProfile(**kw)
+
+    def _on_set(self, params: list[Any]) -> SetParametersResult:
+        changes = {p.name: p.value for p in params if p.name in PROFILE_PARAMS}
+        if changes:
+            try:
+                self.profile = self._build(changes)
+            except (IpcError, TypeError) as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+            self.sent_zero = False
+        for p in params:
+            if p.name == "frame_id":
+                self.frame_id = p.value
+        return SetParametersResult(successful=True)
+
+    def _on_clock(self, msg: Clock) -> None:
+        ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        if ns == self.last_ns:
+            self.pub.publish(self.msg)  # re-published state: answer again
+            return
+        self.last_ns = ns
+        if self.profile.kind == "none":
+            if self.sent_zero:
+                return
+            self.sent_zero = True
+        w = self.profile(ns * 1e-9)
+        m = self.msg
+        m.header.stamp = msg.clock
+        m.header.frame_id = self.frame_id
+        f, t = m.wrench.force, m.wrench.torque
+        f.x, f.y, f.z, t.x, t.y, t.z = (float(v) for v in w)
+        self.pub.publish(m)
+
+
+def spin(executor: Any, future: Any = None) -> None:
+    """Spin until ``future`` is done or the context shuts down (SIGINT/SIGTERM).
+
+    This build's EventsExecutor busy-waits and misses the shutdown when spun without a
+    timeout, so it is spun in 0.5 s slices.
+    """
+    from rclpy.task import Future
+    future = future if future is not None else Future()
+    while rclpy.ok() and not future.done():
+        executor.spin_until_future_complete(future, timeout_sec=0.5)
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args if args is not None else sys.argv)
+    node = None
+    code = 0
+    try:
+        from rclpy.experimental import EventsExecutor
+        node = DisturbanceNode()
+        ex = EventsExecutor()
+        ex.add_node(node)
+        spin(ex)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except IpcError as exc:
+        print(f"[disturbance] configuration error: {exc}", file=sys.stderr, flush=True)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

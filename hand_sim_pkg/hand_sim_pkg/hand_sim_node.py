@@ -1,0 +1,525 @@
+"""ROS 2 node ``hand_sim``: the MuJoCo hand + object simulation (thin adapter over ipc_core).
+
+Publishes ``/joint_states``, ``/clock``, ``/hand_sim/object_pose``, ``/hand_sim/contacts``;
+takes ``/effort_controller/commands`` (Float64MultiArray, ros2_control
+JointGroupEffortController contract) and ``/hand_sim/external_wrench``; services
+``~/reset`` (std_srvs/Trigger) and ``~/set_pause`` (std_srvs/SetBool).
+
+Lockstep protocol (``mode: lockstep``): the node publishes state k (clock, contacts, object
+pose, joint states, all stamped with the same sim time t_k) and steps only when the command
+for state k has arrived. A command is matched to its state by the tag
+``layout.dim[0].label == "joints@<t_k in ns>"`` that ``ipc_controller`` writes; an untagged
+command (a plain ros2_control client) is taken as the answer to the latest state. Until
+the first command ever arrives, state 0 is re-published every ``handshake_period`` s.
+
+Command watchdog: when no (matching) command arrived for ``command_timeout`` seconds of wall
+time (lockstep) or the last command is older than ``command_timeout`` (real time), the hand is
+NOT left limp: the node holds the joints where they were when the watchdog tripped with a PD
+law plus MuJoCo's bias forces (gravity and Coriolis of the hand),
+``tau = qfrc_bias + watchdog_kp (q_hold - q) - watchdog_kd qd`` (clipped to the torque
+limit), logs an error naming the timeout, counts the trips, and in lockstep keeps stepping one
+step per timeout. A fresh command resumes normal operation (logged).
+"""
+
+from __future__ import annotations
+
+import array
+import json
+import math
+import sys
+import time
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState, PointCloud2, PointField
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool, Trigger
+
+from ipc_core.cloud_layout import CONTACT_FIELDS, FLOAT64_DATATYPE, pack_contacts, point_step
+from ipc_core.errors import IpcError
+from ipc_core.hand_description import hand_by_name
+from ipc_core.objects import ObjectSpec
+from ipc_core.rotations import quat_to_mat
+from ipc_core.scenario import scenario_by_name
+from ipc_core.simulation import HandSimulation
+
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                       reliability=ReliabilityPolicy.RELIABLE)
+MODES = ("lockstep", "realtime")
+TAG_PREFIX = "joints@"
+
+
+def stamp_ns_of(t: float) -> int:
+    return int(round(t * 1e9))
+
+
+def set_stamp(stamp: Any, ns: int) -> None:
+    stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
+
+
+def _desc(text: str, *, read_only: bool = False, lo: float | None = None,
+          hi: float | None = None) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=text, read_only=read_only)
+    if lo is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+    return d
+
+
+class HandSimNode(Node):
+    """The simulator node; see the module docstring for the protocol."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("hand_sim", **kwargs)
+        p = self.declare_parameter
+        p("hand", "thesis", _desc("hand model: thesis, thesis3, dlr_hand2", read_only=True))
+        p("object_shape", "sphere", _desc("sphere, cylinder or box", read_only=True))
+        p("object_size", [0.27], _desc("sphere (r,), cylinder (r, half_h), box (hx, hy, hz)",
+                                       read_only=True))
+        p("object_mass", 0.8, _desc("object mass", read_only=True, lo=1e-9, hi=1e9))
+        p("object_friction", 1.0, _desc("sliding friction", read_only=True, lo=1e-9, hi=1e3))
+        p("timestep", 0.0, _desc("physics step [s]; 0 = the hand's (656.25 us)",
+                                 read_only=True, lo=0.0, hi=0.1))
+        p("mode", "lockstep", _desc("lockstep or realtime", read_only=True))
+        p("speed_factor", 1.0, _desc("real-time mode: sim seconds per wall second",
+                                     lo=1e-3, hi=1e3))
+        p("command_timeout", 0.5, _desc("watchdog timeout [s] (wall in lockstep)",
+                                        lo=1e-4, hi=1e3))
+        p("handshake_period", 0.2, _desc("lockstep: re-publish state 0 until a command [s]",
+                                         lo=1e-3, hi=1e3))
+        p("watchdog_kp", 50.0, _desc("watchdog hold stiffness [N m/rad]", lo=0.0, hi=1e6))
+        p("watchdog_kd", 2.0, _desc("watchdog hold damping [N m s/rad]", lo=0.0, hi=1e6))
+        p("object_gravity", False, _desc("gravity on the object (switchable at run time)"))
+        p("scenario", "", _desc("scenario whose gravity_on_at event this node applies",
+                                read_only=True))
+        p("gravity_on_at", -1.0, _desc("sim time object gravity switches on [s], <0 never",
+                                       read_only=True))
+        p("wrench_lockstep", False, _desc("lockstep: also wait for the wrench stamped t_k",
+                                          read_only=True))
+        p("max_sim_time", 0.0, _desc("stop and exit after this sim time [s], 0 = run forever",
+                                     read_only=True, lo=0.0, hi=1e9))
+        p("start_paused", False, _desc("start paused (unpause with ~/set_pause)",
+                                       read_only=True))
+        p("trajectory_file", "", _desc("write the state trajectory (npz) here at exit",
+                                       read_only=True))
+        p("stats_file", "", _desc("write run statistics (json) here at exit", read_only=True))
+        g = self.get_parameter
+        hand = hand_by_name(g("hand").value)
+        ts = float(g("timestep").value)
+        if ts > 0.0:
+            hand = replace(hand, timestep=ts)
+        self.hand = hand
+        obj = ObjectSpec(g("object_shape").value, tuple(g("object_size").value),
+                         float(g("object_mass").value), float(g("object_friction").value))
+        self.sim = HandSimulation(hand, obj)
+        self.mode = g("mode").value
+        if self.mode not in MODES:
+            raise IpcError(f"hand_sim.mode = {self.mode!r}: must be one of {MODES}")
+        self.speed = float(g("speed_factor").value)
+        self.timeout = float(g("command_timeout").value)
+        self.handshake = float(g("handshake_period").value)
+        self.kp = float(g("watchdog_kp").value)
+        self.kd = float(g("watchdog_kd").value)
+        self.gravity_on_at = float(g("gravity_on_at").value)
+        scen = g("scenario").value
+        if scen:
+            s = scenario_by_name(scen, hand.length_unit)
+            if s.gravity_on_at is not None and self.gravity_on_at < 0:
+                self.gravity_on_at = s.gravity_on_at
+        self.wrench_lockstep = bool(g("wrench_lockstep").value)
+        self.max_steps = (int(round(g("max_sim_time").value / hand.timestep))
+                          if g("max_sim_time").value > 0 else -1)
+        self.paused = bool(g("start_paused").value)
+        self.traj_file = g("trajectory_file").value
+        self.stats_file = g("stats_file").value
+        self._initial_gravity = bool(g("object_gravity").value)
+        self.sim.set_object_gravity(self._initial_gravity)
+        self.add_on_set_parameters_callback(self._on_set)
+
+        nj = hand.n_joints
+        self.nj = nj
+        self.joint_names = list(hand.joint_names)
+        self.pub_js = self.create_publisher(JointState, "/joint_states", STATE_QOS)
+        self.pub_clock = self.create_publisher(Clock, "/clock", STATE_QOS)
+        self.pub_pose = self.create_publisher(PoseStamped, "/hand_sim/object_pose", STATE_QOS)
+        self.pub_contacts = self.create_publisher(PointCloud2, "/hand_sim/contacts", STATE_QOS)
+        self.create_subscription(Float64MultiArray, "/effort_controller/commands",
+                                 self._on_command, STATE_QOS)
+        self.create_subscription(WrenchStamped, "/hand_sim/external_wrench", self._on_wrench,
+                                 STATE_QOS)
+        self.create_service(Trigger, "~/reset", self._srv_reset)
+        self.create_service(SetBool, "~/set_pause", self._srv_pause)
+
+        # preallocated messages
+        self.msg_js = JointState()
+        self.msg_js.name = self.joint_names
+        self.msg_clock = Clock()
+        self.msg_pose = PoseStamped()
+        self.msg_pose.header.frame_id = "world"
+        self.msg_cloud = PointCloud2()
+        self.msg_cloud.header.frame_id = "world"
+        self.msg_cloud.height = 1
+        self.msg_cloud.fields = [PointField(name=n, offset=o, datatype=FLOAT64_DATATYPE, count=1)
+                                 for n, o in zip(CONTACT_FIELDS,
+                                                 range(0, 8 * len(CONTACT_FIELDS), 8),
+                                                 strict=True)]
+        self.msg_cloud.is_bigendian = False
+        self.msg_cloud.point_step = point_step(CONTACT_FIELDS)
+        self.msg_cloud.is_dense = True
+
+        self.wrench = np.zeros(6)
+        self.wrench_stamp_ns = -1
+        self.pending_tau: np.ndarray | None = None
+        self.last_tau = np.zeros(nj)
+        self.ever_commanded = False
+        self.watchdog_active = False
+        self.watchdog_trips = 0
+        self.q_hold = self.sim.q.copy()
+        self.steps = 0
+        self.state_ns = 0
+        self.t_published = time.monotonic()
+        self.t_last_cmd = -math.inf
+        self.bad_msgs = 0
+        self.published = {"/joint_states": 0, "/clock": 0, "/hand_sim/object_pose": 0,
+                          "/hand_sim/contacts": 0}
+        self.traj: list[np.ndarray] = []
+        self.wall_start: float | None = None
+        self.steps_at_start = 0
+        self.late_steps = 0
+        self.finished = False
+        self.done = Future()
+        self.rt_wall0 = 0.0
+        self.rt_sim0 = 0.0
+        if self.mode == "lockstep":
+            self.create_timer(0.02, self._lockstep_watch)
+        else:
+            self.create_timer(0.001, self._realtime_tick)
+        self.create_timer(2.0, self._report)
+        if not self.paused:
+            self._start()
+        self.get_logger().info(
+            f"hand_sim ready: hand={hand.name} object={obj.shape} dt={hand.timestep:.6g}s "
+            f"mode={self.mode} speed={self.speed} paused={self.paused}")
+
+    # -- parameters and services ---------------------------------------------------------
+    def _on_set(self, params: list[Any]) -> SetParametersResult:
+        for prm in params:
+            name, value = prm.name, prm.value
+            if name == "speed_factor" and not (value > 0 and math.isfinite(value)):
+                return SetParametersResult(successful=False,
+                                           reason=f"speed_factor = {value}: must be > 0")
+            if name == "command_timeout" and not value > 0:
+                return SetParametersResult(successful=False,
+                                           reason=f"command_timeout = {value}: must be > 0")
+        for prm in params:
+            if prm.name == "object_gravity":
+                self.sim.set_object_gravity(bool(prm.value))
+                self.get_logger().info(f"object gravity {'on' if prm.value else 'off'}")
+            elif prm.name == "speed_factor":
+                self.speed = float(prm.value)
+                self.rt_wall0, self.rt_sim0 = time.monotonic(), self.sim.time
+            elif prm.name == "command_timeout":
+                self.timeout = float(prm.value)
+            elif prm.name == "watchdog_kp":
+                self.kp = float(prm.value)
+            elif prm.name == "watchdog_kd":
+                self.kd = float(prm.value)
+        return SetParametersResult(successful=True)
+
+    def _srv_reset(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
+        self.sim.reset()
+        self.sim.set_object_gravity(self._initial_gravity)
+        self.wrench[:] = 0.0
+        self.steps = 0
+        self.pending_tau = None
+        self.ever_commanded = False
+        self.watchdog_active = False
+        self.traj.clear()
+        self.rt_wall0, self.rt_sim0 = time.monotonic(), 0.0
+        self._publish_state()
+        resp.success, resp.message = True, "simulation reset to the initial grasp"
+        return resp
+
+    def _srv_pause(self, req: SetBool.Request, resp: SetBool.Response) -> SetBool.Response:
+        was = self.paused
+        self.paused = bool(req.data)
+        if was and not self.paused:
+            self._start()
+        resp.success, resp.message = True, "paused" if self.paused else "running"
+        return resp
+
+    def _start(self) -> None:
+        self.rt_wall0, self.rt_sim0 = time.monotonic(), self.sim.time
+        if self.mode == "lockstep":
+            self._publish_state()
+
+    # -- messages in -----------------------------------------------------------------------
+    def _warn(self, text: str) -> None:
+        self.bad_msgs += 1
+        self.get_logger().warning(text, throttle_duration_sec=2.0)
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        f, m = msg.wrench.force, msg.wrench.torque
+        w = np.array([f.x, f.y, f.z, m.x, m.y, m.z])
+        if not np.all(np.isfinite(w)):
+            self._warn("rejected /hand_sim/external_wrench: field wrench is not finite")
+            return
+        frame = msg.header.frame_id
+        if frame == "object":
+            rot = quat_to_mat(self.sim.object_quat)
+            w = np.concatenate([rot @ w[:3], rot @ w[3:]])
+        elif frame not in ("", "world", "palm"):
+            self._warn(f"rejected /hand_sim/external_wrench: header.frame_id {frame!r} "
+                       "must be world, palm, object or empty")
+            return
+        self.wrench = w
+        self.wrench_stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if self.wrench_lockstep and self.pending_tau is not None:
+            self._try_step()
+
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        data = np.frombuffer(msg.data, dtype=np.float64) if isinstance(msg.data, array.array) \
+            else np.asarray(msg.data, dtype=np.float64)
+        if data.size != self.nj:
+            self._warn(f"rejected /effort_controller/commands: field data has {data.size} "
+                       f"values, must be {self.nj} (order: {self.joint_names})")
+            return
+        if not np.all(np.isfinite(data)):
+            self._warn("rejected /effort_controller/commands: field data is not finite")
+            return
+        tag = msg.layout.dim[0].label if msg.layout.dim else ""
+        if tag.startswith(TAG_PREFIX):
+            try:
+                ns = int(tag[len(TAG_PREFIX):])
+            except ValueError:
+                self._warn(f"rejected /effort_controller/commands: field layout.dim[0].label "
+                           f"{tag!r} is not joints@<ns>")
+                return
+            if ns != self.state_ns:
+                return  # stale answer to an earlier (re-published) state
+        self.t_last_cmd = time.monotonic()
+        if self.wall_start is None or not self.ever_commanded:
+            self.wall_start = time.perf_counter()  # RTF counts from the first command
+            self.steps_at_start = self.steps
+        self.last_tau = data.copy()
+        self.ever_commanded = True
+        if self.watchdog_active:
+            self.watchdog_active = False
+            self.get_logger().info("command watchdog: commands are back, control resumed")
+        if self.mode == "lockstep" and not self.paused and not self.finished:
+            self.pending_tau = self.last_tau
+            self._try_step()
+
+    # -- stepping ---------------------------------------------------------------------------
+    def _try_step(self) -> None:
+        if self.wrench_lockstep and self.wrench_stamp_ns != self.state_ns:
+            return
+        tau, self.pending_tau = self.pending_tau, None
+        self._advance(tau)
+        if not self.finished:
+            self._publish_state()
+
+    def _hold_torque(self) -> np.ndarray:
+        sim = self.sim
+        tau = (sim.data.qfrc_bias[: self.nj] + self.kp * (self.q_hold - sim.q)
+               - self.kd * sim.qd)
+        lim = self.hand.torque_limit
+        return np.clip(tau, -lim, lim)
+
+    def _advance(self, tau: np.ndarray) -> None:
+        sim = self.sim
+        if self.gravity_on_at >= 0 and not sim.object_gravity \
+                and sim.time >= self.gravity_on_at - 1e-12:
+            sim.set_object_gravity(True)
+        sim.set_external_wrench(self.wrench[:3], self.wrench[3:])
+        sim.step(tau)
+        self.steps += 1
+        if not sim.is_finite():
+            self.get_logger().error("simulation diverged (non-finite state); resetting")
+            sim.reset()
+        if self.max_steps >= 0 and self.steps >= self.max_steps:
+            self._finish()
+
+    def _trip(self, why: str) -> None:
+        if not self.watchdog_active:
+            self.watchdog_active = True
+            self.watchdog_trips += 1
+            self.q_hold = self.sim.q.copy()
+            self.get_logger().error(
+                f"command watchdog: {why}; holding the joints (PD kp={self.kp}, "
+                f"kd={self.kd} + gravity/bias forces)")
+
+    def _lockstep_watch(self) -> None:
+        if self.paused or self.finished:
+            return
+        waited = time.monotonic() - self.t_published
+        if not self.ever_commanded:
+            if waited >= self.handshake:
+                self._publish_state()  # handshake: somebody may have subscribed late
+            return
+        if waited >= self.timeout:
+            self._trip(f"no command for state t={self.state_ns * 1e-9:.6f}s within "
+                       f"{self.timeout}s")
+            self.pending_tau = None
+            self._advance(self._hold_torque())
+            if not self.finished:
+                self._publish_state()
+
+    def _realtime_tick(self) -> None:
+        if self.paused or self.finished:
+            return
+        now = time.monotonic()
+        target = self.rt_sim0 + (now - self.rt_wall0) * self.speed
+        dt = self.hand.timestep
+        n = 0
+        while self.sim.time + 0.5 * dt <= target and n < 50 and not self.finished:
+            due = self.rt_wall0 + (self.sim.time - self.rt_sim0) / self.speed
+            if now - due > dt / self.speed:
+                self.late_steps += 1
+            fresh = (now - self.t_last_cmd) <= self.timeout
+            if fresh:
+                tau = self.last_tau
+            else:
+                self._trip("no command yet" if not self.ever_commanded else
+                           f"last command older than {self.timeout}s")
+                tau = self._hold_torque()
+            self._advance(tau)
+            n += 1
+        if n and not self.finished:
+            self._publish_state()
+        if n >= 50:  # cannot keep up; do not accumulate an unbounded backlog
+            self.rt_wall0, self.rt_sim0 = time.monotonic(), self.sim.time
+
+    # -- messages out ------------------------------------------------------------------------
+    def _publish_state(self) -> None:
+        sim = self.sim
+        ns = stamp_ns_of(sim.time)
+        self.state_ns = ns
+        self.msg_clock.clock.sec, self.msg_clock.clock.nanosec = divmod(ns, 1_000_000_000)
+        self.pub_clock.publish(self.msg_clock)
+        contacts = sim.contacts()
+        cl = self.msg_cloud
+        set_stamp(cl.header.stamp, ns)
+        cl.width = len(contacts)
+        cl.row_step = cl.point_step * cl.width
+        cl.data = array.array("B", pack_contacts(contacts))
+        self.pub_contacts.publish(cl)
+        ps = self.msg_pose
+        set_stamp(ps.header.stamp, ns)
+        pos, quat = sim.object_pos, sim.object_quat
+        ps.pose.position.x, ps.pose.position.y, ps.pose.position.z = (float(v) for v in pos)
+        o = ps.pose.orientation
+        o.w, o.x, o.y, o.z = (float(v) for v in quat)
+        self.pub_pose.publish(ps)
+        js = self.msg_js
+        set_stamp(js.header.stamp, ns)
+        js.position = array.array("d", sim.q.tobytes())
+        js.velocity = array.array("d", sim.qd.tobytes())
+        js.effort = array.array("d", sim.applied_torque[: self.nj].tobytes())
+        self.pub_js.publish(js)
+        for k in self.published:
+            self.published[k] += 1
+        if self.traj_file and (not self.traj or self.traj[-1][0] != sim.time):
+            self.traj.append(np.concatenate([[sim.time], pos, quat, sim.q, sim.qd]))
+        self.t_published = time.monotonic()
+
+    def _report(self) -> None:
+        st = self.stats()
+        self.get_logger().info(
+            f"t={st['sim_time']:.3f}s steps={st['steps']} rtf={st['rtf']:.3f} "
+            f"rate={st['rate_hz']:.0f}Hz late={st['late_steps']} "
+            f"watchdog_trips={st['watchdog_trips']}", throttle_duration_sec=5.0)
+
+    def stats(self) -> dict[str, Any]:
+        wall = (time.perf_counter() - self.wall_start) if self.wall_start else 0.0
+        simt = self.sim.time
+        n = self.steps - self.steps_at_start
+        return {"sim_time": simt, "steps": self.steps, "wall_time": wall,
+                "rtf": n * self.hand.timestep / wall if wall > 0 else 0.0,
+                "rate_hz": n / wall if wall > 0 else 0.0,
+                "late_steps": self.late_steps, "watchdog_trips": self.watchdog_trips,
+                "mode": self.mode, "speed_factor": self.speed, "timestep": self.hand.timestep,
+                "published": dict(self.published), "rejected_messages": self.bad_msgs}
+
+    def _finish(self) -> None:
+        self.finished = True
+        self.done.set_result(True)
+        # publish the final state too, so recorders see every state the sim reached
+        self._publish_state()
+        self.write_outputs()
+
+    def write_outputs(self) -> None:
+        if self.traj_file and self.traj:
+            np.savez(self.traj_file, traj=np.array(self.traj), joint_names=self.joint_names)
+        if self.stats_file:
+            with open(self.stats_file, "w", encoding="utf-8") as fh:
+                json.dump(self.stats(), fh, indent=1)
+        st = self.stats()
+        print(f"[hand_sim] finished: sim_time={st['sim_time']:.4f}s steps={st['steps']} "
+              f"rtf={st['rtf']:.3f} rate={st['rate_hz']:.1f}Hz late={st['late_steps']}",
+              flush=True)
+
+
+def make_executor() -> Any:
+    try:
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    except ImportError:  # pragma: no cover - older rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        return SingleThreadedExecutor()
+
+
+def spin(executor: Any, future: Any = None) -> None:
+    """Spin until ``future`` is done or the context shuts down (SIGINT/SIGTERM).
+
+    This build's EventsExecutor busy-waits and misses the shutdown when spun without a
+    timeout, so it is spun in 0.5 s slices.
+    """
+    from rclpy.task import Future
+    future = future if future is not None else Future()
+    while rclpy.ok() and not future.done():
+        executor.spin_until_future_complete(future, timeout_sec=0.5)
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args if args is not None else sys.argv)
+    node: HandSimNode | None = None
+    code = 0
+    try:
+        node = HandSimNode()
+        executor = make_executor()
+        executor.add_node(node)
+        spin(executor, node.done)
+        # let the last publications go out before the participant disappears
+        if rclpy.ok():
+            linger = Future()
+            node.create_timer(0.3, lambda: linger.set_result(True))
+            spin(executor, linger)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        if node is not None and not node.finished:
+            node.write_outputs()
+    except IpcError as exc:
+        print(f"[hand_sim] configuration error: {exc}", file=sys.stderr, flush=True)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,505 @@
+"""ROS 2 node ``ipc_controller``: IPC / IPC-IF / gravity compensation (thin adapter over ipc_core).
+
+Inputs: ``/joint_states`` (q, qd in hand order; reordered by name if needed),
+``/surface_normals`` (one point per finger), ``/ipc_controller/desired_pose``.
+Outputs: ``/effort_controller/commands`` (Float64MultiArray in the order of the ``joints``
+parameter; ``layout.dim[0].label = "joints@<stamp ns>"`` tags the state it answers) and the
+diagnostics ``~/virtual_frame``, ``~/object_wrench``, ``~/internal_forces``, ``~/markers``.
+
+Tick k (the in-process runner's order): on joint state k (stamp t_k) the controller waits up
+to ``normals_timeout`` s for the ``/surface_normals`` cloud with the same stamp (computed from
+the contacts hand_sim published with state k, i.e. MuJoCo's contacts at the positions of state
+k-1), evaluates the scenario events at t_k, computes tau and publishes it. Without a
+``/surface_normals`` publisher it does not wait (e.g. against a plain hand driver).
+
+Desired pose: the initial virtual frame pose (captured at the first joint state) is held until
+a ``desired_pose`` message arrives or a scenario pose step (parameter ``scenario`` or
+``pose_steps``) fires; a desired_pose message overrides the scenario from then on.
+"""
+
+from __future__ import annotations
+
+import array
+import math
+import sys
+import time
+from typing import Any
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import Point, PoseStamped, WrenchStamped
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState, PointCloud2
+from std_msgs.msg import ColorRGBA, Float64MultiArray, MultiArrayDimension
+from visualization_msgs.msg import Marker, MarkerArray
+
+from ipc_core.cloud_layout import NORMAL_FIELDS, CloudLayoutError, check_fields, unpack_normals
+from ipc_core.controller import IpcController
+from ipc_core.controller_config import ControllerConfig
+from ipc_core.errors import IpcError
+from ipc_core.grasp import solve_initial_grasp
+from ipc_core.hand_description import hand_by_name
+from ipc_core.objects import ObjectSpec
+from ipc_core.rotations import mat_to_quat
+from ipc_core.runner import controller_config_for
+from ipc_core.scenario import PoseStep, Scenario, desired_pose, scenario_by_name
+
+QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                 reliability=ReliabilityPolicy.RELIABLE)
+TAG_PREFIX = "joints@"
+
+# ROS parameter -> ControllerConfig field; (kind, description)
+GAINS: dict[str, tuple[str, str]] = {
+    "mode": ("str", "ipc (connection springs) or ipc_if (normal internal forces)"),
+    "stiffness_translational": ("vec", "K_o,t diagonal in the virtual frame [N/m], 3 values > 0"),
+    "stiffness_rotational": ("vec", "K_o,r diagonal [N m/rad], 3 values > 0"),
+    "damping_ratio": ("vec", "xi for translational, rotational, internal coordinates in [0,1]"),
+    "connection_stiffness": ("fingers", "K_conn,i [N/m], 1 or N values > 0"),
+    "rest_length": ("fingers", "l_i,des, 1 or N values >= 0"),
+    "internal_force": ("fingers", "IPC-IF desired normal force f_s,i [N], 1 or N values >= 0"),
+    "null_stiffness": ("float", "K_N of the coupling subtask [N m/rad] >= 0"),
+    "null_damping": ("float", "D_N [N m s/rad] >= 0"),
+    "coupling": ("float", "alpha of theta_3 = alpha theta_4, in [0, 1]"),
+    "gravity_compensation": ("bool", "add the object's weight to f_o, m_o"),
+    "object_mass": ("float", "object mass the compensation and damping assume > 0"),
+    "object_inertia": ("float", "scalar object inertia for the damping design >= 0"),
+    "torque_limit": ("float", "per-joint torque saturation [N m] > 0"),
+    "tip_force_limit": ("float", "fingertip force saturation of the internal forces [N] > 0"),
+    "grasp_rank_tol": ("float", "IPC-IF grasp-matrix rank tolerance, in (0, 0.1]"),
+}
+RANGES = {"null_stiffness": (0.0, 1e9), "null_damping": (0.0, 1e9), "coupling": (0.0, 1.0),
+          "object_inertia": (0.0, 1e9)}
+
+
+def _ns(stamp: Any) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def _to_param(kind: str, value: Any) -> Any:
+    if kind in ("vec", "fingers"):
+        arr = np.atleast_1d(np.asarray(value, dtype=float))
+        if kind == "vec" and arr.ndim == 2:
+            arr = np.diag(arr)
+        return [float(v) for v in arr.reshape(-1)]
+    if kind == "float":
+        return float(value)
+    return value
+
+
+def _to_config(kind: str, value: Any) -> Any:
+    if kind == "fingers":
+        vals = list(value)
+        return float(vals[0]) if len(vals) == 1 else tuple(float(v) for v in vals)
+    if kind == "vec":
+        return tuple(float(v) for v in value)
+    return value
+
+
+def parse_pose_steps(flat: list[float]) -> tuple[PoseStep, ...]:
+    """[t, tx, ty, tz, rx, ry, rz] * k -> PoseSteps (raises IpcError on a bad layout)."""
+    if len(flat) % 7:
+        raise IpcError(f"ipc_controller.pose_steps has {len(flat)} values: must be a "
+                       "multiple of 7 (t, tx, ty, tz, rx, ry, rz)")
+    return tuple(PoseStep(flat[i], tuple(flat[i + 1:i + 4]), tuple(flat[i + 4:i + 7]))
+                 for i in range(0, len(flat), 7))
+
+
+class IpcControllerNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("ipc_controller", **kwargs)
+        ro = {"read_only": True}
+        p = self.declare_parameter
+        p("hand", "thesis", ParameterDescriptor(description="hand model", **ro))
+        p("object_shape", "sphere", ParameterDescriptor(description="object shape", **ro))
+        p("object_size", [0.27], ParameterDescriptor(description="object size", **ro))
+        p("object_model_mass", 0.8, ParameterDescriptor(
+            description="mass of the object model (defaults object_mass)", **ro))
+        hand = hand_by_name(self.get_parameter("hand").value)
+        self.hand = hand
+        obj = ObjectSpec(self.get_parameter("object_shape").value,
+                         tuple(self.get_parameter("object_size").value),
+                         float(self.get_parameter("object_model_mass").value))
+        initial = solve_initial_grasp(hand, obj)
+        base = controller_config_for(hand, obj, initial)
+        p("joints", list(hand.joint_names), ParameterDescriptor(
+            description="joint order of the command and of q", **ro))
+        for name, (kind, text) in GAINS.items():
+            desc = ParameterDescriptor(description=text)
+            if name in RANGES:
+                lo, hi = RANGES[name]
+                desc.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi,
+                                                                step=0.0)]
+            p(name, _to_param(kind, getattr(base, name)), desc)
+        p("scenario", "", ParameterDescriptor(
+            description="built-in scenario whose pose steps / compensation event to play", **ro))
+        p("pose_steps", [float("nan")], ParameterDescriptor(
+            description="[t, tx, ty, tz, rx, ry, rz] * k offsets from the initial frame "
+                        "(nan = unused; overrides the scenario's)", **ro))
+        p("compensation_on_at", -1.0, ParameterDescriptor(
+            description="sim time gravity compensation switches on [s], <0 = never/scenario",
+            **ro))
+        p("normals_timeout", 0.05, ParameterDescriptor(
+            description="wall time to wait for the normals of the current state [s]",
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0, step=0.0)]))
+        p("diagnostics_every", 1, ParameterDescriptor(
+            description="publish virtual_frame/object_wrench/internal_forces every N ticks"))
+        p("markers_every", 50, ParameterDescriptor(
+            description="publish RViz markers every N ticks (0 = never)"))
+        self.joints = list(self.get_parameter("joints").value)
+        if sorted(self.joints) != sorted(hand.joint_names):
+            raise IpcError(f"ipc_controller.joints = {self.joints}: must be a permutation of "
+                           f"{list(hand.joint_names)}")
+        # command order -> hand order permutation
+        self.cmd_perm = np.array([hand.joint_names.index(j) for j in self.joints])
+        changes = {n: _to_config(k, self.get_parameter(n).value) for n, (k, _) in GAINS.items()}
+        self.config: ControllerConfig = base.with_changes(**changes)
+        self.ctl = IpcController(hand, self.config)
+        self.base_config = self.config
+        scen_name = self.get_parameter("scenario").value
+        length = hand.length_unit
+        scen = scenario_by_name(scen_name, length) if scen_name else Scenario("topic", 1.0)
+        flat = list(self.get_parameter("pose_steps").value)
+        if flat and not all(math.isnan(v) for v in flat):
+            scen = Scenario(scen.name, scen.duration, parse_pose_steps(flat),
+                            compensation_on_at=scen.compensation_on_at)
+        comp = float(self.get_parameter("compensation_on_at").value)
+        if comp >= 0:
+            scen = Scenario(scen.name, scen.duration, scen.pose_steps, compensation_on_at=comp)
+        self.scenario = scen
+        self.normals_timeout = float(self.get_parameter("normals_timeout").value)
+        self.diag_every = max(1, int(self.get_parameter("diagnostics_every").value))
+        self.markers_every = int(self.get_parameter("markers_every").value)
+        self.add_on_set_parameters_callback(self._on_set)
+
+        self.pub_cmd = self.create_publisher(Float64MultiArray, "/effort_controller/commands",
+                                             QOS)
+        self.pub_vf = self.create_publisher(PoseStamped, "~/virtual_frame", QOS)
+        self.pub_wrench = self.create_publisher(WrenchStamped, "~/object_wrench", QOS)
+        self.pub_internal = self.create_publisher(Float64MultiArray, "~/internal_forces", QOS)
+        self.pub_markers = self.create_publisher(MarkerArray, "~/markers", QOS)
+        self.create_subscription(JointState, "/joint_states", self._on_joints, QOS)
+        self.create_subscription(PointCloud2, "/surface_normals", self._on_normals, QOS)
+        self.create_subscription(PoseStamped, "~/desired_pose", self._on_desired, QOS)
+        self.wait_timer = self.create_timer(self.normals_timeout or 1e-3, self._on_wait_timeout)
+        self.wait_timer.cancel()
+
+        self.cmd = Float64MultiArray()
+        self.cmd.layout.dim = [MultiArrayDimension(label="joints", size=hand.n_joints,
+                                                   stride=hand.n_joints)]
+        self.msg_vf = PoseStamped()
+        self.msg_vf.header.frame_id = "world"
+        self.msg_w = WrenchStamped()
+        self.msg_w.header.frame_id = "world"
+        self.msg_int = Float64MultiArray()
+        self.pending: tuple[int, np.ndarray, np.ndarray] | None = None
+        self.normals: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self.last_answered = -1
+        self.ticks = 0
+        self._reset_run()
+        self._pub_check_t = -math.inf
+        self._has_normals_pub = False
+        self.tick_time = 0.0
+        self.get_logger().info(f"ipc_controller ready: mode={self.config.mode} "
+                               f"scenario={self.scenario.name} "
+                               f"steps={len(self.scenario.pose_steps)}")
+
+    # -- state -----------------------------------------------------------------------------
+    def _reset_run(self) -> None:
+        self.ctl.reset()
+        self.frame0: tuple[np.ndarray, np.ndarray] | None = None
+        self.last_offset: tuple[float, ...] | None = None
+        self.topic_desired = False
+        self.compensation = False
+        self.normals.clear()
+        if self.config.gravity_compensation != self.base_config.gravity_compensation:
+            self.config = self.config.with_changes(
+                gravity_compensation=self.base_config.gravity_compensation)
+            self.ctl.set_config(self.config)
+
+    def _warn(self, text: str) -> None:
+        self.get_logger().warning(text, throttle_duration_sec=2.0)
+
+    # -- parameters ---------------------------------------------------------------------------
+    def _on_set(self, params: list[Any]) -> SetParametersResult:
+        changes = {}
+        for prm in params:
+            if prm.name in GAINS:
+                kind = GAINS[prm.name][0]
+                try:
+                    changes[prm.name] = _to_config(kind, prm.value)
+                except (TypeError, ValueError) as exc:
+                    return SetParametersResult(successful=False,
+                                               reason=f"{prm.name}: {exc}")
+            elif prm.name == "normals_timeout":
+                self.normals_timeout = float(prm.value)
+            elif prm.name == "diagnostics_every":
+                if int(prm.value) < 1:
+                    return SetParametersResult(successful=False,
+                                               reason="diagnostics_every must be >= 1")
+                self.diag_every = int(prm.value)
+            elif prm.name == "markers_every":
+                self.markers_every = int(prm.value)
+        if changes:
+            try:
+                new = self.config.with_changes(**changes)
+                self.ctl.set_config(new)
+            except IpcError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+            self.config = new
+            self.get_logger().info(f"gains changed: {sorted(changes)}")
+        return SetParametersResult(successful=True)
+
+    # -- inputs ------------------------------------------------------------------------------
+    def _on_desired(self, msg: PoseStamped) -> None:
+        p, o = msg.pose.position, msg.pose.orientation
+        pos = np.array([p.x, p.y, p.z])
+        quat = np.array([o.w, o.x, o.y, o.z])
+        if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(quat))
+                and abs(np.linalg.norm(quat) - 1.0) < 1e-3):
+            self._warn("rejected desired_pose: field pose must be finite with a unit "
+                       "quaternion")
+            return
+        if msg.header.frame_id not in ("", "world", "palm"):
+            self._warn(f"rejected desired_pose: header.frame_id {msg.header.frame_id!r} "
+                       "must be world, palm or empty")
+            return
+        self.ctl.set_desired(pos, quat)
+        self.topic_desired = True
+
+    def _on_normals(self, msg: PointCloud2) -> None:
+        n = self.hand.n_fingers
+        try:
+            check_fields([f.name for f in msg.fields], [f.offset for f in msg.fields],
+                         [f.datatype for f in msg.fields], NORMAL_FIELDS, "/surface_normals")
+            if msg.width * msg.height != n:
+                raise CloudLayoutError(f"/surface_normals.width = {msg.width}: must be {n}")
+            pts, nrm, valid = unpack_normals(msg.data, n)
+        except CloudLayoutError as exc:
+            self._warn(f"rejected /surface_normals: {exc}")
+            return
+        ns = _ns(msg.header.stamp)
+        self.normals[ns] = (pts, nrm, valid)
+        if len(self.normals) > 8:
+            del self.normals[min(self.normals)]
+        if self.pending is not None and self.pending[0] == ns:
+            self._compute()
+
+    def _on_joints(self, msg: JointState) -> None:
+        nj = self.hand.n_joints
+        pos, vel = msg.position, msg.velocity
+        q = np.frombuffer(pos, dtype=np.float64) if isinstance(pos, array.array) \
+            else np.asarray(pos, dtype=float)
+        qd = np.frombuffer(vel, dtype=np.float64) if isinstance(vel, array.array) \
+            else np.asarray(vel, dtype=float)
+        if q.size != nj or qd.size != nj:
+            self._warn(f"rejected /joint_states: fields position/velocity have "
+                       f"{q.size}/{qd.size} values, must be {nj}")
+            return
+        if list(msg.name) != list(self.hand.joint_names):
+            try:
+                idx = [list(msg.name).index(j) for j in self.hand.joint_names]
+            except ValueError:
+                self._warn(f"rejected /joint_states: field name {list(msg.name)} lacks joints "
+                           f"of {list(self.hand.joint_names)}")
+                return
+            q, qd = q[idx], qd[idx]
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+            self._warn("rejected /joint_states: fields position/velocity are not finite")
+            return
+        ns = _ns(msg.header.stamp)
+        if ns == self.last_answered:
+            self.pub_cmd.publish(self.cmd)  # re-published state: same answer
+            return
+        if ns < self.last_answered:
+            self.get_logger().info("joint state time went backwards: simulator reset, "
+                                   "restarting from the initial frame")
+            self._reset_run()
+        self.pending = (ns, q.copy(), qd.copy())
+        if ns in self.normals or not self._wait_for_normals():
+            self._compute()
+        else:
+            self.wait_timer.reset()
+
+    def _wait_for_normals(self) -> bool:
+        if self.normals_timeout <= 0:
+            return False
+        now = time.monotonic()
+        if now - self._pub_check_t > 1.0:
+            self._pub_check_t = now
+            self._has_normals_pub = self.count_publishers("/surface_normals") > 0
+        return self._has_normals_pub
+
+    def _on_wait_timeout(self) -> None:
+        self.wait_timer.cancel()
+        if self.pending is not None:
+            self._warn(f"no /surface_normals for t={self.pending[0] * 1e-9:.6f}s within "
+                       f"{self.normals_timeout}s; using the latest earlier normals")
+            self._compute()
+
+    # -- the tick ----------------------------------------------------------------------------
+    def _compute(self) -> None:
+        self.wait_timer.cancel()
+        assert self.pending is not None
+        t0 = time.perf_counter()
+        ns, q, qd = self.pending
+        self.pending = None
+        ctl = self.ctl
+        t = ns * 1e-9
+        if self.frame0 is None:
+            self.frame0 = ctl.current_frame(q.copy())
+        if not self.topic_desired:
+            translation, rotation = self.scenario.pose_offset(t)
+            offset = (*translation, *rotation)
+            if offset != self.last_offset:
+                pos_d, rot_d = desired_pose(self.frame0[0], self.frame0[1], translation,
+                                            rotation)
+                ctl.set_desired(pos_d, mat_to_quat(rot_d))
+                self.last_offset = offset
+        sc = self.scenario
+        if (sc.compensation_on_at is not None and not self.compensation
+                and t >= sc.compensation_on_at - 1e-12):
+            self.compensation = True
+            self.config = self.config.with_changes(gravity_compensation=True)
+            ctl.set_config(self.config)
+        nrm = self.normals.get(ns)
+        if nrm is None and self.normals:
+            older = [k for k in self.normals if k <= ns]
+            nrm = self.normals[max(older)] if older else None
+        if nrm is not None and nrm[2].all():
+            out = ctl.compute(q, qd, nrm[1], nrm[0])
+        else:
+            out = ctl.compute(q, qd, None, None)
+        tau = out.tau[self.cmd_perm]
+        self.cmd.data = array.array("d", tau.tobytes())
+        self.cmd.layout.dim[0].label = f"{TAG_PREFIX}{ns}"
+        self.pub_cmd.publish(self.cmd)
+        self.last_answered = ns
+        self.ticks += 1
+        self.tick_time += time.perf_counter() - t0
+        for k in [k for k in self.normals if k < ns]:
+            del self.normals[k]
+        if self.ticks % self.diag_every == 0:
+            self._publish_diagnostics(ns, out, nrm)
+
+    def _publish_diagnostics(self, ns: int, out: Any, nrm: Any) -> None:
+        sec, nsec = divmod(ns, 1_000_000_000)
+        vf = self.msg_vf
+        vf.header.stamp.sec, vf.header.stamp.nanosec = sec, nsec
+        x = out.frame_pos
+        vf.pose.position.x, vf.pose.position.y, vf.pose.position.z = (float(v) for v in x)
+        qv = mat_to_quat(out.frame_rot)
+        o = vf.pose.orientation
+        o.w, o.x, o.y, o.z = (float(v) for v in qv)
+        self.pub_vf.publish(vf)
+        w = self.msg_w
+        w.header.stamp.sec, w.header.stamp.nanosec = sec, nsec
+        f, m = w.wrench.force, w.wrench.torque
+        f.x, f.y, f.z = (float(v) for v in out.force)
+        m.x, m.y, m.z = (float(v) for v in out.torque)
+        self.pub_wrench.publish(w)
+        self.msg_int.data = array.array("d", np.asarray(out.internal, dtype=float).tobytes())
+        self.pub_internal.publish(self.msg_int)
+        if self.markers_every > 0 and self.ticks % self.markers_every == 0:
+            self.pub_markers.publish(self._markers(ns, out, nrm))
+
+    def _markers(self, ns: int, out: Any, nrm: Any) -> MarkerArray:
+        """Virtual frame axes, springs / normal forces, contact normals, friction cones."""
+        arr = MarkerArray()
+        sec, nsec = divmod(ns, 1_000_000_000)
+        scale = 0.3 * self.hand.length_unit
+
+        def marker(ns_name: str, mid: int, mtype: int, rgba: tuple[float, ...]) -> Marker:
+            mk = Marker()
+            mk.header.frame_id = "world"
+            mk.header.stamp.sec, mk.header.stamp.nanosec = sec, nsec
+            mk.ns, mk.id, mk.type, mk.action = ns_name, mid, mtype, Marker.ADD
+            mk.pose.orientation.w = 1.0
+            mk.scale.x = 0.02 * self.hand.length_unit
+            mk.scale.y = 0.04 * self.hand.length_unit
+            mk.scale.z = 0.04 * self.hand.length_unit
+            mk.color = ColorRGBA(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3])
+            return mk
+
+        def pt(v: np.ndarray) -> Point:
+            return Point(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+        x, rot = out.frame_pos, out.frame_rot
+        for k, rgba in enumerate(((1.0, 0, 0, 1.0), (0, 1.0, 0, 1.0), (0, 0, 1.0, 1.0))):
+            mk = marker("virtual_frame", k, Marker.ARROW, rgba)
+            mk.points = [pt(x), pt(x + scale * rot[:, k])]
+            arr.markers.append(mk)
+        tips = self.ctl.model.tips
+        internal = np.asarray(out.internal, dtype=float)
+        fmax = max(float(np.max(np.abs(internal))), 1e-9)
+        if nrm is None or self.config.mode == "ipc":
+            mk = marker("springs", 0, Marker.LINE_LIST, (1.0, 0.6, 0.0, 1.0))
+            mk.points = [pt(v) for i in range(len(tips)) for v in (x, tips[i])]
+            arr.markers.append(mk)
+        else:
+            pts, nr = nrm[0], nrm[1]
+            for i in range(len(pts)):
+                mk = marker("normal_forces", i, Marker.ARROW, (1.0, 0.6, 0.0, 1.0))
+                mk.points = [pt(pts[i]), pt(pts[i] - scale * internal[i] / fmax * nr[i])]
+                arr.markers.append(mk)
+        if nrm is not None:
+            pts, nr = nrm[0], nrm[1]
+            for i in range(len(pts)):
+                mk = marker("contact_normals", i, Marker.ARROW, (0.2, 0.4, 1.0, 1.0))
+                mk.points = [pt(pts[i]), pt(pts[i] + scale * nr[i])]
+                arr.markers.append(mk)
+                # friction cone (mu = 1 by default): a line list of 8 generators
+                cone = marker("friction_cones", i, Marker.LINE_LIST, (0.5, 0.5, 0.5, 0.6))
+                n_in = -nr[i]
+                t1 = np.cross(n_in, [1.0, 0, 0] if abs(n_in[0]) < 0.9 else [0, 1.0, 0])
+                t1 /= np.linalg.norm(t1)
+                t2 = np.cross(n_in, t1)
+                cone.points = []
+                for a in np.linspace(0, 2 * np.pi, 8, endpoint=False):
+                    g = n_in + np.cos(a) * t1 + np.sin(a) * t2
+                    cone.points += [pt(pts[i]), pt(pts[i] - 0.5 * scale * g / np.linalg.norm(g))]
+                arr.markers.append(cone)
+        return arr
+
+
+def spin(executor: Any, future: Any = None) -> None:
+    """Spin until ``future`` is done or the context shuts down (SIGINT/SIGTERM).
+
+    This build's EventsExecutor busy-waits and misses the shutdown when spun without a
+    timeout, so it is spun in 0.5 s slices.
+    """
+    from rclpy.task import Future
+    future = future if future is not None else Future()
+    while rclpy.ok() and not future.done():
+        executor.spin_until_future_complete(future, timeout_sec=0.5)
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args if args is not None else sys.argv)
+    node = None
+    code = 0
+    try:
+        from rclpy.experimental import EventsExecutor
+        node = IpcControllerNode()
+        ex = EventsExecutor()
+        ex.add_node(node)
+        spin(ex)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except IpcError as exc:
+        print(f"[ipc_controller] configuration error: {exc}", file=sys.stderr, flush=True)
+        code = 2
+    finally:
+        if node is not None:
+            if node.ticks:
+                print(f"[ipc_controller] {node.ticks} ticks, mean compute+publish "
+                      f"{1e6 * node.tick_time / node.ticks:.0f} us", flush=True)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

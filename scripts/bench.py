@@ -1,0 +1,430 @@
+#!/usr/bin/env python3
+"""Performance benchmark of the IPC core: controller tick, simulator step, in-process loop.
+
+    scripts/bench.py            readable table
+    scripts/bench.py --json     the same figures; the LAST line of stdout is one JSON object
+    scripts/bench.py --graph    also run the ROS-graph lockstep benchmark, if available
+                                (scripts/graph_bench.py or any lockstep_benchmark(duration))
+
+What is measured (time.perf_counter_ns, warm-up first, median and p99 over many repetitions):
+
+* ``controller_tick_us``: IpcController.compute (model terms + control law) per mode, on
+  realistic states (q, qd, normals, contact points) sampled from a short closed-loop run;
+* ``tick_breakdown_us``: the stages of that tick (hand model, virtual frame, potentials,
+  internal forces, damping, null space, output), each timed on its own on the same states;
+* ``sim_step_us``: HandSimulation.step with the grasp in contact (closed loop, IPC-IF);
+* ``loop_breakdown_us``: mean per-step cost of the closed-loop parts (sim step, contacts,
+  normals, controller, and the rest = scenario + recording, from the measured run);
+* ``inprocess_rtf``: simulated seconds per wall second of InProcessRunner.run.
+
+The machine is typically shared and noisy: compare medians, not single runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import importlib
+import importlib.util
+import json
+import os
+import platform
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+try:
+    import ipc_core  # noqa: F401
+except ImportError:  # running from a checkout without the editable install
+    sys.path.insert(0, str(ROOT / "src" / "ipc_core"))
+
+from ipc_core import internal_forces as ifm  # noqa: E402
+from ipc_core import potentials as pot  # noqa: E402
+from ipc_core import virtual_frame as vfm  # noqa: E402
+from ipc_core.controller import IpcController  # noqa: E402
+from ipc_core.rotations import mat_to_quat  # noqa: E402
+from ipc_core.runner import InProcessRunner  # noqa: E402
+from ipc_core.scenario import PoseStep, Scenario, desired_pose  # noqa: E402
+
+MODES = ("ipc", "ipc_if")
+
+
+# -- timing helpers ---------------------------------------------------------------------------
+def _stats(ns: list[int] | np.ndarray) -> dict[str, float]:
+    arr = np.asarray(ns, dtype=float) / 1e3
+    return {"median": round(float(np.median(arr)), 3),
+            "p99": round(float(np.percentile(arr, 99)), 3),
+            "mean": round(float(arr.mean()), 3),
+            "min": round(float(arr.min()), 3),
+            "n": int(arr.size)}
+
+
+def time_calls(fn: Callable[[int], Any], reps: int, warmup: int) -> dict[str, float]:
+    """Time fn(i) for i in range(reps) after ``warmup`` untimed calls."""
+    for i in range(warmup):
+        fn(i)
+    out = np.empty(reps, dtype=np.int64)
+    clock = time.perf_counter_ns
+    gc_was = gc.isenabled()
+    gc.disable()
+    try:
+        for i in range(reps):
+            t0 = clock()
+            fn(i)
+            out[i] = clock() - t0
+    finally:
+        if gc_was:
+            gc.enable()
+    return _stats(out)
+
+
+# -- states -----------------------------------------------------------------------------------
+def rotz(duration: float, at: float = 0.05) -> Scenario:
+    return Scenario("rotz_bench", duration, (PoseStep(at, rotation=(0.0, 0.0, 0.6)),))
+
+
+def sample_states(duration: float = 0.25) -> tuple[InProcessRunner, list[tuple]]:
+    """Closed-loop IPC-IF run; returns the runner and the (q, qd, normals, points) it saw."""
+    runner = InProcessRunner(config_overrides={"mode": "ipc_if"})
+    states: list[tuple] = []
+    ctl = runner.controller
+    orig = ctl.compute
+
+    def spy(q, qd, normals=None, points=None):  # type: ignore[no-untyped-def]
+        states.append((q.copy(), qd.copy(), None if normals is None else normals.copy(),
+                       None if points is None else points.copy()))
+        return orig(q, qd, normals, points)
+
+    ctl.compute = spy  # type: ignore[method-assign]
+    try:
+        runner.run(rotz(duration))
+    finally:
+        del ctl.compute
+    with_normals = [s for s in states if s[2] is not None]
+    return runner, with_normals or states
+
+
+def make_controller(runner: InProcessRunner, mode: str) -> IpcController:
+    ctl = IpcController(runner.hand, runner.config.with_changes(mode=mode))
+    pos0, rot0 = ctl.current_frame(runner.sim.initial.q)
+    pos_d, rot_d = desired_pose(pos0, rot0, np.zeros(3), np.array([0.0, 0.0, 0.6]))
+    ctl.set_desired(pos_d, mat_to_quat(rot_d))
+    return ctl
+
+
+def bench_ticks(runner: InProcessRunner, states: list[tuple], reps: int, warmup: int
+                ) -> dict[str, dict[str, float]]:
+    out = {}
+    ns = len(states)
+    for mode in MODES:
+        ctl = make_controller(runner, mode)
+
+        def tick(i: int, ctl: IpcController = ctl) -> None:
+            q, qd, nrm, pts = states[i % ns]
+            ctl.compute(q, qd, nrm, pts)
+
+        out[mode] = time_calls(tick, reps, warmup)
+    return out
+
+
+def bench_tick_breakdown(runner: InProcessRunner, states: list[tuple], reps: int,
+                         warmup: int) -> dict[str, Any]:
+    """Stages of IpcController.compute (ipc_if), each timed alone on the sampled states."""
+    ctl = make_controller(runner, "ipc_if")
+    ns = len(states)
+    q0, qd0, n0, p0 = states[0]
+    ctl.compute(q0, qd0, n0, p0)
+    res: dict[str, Any] = {}
+    stages = all(hasattr(ctl, a) for a in ("_stage_frame", "_stage_potentials",
+                                           "_stage_internal", "_stage_damping",
+                                           "_stage_nullspace", "_stage_output"))
+
+    def upd(i: int) -> None:
+        ctl.model.update(states[i % ns][0])
+
+    res["hand_model.update"] = time_calls(upd, reps, warmup)
+    if stages:
+        prep = ctl._prep
+        # per state, the inputs of each stage (computed once, untimed)
+        cache = []
+        for q, qd, nrm, pts in states:
+            ctl.compute(q, qd, nrm, pts)
+            ctl.model.update(q)
+            frame = ctl._stage_frame(prep)
+            potv = ctl._stage_potentials(prep, frame)
+            cache.append((q, qd, frame, potv))
+        # each stage reads the hand model of the state it is given: keep it consistent by
+        # timing on the last state's model (the arithmetic cost does not depend on the state)
+        q, qd, frame, potv = cache[-1]
+        ctl.model.update(q)
+        internal = ctl._stage_internal(prep, frame, potv)
+        res["virtual_frame"] = time_calls(lambda i: ctl._stage_frame(prep), reps, warmup)
+        res["potentials"] = time_calls(lambda i: ctl._stage_potentials(prep, frame), reps,
+                                       warmup)
+        res["internal_forces"] = time_calls(lambda i: ctl._stage_internal(prep, frame, potv),
+                                            reps, warmup)
+        res["damping"] = time_calls(lambda i: ctl._stage_damping(prep, frame, potv, qd),
+                                    reps, warmup)
+        res["nullspace"] = time_calls(lambda i: ctl._stage_nullspace(prep, q, qd), reps,
+                                      warmup)
+        res["output"] = time_calls(lambda i: ctl._stage_output(prep, frame, potv, internal,
+                                                                 0.0, ""), reps, warmup)
+    # the public building blocks, called the way a user would
+    hm = ctl.model
+    hm.update(q0)
+    tips, jac = hm.tips.copy(), hm.jac.copy()
+    cfg = ctl.config
+    vf = vfm.virtual_frame(tips, ctl.pairs)
+    normals_in = -(n0 if n0 is not None else tips / np.linalg.norm(tips, axis=1)[:, None])
+    points = p0 if p0 is not None else tips
+    grasp = ifm.grasp_matrix(normals_in, points, vf.pos)
+    api = {
+        "virtual_frame()": lambda i: vfm.virtual_frame(tips, ctl.pairs),
+        "virtual_frame_jacobians()": lambda i: vfm.virtual_frame_jacobians(vf, jac, ctl.n,
+                                                                         ctl.pairs),
+        "translational()": lambda i: pot.translational(vf.pos, vf.rot, ctl.pos_des,
+                                                       cfg.k_trans),
+        "rotational()": lambda i: pot.rotational(vf.rot, ctl.rot_des, cfg.k_rot),
+        "connection()": lambda i: pot.connection(tips, cfg.k_conn, cfg.l_rest),
+        "nullspace_coupling()": lambda i: pot.nullspace_coupling(q0, cfg.null_stiffness,
+                                                                 cfg.coupling, ctl.n),
+        "grasp_matrix()": lambda i: ifm.grasp_matrix(normals_in, points, vf.pos),
+        "null_projector()": lambda i: ifm.null_projector(grasp, cfg.grasp_rank_tol),
+        "internal_forces()": lambda i: ifm.internal_forces(normals_in, points, vf.pos,
+                                                           cfg.f_internal,
+                                                           cfg.grasp_rank_tol),
+    }
+    res["api"] = {k: time_calls(f, max(reps // 2, 100), warmup) for k, f in api.items()}
+    return res
+
+
+def bench_loop(steps: int, warmup_steps: int) -> dict[str, Any]:
+    """The runner's loop body, instrumented part by part (IPC-IF, rotz, grasp in contact)."""
+    runner = InProcessRunner(config_overrides={"mode": "ipc_if"})
+    sim, ctl, ext = runner.sim, runner.controller, runner.extractor
+    sim.reset()
+    ext.reset()
+    ctl.reset()
+    pos0, rot0 = ctl.current_frame(sim.q.copy())
+    ctl.set_desired(pos0, mat_to_quat(rot0))
+    res = ext.from_contacts(sim.contacts(), sim.time)
+    clock = time.perf_counter_ns
+    parts: dict[str, list[int]] = {"sim_step": [], "contacts": [], "normals": [],
+                                   "controller": []}
+    ncon = []
+    for k in range(warmup_steps + steps):
+        valid = bool(res.valid.all())
+        t0 = clock()
+        out = ctl.compute(sim.q, sim.qd, res.normals if valid else None,
+                          res.points if valid else None)
+        t1 = clock()
+        sim.step(out.tau)
+        t2 = clock()
+        contacts = sim.contacts()
+        t3 = clock()
+        res = ext.from_contacts(contacts, sim.time)
+        t4 = clock()
+        if k >= warmup_steps:
+            parts["controller"].append(t1 - t0)
+            parts["sim_step"].append(t2 - t1)
+            parts["contacts"].append(t3 - t2)
+            parts["normals"].append(t4 - t3)
+            ncon.append(len(contacts))
+    stats = {k: _stats(v) for k, v in parts.items()}
+    return {"stats": stats, "mean_contacts": float(np.mean(ncon)) if ncon else 0.0}
+
+
+def bench_rtf(duration: float, mode: str, repeats: int) -> dict[str, Any]:
+    """InProcessRunner.run wall time; per-step times from the progress callback."""
+    runner = InProcessRunner(config_overrides={"mode": mode})
+    runner.run(rotz(0.05))  # warm-up
+    walls = []
+    step_ns: list[int] = []
+    clock = time.perf_counter_ns
+    for _ in range(repeats):
+        stamps: list[int] = []
+
+        def progress(k: int, n: int, stamps: list[int] = stamps) -> None:
+            stamps.append(clock())
+
+        t0 = time.perf_counter()
+        runner.run(rotz(duration), progress=progress)
+        walls.append(time.perf_counter() - t0)
+        step_ns += np.diff(stamps).tolist()
+    wall = float(np.median(walls))
+    steps = int(round(duration / runner.hand.timestep))
+    return {"rtf": round(duration / wall, 3), "wall_s": round(wall, 4),
+            "step_us_mean": round(wall / steps * 1e6, 2), "step_us": _stats(step_ns),
+            "steps": steps, "timestep_us": runner.hand.timestep * 1e6}
+
+
+# -- optional ROS-graph lockstep benchmark ----------------------------------------------------
+def _find_lockstep() -> tuple[Callable[..., Any] | None, str]:
+    candidates: list[tuple[str, Any]] = []
+    path = Path(__file__).resolve().parent / "graph_bench.py"
+    if path.exists():
+        spec = importlib.util.spec_from_file_location("graph_bench", path)
+        if spec is not None and spec.loader is not None:
+            mod = importlib.util.module_from_spec(spec)
+            sys.modules.setdefault("graph_bench", mod)
+            spec.loader.exec_module(mod)
+            candidates.append((str(path), mod))
+    for name in ("graph_bench", "ipc_core.graph_bench", "ipc_core.runner"):
+        try:
+            candidates.append((name, importlib.import_module(name)))
+        except Exception:  # noqa: BLE001 - optional
+            continue
+    for where, mod in candidates:
+        fn = getattr(mod, "lockstep_benchmark", None)
+        if callable(fn):
+            return fn, where
+    return None, "no scripts/graph_bench.py and no lockstep_benchmark(duration) found"
+
+
+def _as_float(value: Any) -> float | None:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return None
+
+
+def bench_graph(duration: float) -> dict[str, Any]:
+    try:
+        fn, where = _find_lockstep()
+    except Exception as exc:  # noqa: BLE001 - a broken optional module must not kill the bench
+        return {"lockstep_rtf": None, "lockstep_rate_hz": None,
+                "graph_error": f"import failed: {type(exc).__name__}: {exc}"}
+    if fn is None:
+        return {"lockstep_rtf": None, "lockstep_rate_hz": None, "graph_error": where}
+    try:
+        result = fn(duration)
+    except Exception as exc:  # noqa: BLE001
+        return {"lockstep_rtf": None, "lockstep_rate_hz": None, "graph_source": where,
+                "graph_error": f"{type(exc).__name__}: {exc}"}
+    out: dict[str, Any] = {"graph_source": where}
+    if isinstance(result, dict):
+        out["lockstep_rtf"] = _as_float(result.get("lockstep_rtf", result.get("rtf")))
+        out["lockstep_rate_hz"] = _as_float(result.get("lockstep_rate_hz",
+                                                       result.get("rate_hz")))
+        extra = {k: v for k, v in result.items() if k not in ("lockstep_rtf", "rtf",
+                                                              "lockstep_rate_hz", "rate_hz")}
+        if extra:
+            try:
+                json.dumps(extra)
+                out["graph_details"] = extra
+            except (TypeError, ValueError):
+                out["graph_details"] = repr(extra)
+    elif isinstance(result, (tuple, list)) and len(result) >= 2:
+        out["lockstep_rtf"], out["lockstep_rate_hz"] = _as_float(result[0]), \
+            _as_float(result[1])
+    else:
+        out["lockstep_rtf"], out["lockstep_rate_hz"] = _as_float(result), None
+    return out
+
+
+# -- environment ------------------------------------------------------------------------------
+def environment() -> dict[str, Any]:
+    import mujoco
+    env: dict[str, Any] = {
+        "python": platform.python_version(), "numpy": np.__version__,
+        "mujoco": mujoco.__version__, "cpus": os.cpu_count(),
+        "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE"),
+    }
+    try:
+        env["loadavg"] = [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        pass
+    try:
+        from threadpoolctl import threadpool_info
+        env["threadpools"] = [{k: p.get(k) for k in ("internal_api", "num_threads", "version",
+                                                     "architecture")}
+                              for p in threadpool_info()]
+    except Exception:  # noqa: BLE001 - optional
+        pass
+    return env
+
+
+# -- main -------------------------------------------------------------------------------------
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    reps, warmup = args.reps, max(args.reps // 10, 50)
+    runner, states = sample_states()
+    result: dict[str, Any] = {"environment": environment(), "states": len(states)}
+    result["controller_tick_us"] = bench_ticks(runner, states, reps, warmup)
+    breakdown = bench_tick_breakdown(runner, states, reps, warmup)
+    result["tick_breakdown_us"] = {k: v["median"] for k, v in breakdown.items() if k != "api"}
+    result["tick_breakdown_detail_us"] = {k: v for k, v in breakdown.items() if k != "api"}
+    result["api_us"] = {k: v["median"] for k, v in breakdown["api"].items()}
+    loop = bench_loop(args.loop_steps, 200)
+    result["sim_step_us"] = loop["stats"]["sim_step"]
+    result["mean_contacts"] = loop["mean_contacts"]
+    rtf = {mode: bench_rtf(args.duration, mode, args.rtf_repeats) for mode in MODES}
+    result["inprocess_rtf"] = rtf["ipc_if"]["rtf"]
+    result["inprocess_rtf_by_mode"] = {m: v["rtf"] for m, v in rtf.items()}
+    result["inprocess"] = rtf
+    # medians (robust on a shared machine); the rest of a step (scenario, wrench, recording)
+    # is the median full step of run() minus the median parts
+    parts = {k: v["median"] for k, v in loop["stats"].items()}
+    step = rtf["ipc_if"]["step_us"]["median"]
+    parts["recording_and_scenario"] = round(max(step - sum(parts.values()), 0.0), 3)
+    parts["total_step"] = step
+    result["loop_breakdown_us"] = parts
+    result["loop_breakdown_detail_us"] = loop["stats"]
+    if args.graph:
+        result.update(bench_graph(args.graph_duration))
+    return result
+
+
+def print_table(res: dict[str, Any]) -> None:
+    env = res["environment"]
+    print(f"numpy {env['numpy']}  mujoco {env['mujoco']}  cpus {env['cpus']}  "
+          f"load {env.get('loadavg')}  OPENBLAS_CORETYPE={env['OPENBLAS_CORETYPE']}")
+    print(f"\ncontroller tick (IpcController.compute, {res['states']} sampled states) [us]")
+    print(f"  {'mode':<10}{'median':>10}{'p99':>10}{'min':>10}")
+    for mode, st in res["controller_tick_us"].items():
+        print(f"  {mode:<10}{st['median']:>10.1f}{st['p99']:>10.1f}{st['min']:>10.1f}")
+    print("\ntick breakdown, ipc_if (each stage alone, median) [us]")
+    for k, v in res["tick_breakdown_us"].items():
+        print(f"  {k:<28}{v:>10.1f}")
+    print("\npublic building blocks (median) [us]")
+    for k, v in res["api_us"].items():
+        print(f"  {k:<28}{v:>10.1f}")
+    st = res["sim_step_us"]
+    print(f"\nsim step (grasp in contact, {res['mean_contacts']:.1f} contacts): "
+          f"median {st['median']:.1f} us, p99 {st['p99']:.1f} us")
+    print("\nin-process loop, per step (median) [us]")
+    for k, v in res["loop_breakdown_us"].items():
+        print(f"  {k:<28}{v:>10.1f}")
+    print("\nin-process RTF (rotz, default timestep): "
+          + ", ".join(f"{m} {v:.2f}" for m, v in res["inprocess_rtf_by_mode"].items()))
+    if "lockstep_rtf" in res or "graph_error" in res:
+        print(f"\nROS graph lockstep: rtf {res.get('lockstep_rtf')}, rate "
+              f"{res.get('lockstep_rate_hz')} Hz"
+              + (f"  ({res['graph_error']})" if res.get("graph_error") else ""))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--json", action="store_true", help="print one JSON object as last line")
+    ap.add_argument("--graph", action="store_true", help="also run the lockstep ROS graph")
+    ap.add_argument("--reps", type=int, default=3000, help="timed repetitions per figure")
+    ap.add_argument("--duration", type=float, default=2.0, help="simulated s for the RTF")
+    ap.add_argument("--rtf-repeats", type=int, default=3, help="runs per RTF (median)")
+    ap.add_argument("--loop-steps", type=int, default=2000, help="instrumented loop steps")
+    ap.add_argument("--graph-duration", type=float, default=2.0)
+    args = ap.parse_args(argv)
+    res = run(args)
+    if args.json:
+        sys.stdout.flush()
+        print(json.dumps(res))
+    else:
+        print_table(res)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

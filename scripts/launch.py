@@ -1,0 +1,422 @@
+#!/usr/bin/env python3
+"""Plain Python launcher of the node graph (no ros2 launch needed).
+
+Starts hand_sim, surface_normals, disturbance and ipc_controller as separate processes from a
+scenario and the packages' parameter files, with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``
+unless set, ``use_sim_time`` for every node but the simulator, hand_sim started paused and
+un-paused (``~/set_pause``) once the graph is connected, so nothing published is missed.
+Stops everything on Ctrl-C, when the run's sim duration is reached (hand_sim exits 0), or when
+a node dies (non-zero exit naming the node). ``--record DIR`` records every topic of the graph
+into a rosbag2 bag (MCAP storage, metadata version 9) written with the rosbags library from
+the raw CDR the recorder's subscriptions receive.
+
+    scripts/launch.py --scenario rotz --mode ipc_if --duration 2 --record out/rotz_bag
+    scripts/launch.py --scenario demo --sim-mode realtime --speed-factor 0.5
+
+Library use (bench, tests): :func:`run_graph` and :func:`benchmark_lockstep`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parents[1]
+PKG_DIRS = ["src/ipc_core", "hand_sim_pkg", "surface_normals_pkg", "disturbance_pkg",
+            "ipc_controller_pkg"]
+NODES = {  # name -> (python module, package)
+    "hand_sim": ("hand_sim_pkg.hand_sim_node", "hand_sim_pkg"),
+    "surface_normals": ("surface_normals_pkg.surface_normals_node", "surface_normals_pkg"),
+    "disturbance": ("disturbance_pkg.disturbance_node", "disturbance_pkg"),
+    "ipc_controller": ("ipc_controller_pkg.ipc_controller_node", "ipc_controller_pkg"),
+}
+# every topic of the graph (the interface table of shared/DESIGN.md)
+TOPICS: dict[str, str] = {
+    "/joint_states": "sensor_msgs/msg/JointState",
+    "/clock": "rosgraph_msgs/msg/Clock",
+    "/hand_sim/object_pose": "geometry_msgs/msg/PoseStamped",
+    "/hand_sim/contacts": "sensor_msgs/msg/PointCloud2",
+    "/surface_normals": "sensor_msgs/msg/PointCloud2",
+    "/effort_controller/commands": "std_msgs/msg/Float64MultiArray",
+    "/hand_sim/external_wrench": "geometry_msgs/msg/WrenchStamped",
+    "/ipc_controller/desired_pose": "geometry_msgs/msg/PoseStamped",
+    "/ipc_controller/virtual_frame": "geometry_msgs/msg/PoseStamped",
+    "/ipc_controller/object_wrench": "geometry_msgs/msg/WrenchStamped",
+    "/ipc_controller/internal_forces": "std_msgs/msg/Float64MultiArray",
+    "/ipc_controller/markers": "visualization_msgs/msg/MarkerArray",
+}
+# topics that must have a publisher before the run starts when recording
+PUBLISHED = [t for t in TOPICS if t != "/ipc_controller/desired_pose"]
+
+
+def graph_env(base: dict[str, str] | None = None) -> dict[str, str]:
+    """Environment of the node processes: loopback discovery, repo packages importable."""
+    env = dict(os.environ if base is None else base)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    paths = [str(REPO / d) for d in PKG_DIRS]
+    if env.get("PYTHONPATH"):
+        paths.append(env["PYTHONPATH"])
+    env["PYTHONPATH"] = os.pathsep.join(paths)
+    env.setdefault("PYTHONUNBUFFERED", "1")
+    return env
+
+
+@dataclass
+class GraphOptions:
+    scenario: str = "rotz"
+    mode: str = "ipc_if"
+    sim_mode: str = "lockstep"
+    speed_factor: float = 1.0
+    duration: float | None = None
+    timestep: float = 0.0
+    hand: str = "thesis"
+    normals_source: str = "contacts"
+    record: str | None = None
+    params: dict[str, list[str]] = field(default_factory=dict)  # node -> extra -p k:=v
+    params_files: dict[str, str] = field(default_factory=dict)  # node -> yaml
+    trajectory_file: str | None = None
+    stats_file: str | None = None
+    nodes: tuple[str, ...] = ("hand_sim", "surface_normals", "disturbance", "ipc_controller")
+    timeout: float = 600.0  # wall-time bound of the whole run [s]
+    quiet: bool = False
+
+
+def _scenario(opts: GraphOptions) -> Any:
+    sys.path.insert(0, str(REPO / "src/ipc_core"))
+    from ipc_core.hand_description import hand_by_name
+    from ipc_core.scenario import scenario_by_name
+    return scenario_by_name(opts.scenario, hand_by_name(opts.hand).length_unit)
+
+
+def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
+    """The command line of every node process."""
+    scen = _scenario(opts)
+    duration = scen.duration if opts.duration is None else opts.duration
+    wrench = scen.wrench.kind != "none"
+    common = {"hand": opts.hand}
+    per: dict[str, dict[str, Any]] = {
+        "hand_sim": {"mode": opts.sim_mode, "speed_factor": float(opts.speed_factor),
+                     "timestep": float(opts.timestep), "scenario": opts.scenario,
+                     "max_sim_time": float(duration), "start_paused": True,
+                     "wrench_lockstep": bool(wrench and opts.sim_mode == "lockstep"
+                                             and "disturbance" in opts.nodes)},
+        "surface_normals": {"use_sim_time": True, "source": opts.normals_source},
+        "disturbance": {"use_sim_time": True, "scenario": opts.scenario},
+        "ipc_controller": {"use_sim_time": True, "scenario": opts.scenario,
+                           "mode": opts.mode},
+    }
+    if opts.trajectory_file:
+        per["hand_sim"]["trajectory_file"] = opts.trajectory_file
+    if opts.stats_file:
+        per["hand_sim"]["stats_file"] = opts.stats_file
+    cmds = {}
+    for name in opts.nodes:
+        module, pkg = NODES[name]
+        cmd = [sys.executable, "-m", module, "--ros-args", "-r", f"__node:={name}"]
+        pfile = opts.params_files.get(name, str(REPO / pkg / "config" / f"{name}.yaml"))
+        cmd += ["--params-file", pfile]
+        for k, v in {**common, **per[name]}.items():
+            val = ("true" if v else "false") if isinstance(v, bool) else str(v)
+            cmd += ["-p", f"{k}:={val}" if val != "" else f"{k}:=''"]
+        for kv in opts.params.get(name, []):
+            cmd += ["-p", kv]
+        cmds[name] = cmd
+    return cmds
+
+
+class Recorder:
+    """Raw-CDR recorder of the graph's topics into a rosbag2 (MCAP, version 9) bag."""
+
+    def __init__(self, node: Any, path: str) -> None:
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.typesys import Stores, get_typestore
+
+        def get_message(name: str) -> Any:
+            import importlib
+            pkg, _, cls = name.split("/")
+            return getattr(importlib.import_module(f"{pkg}.msg"), cls)
+
+        self.typestore = get_typestore(Stores.ROS2_JAZZY)
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        self.writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self.writer.open()
+        self.path = path
+        self.counts: dict[str, int] = {}
+        self.conns = {}
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
+                         reliability=ReliabilityPolicy.RELIABLE)
+        for topic, msgtype in TOPICS.items():
+            self.conns[topic] = self.writer.add_connection(topic, msgtype,
+                                                           typestore=self.typestore)
+            self.counts[topic] = 0
+            node.create_subscription(get_message(msgtype), topic, self._cb(topic), qos,
+                                     raw=True)
+        self.closed = False
+
+    def _cb(self, topic: str) -> Any:
+        conn = self.conns[topic]
+        write = self.writer.write
+
+        def cb(data: bytes) -> None:
+            if not self.closed:
+                write(conn, time.time_ns(), data)
+                self.counts[topic] += 1
+        return cb
+
+    def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            self.writer.close()
+
+
+def _wait_graph(node: Any, executor: Any, opts: GraphOptions, procs: dict[str, Any],
+                deadline: float) -> None:
+    """Block until every node is connected (and the recorder sees every publisher)."""
+    need_sub = {"/joint_states": 1 if "ipc_controller" in opts.nodes else 0,
+                "/hand_sim/contacts": 1 if "surface_normals" in opts.nodes else 0,
+                "/effort_controller/commands": 1 if "hand_sim" in opts.nodes else 0}
+    need_pub = {"/effort_controller/commands": 1 if "ipc_controller" in opts.nodes else 0,
+                "/surface_normals": 1 if "surface_normals" in opts.nodes else 0}
+    if opts.record:
+        for t in PUBLISHED:
+            if t == "/hand_sim/external_wrench" and "disturbance" not in opts.nodes:
+                continue
+            need_pub[t] = max(need_pub.get(t, 0), 1)
+        for t in need_sub:
+            need_sub[t] += 1  # the recorder
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+        for name, p in procs.items():
+            if p.poll() is not None:
+                raise RuntimeError(f"node {name} exited with code {p.returncode} at start-up")
+        ok = all(node.count_subscribers(t) >= n for t, n in need_sub.items()) and \
+            all(node.count_publishers(t) >= n for t, n in need_pub.items())
+        if ok:
+            return
+    raise TimeoutError("the graph did not connect in time")
+
+
+def _call_pause(node: Any, executor: Any, paused: bool, deadline: float) -> None:
+    from std_srvs.srv import SetBool
+    cli = node.create_client(SetBool, "/hand_sim/set_pause")
+    while not cli.wait_for_service(timeout_sec=0.1):
+        if time.monotonic() > deadline:
+            raise TimeoutError("/hand_sim/set_pause not available")
+    fut = cli.call_async(SetBool.Request(data=paused))
+    while not fut.done():
+        executor.spin_once(timeout_sec=0.05)
+        if time.monotonic() > deadline:
+            raise TimeoutError("/hand_sim/set_pause did not answer")
+
+
+_STOP = {"flag": False}
+
+
+def _on_signal(_sig: int, _frm: Any) -> None:
+    _STOP["flag"] = True
+
+
+def _stop_all(procs: dict[str, subprocess.Popen[bytes]], grace: float = 5.0) -> None:
+    for p in procs.values():
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+    end = time.monotonic() + grace
+    for p in procs.values():
+        try:
+            p.wait(timeout=max(0.1, end - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+def run_graph(opts: GraphOptions, env: dict[str, str] | None = None) -> dict[str, Any]:
+    """Run the graph until the scenario's duration (or a failure / Ctrl-C).
+
+    Returns a summary: ``status`` ('done', 'interrupted', 'failed'), ``failed_node``,
+    ``exit_codes``, hand_sim ``stats`` (rtf, rate_hz, steps, ...), ``bag`` and per-topic
+    ``recorded`` counts.
+    """
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    env = graph_env(env)
+    tmp = tempfile.mkdtemp(prefix="ipc_graph_")
+    if opts.stats_file is None:
+        opts.stats_file = os.path.join(tmp, "stats.json")
+    cmds = node_commands(opts)
+    old_int = signal.signal(signal.SIGINT, _on_signal)
+    old_term = signal.signal(signal.SIGTERM, _on_signal)
+    _STOP["flag"] = False
+    # the launcher's own participant must live in the same domain / discovery range
+    for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
+        if k in env:
+            os.environ[k] = env[k]
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)
+    from rclpy.executors import SingleThreadedExecutor
+    node = rclpy.create_node("graph_launcher", context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    recorder = Recorder(node, opts.record) if opts.record else None
+    procs: dict[str, subprocess.Popen[bytes]] = {}
+    logs = {}
+    summary: dict[str, Any] = {"status": "done", "failed_node": None, "exit_codes": {},
+                               "bag": opts.record, "commands": cmds}
+    t_start = time.monotonic()
+    deadline = t_start + opts.timeout
+    try:
+        for name, cmd in cmds.items():
+            out = None
+            if opts.quiet:
+                logs[name] = open(os.path.join(tmp, f"{name}.log"), "wb")  # noqa: SIM115
+                out = logs[name]
+            procs[name] = subprocess.Popen(cmd, env=env, stdout=out,
+                                           stderr=subprocess.STDOUT if out else None)
+        _wait_graph(node, executor, opts, procs, min(deadline, time.monotonic() + 60.0))
+        if "hand_sim" in procs:
+            time.sleep(0.3)  # endpoint matching lags the graph counts slightly
+            _call_pause(node, executor, False, time.monotonic() + 30.0)
+        t_run = time.monotonic()
+        while True:
+            executor.spin_once(timeout_sec=0.02)
+            if _STOP["flag"]:
+                summary["status"] = "interrupted"
+                break
+            if time.monotonic() > deadline:
+                summary["status"] = "timeout"
+                break
+            dead = [(n, p.returncode) for n, p in procs.items() if p.poll() is not None]
+            bad = [(n, c) for n, c in dead if c != 0]
+            if bad:
+                summary["status"] = "failed"
+                summary["failed_node"] = bad[0][0]
+                break
+            if any(n == "hand_sim" for n, _ in dead):
+                break  # the run reached its duration
+        summary["run_wall_time"] = time.monotonic() - t_run
+        if recorder is not None:  # drain what is still in flight
+            end = time.monotonic() + 0.5
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.02)
+    except (RuntimeError, TimeoutError) as exc:
+        summary["status"] = "failed"
+        summary["error"] = str(exc)
+    finally:
+        _stop_all(procs)
+        if recorder is not None:
+            end = time.monotonic() + 0.3
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.02)
+            recorder.close()
+            summary["recorded"] = dict(recorder.counts)
+        summary["exit_codes"] = {n: p.returncode for n, p in procs.items()}
+        for fh in logs.values():
+            fh.close()
+        summary["logs"] = tmp if opts.quiet else None
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        signal.signal(signal.SIGINT, old_int)
+        signal.signal(signal.SIGTERM, old_term)
+    if summary["status"] == "done":
+        bad = {n: c for n, c in summary["exit_codes"].items()
+               if c not in (0, -signal.SIGINT)}
+        if bad:
+            summary["status"] = "failed"
+            summary["failed_node"] = next(iter(bad))
+    try:
+        with open(opts.stats_file, encoding="utf-8") as fh:
+            summary["stats"] = json.load(fh)
+    except (OSError, ValueError):
+        summary["stats"] = None
+    return summary
+
+
+def benchmark_lockstep(sim_seconds: float = 2.0, mode: str = "ipc_if",
+                       timestep: float = 0.0, env: dict[str, str] | None = None
+                       ) -> dict[str, float]:
+    """Run the whole graph in lockstep (scenario 'hold') for ``sim_seconds``.
+
+    Returns ``{"lockstep_rtf": ..., "lockstep_rate_hz": ..., "steps": ...,
+    "controller_tick_us": ...}``; the RTF counts from the first command (start-up excluded).
+    """
+    opts = GraphOptions(scenario="hold", mode=mode, duration=sim_seconds, timestep=timestep,
+                        quiet=True, timeout=60.0 + 200.0 * sim_seconds)
+    res = run_graph(opts, env)
+    if res["status"] != "done" or not res["stats"]:
+        raise RuntimeError(f"benchmark run failed: {res.get('error') or res['status']} "
+                           f"(node {res['failed_node']}, logs in {res['logs']})")
+    st = res["stats"]
+    tick_us = float("nan")
+    log = Path(res["logs"]) / "ipc_controller.log"
+    if log.exists():
+        for line in log.read_text(errors="replace").splitlines():
+            if "mean compute+publish" in line:
+                tick_us = float(line.split("mean compute+publish")[1].split()[0])
+    return {"lockstep_rtf": st["rtf"], "lockstep_rate_hz": st["rate_hz"],
+            "steps": st["steps"], "timestep": st["timestep"], "controller_tick_us": tick_us}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scenario", default="rotz")
+    ap.add_argument("--mode", default="ipc_if", choices=["ipc", "ipc_if"])
+    ap.add_argument("--gravity-compensation", action="store_true")
+    ap.add_argument("--sim-mode", default="lockstep", choices=["lockstep", "realtime"])
+    ap.add_argument("--speed-factor", type=float, default=1.0)
+    ap.add_argument("--duration", type=float, default=None, help="sim seconds (default: "
+                    "the scenario's)")
+    ap.add_argument("--timestep", type=float, default=0.0)
+    ap.add_argument("--hand", default="thesis")
+    ap.add_argument("--normals-source", default="contacts", choices=["contacts", "geometry"])
+    ap.add_argument("--record", default=None, metavar="DIR", help="record a bag into DIR")
+    ap.add_argument("--params-file", action="append", default=[], metavar="NODE=YAML")
+    ap.add_argument("-p", "--param", action="append", default=[], metavar="NODE:KEY:=VALUE")
+    ap.add_argument("--trajectory", default=None, help="hand_sim trajectory npz")
+    ap.add_argument("--timeout", type=float, default=3600.0)
+    ap.add_argument("--quiet", action="store_true", help="node output to log files")
+    a = ap.parse_args(argv)
+    params: dict[str, list[str]] = {}
+    for item in a.param:
+        nodename, _, kv = item.partition(":")
+        params.setdefault(nodename, []).append(kv)
+    if a.gravity_compensation:
+        params.setdefault("ipc_controller", []).append("gravity_compensation:=true")
+    files = dict(item.split("=", 1) for item in a.params_file)
+    opts = GraphOptions(scenario=a.scenario, mode=a.mode, sim_mode=a.sim_mode,
+                        speed_factor=a.speed_factor, duration=a.duration, timestep=a.timestep,
+                        hand=a.hand, normals_source=a.normals_source, record=a.record,
+                        params=params, params_files=files, trajectory_file=a.trajectory,
+                        timeout=a.timeout, quiet=a.quiet)
+    res = run_graph(opts)
+    st = res.get("stats") or {}
+    print("==== graph summary ====")
+    print(f"status: {res['status']}" + (f" (node {res['failed_node']} died)"
+                                        if res["failed_node"] else ""))
+    if res.get("error"):
+        print(f"error: {res['error']}")
+    if st:
+        print(f"sim time {st['sim_time']:.4f} s in {st['steps']} steps, mode {st['mode']}, "
+              f"rtf {st['rtf']:.3f}, rate {st['rate_hz']:.1f} Hz, late steps "
+              f"{st['late_steps']}, watchdog trips {st['watchdog_trips']}")
+    print(f"exit codes: {res['exit_codes']}")
+    if res.get("bag"):
+        print(f"bag: {res['bag']} (mcap, version 9)")
+        for t, n in res.get("recorded", {}).items():
+            print(f"  {t}: {n}")
+    return 0 if res["status"] in ("done", "interrupted") else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

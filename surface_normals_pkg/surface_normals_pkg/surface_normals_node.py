@@ -1,0 +1,207 @@
+"""ROS 2 node ``surface_normals``: one contact normal per finger (thin adapter over ipc_core).
+
+``source: contacts`` converts each ``/hand_sim/contacts`` cloud (stamp t_k) into one
+``/surface_normals`` cloud with the same stamp (force-weighted mean per finger, last normal
+held for ``hold_time`` while a contact flickers, optional seeded angular noise).
+``source: geometry`` is the vision stand-in: it uses ``/hand_sim/object_pose`` and the
+fingertips computed from ``/joint_states`` (DH kinematics) of the same stamp and the known
+object shape. A re-published input stamp is answered with the cached output (no noise drawn
+twice), and a stamp going backwards (simulator reset) resets the extractor.
+"""
+
+from __future__ import annotations
+
+import array
+import sys
+from typing import Any
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState, PointCloud2, PointField
+
+from ipc_core.cloud_layout import (
+    CONTACT_FIELDS,
+    FLOAT64_DATATYPE,
+    NORMAL_FIELDS,
+    CloudLayoutError,
+    check_fields,
+    pack_normals,
+    point_step,
+    unpack_contacts,
+)
+from ipc_core.dh_kinematics import hand_tips_and_jacobian
+from ipc_core.errors import IpcError
+from ipc_core.hand_description import hand_by_name
+from ipc_core.normals import NormalExtractor, NormalsConfig
+from ipc_core.objects import ObjectSpec
+
+QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                 reliability=ReliabilityPolicy.RELIABLE)
+
+
+def _ns(stamp: Any) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def _desc(text: str, *, read_only: bool = False, lo: float | None = None,
+          hi: float | None = None) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=text, read_only=read_only)
+    if lo is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+    return d
+
+
+class SurfaceNormalsNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("surface_normals", **kwargs)
+        p = self.declare_parameter
+        p("hand", "thesis", _desc("hand model", read_only=True))
+        p("source", "contacts", _desc("contacts or geometry", read_only=True))
+        p("object_shape", "sphere", _desc("object shape (geometry source)", read_only=True))
+        p("object_size", [0.27], _desc("object size (geometry source)", read_only=True))
+        p("hold_time", 0.05, _desc("hold a vanished finger's normal for [s]", read_only=True,
+                                   lo=0.0, hi=10.0))
+        p("noise_std", 0.0, _desc("angular noise std [rad]", read_only=True, lo=0.0, hi=1.0))
+        p("seed", 0, ParameterDescriptor(description="noise seed", read_only=True))
+        g = self.get_parameter
+        self.hand = hand_by_name(g("hand").value)
+        obj = ObjectSpec(g("object_shape").value, tuple(g("object_size").value))
+        self.config = NormalsConfig(n_fingers=self.hand.n_fingers, source=g("source").value,
+                                    hold_time=float(g("hold_time").value),
+                                    noise_std=float(g("noise_std").value),
+                                    seed=int(g("seed").value))
+        self.extractor = NormalExtractor(self.config, obj, self.hand.tip_radius)
+        self.pub = self.create_publisher(PointCloud2, "/surface_normals", QOS)
+        if self.config.source == "contacts":
+            self.create_subscription(PointCloud2, "/hand_sim/contacts", self._on_contacts, QOS)
+        else:
+            self.create_subscription(PoseStamped, "/hand_sim/object_pose", self._on_pose, QOS)
+            self.create_subscription(JointState, "/joint_states", self._on_joints, QOS)
+        self._pose: tuple[int, np.ndarray, np.ndarray] | None = None
+        self._joints: tuple[int, np.ndarray] | None = None
+        self.last_ns = -1
+        self.out = PointCloud2()
+        self.out.header.frame_id = "world"
+        self.out.height = 1
+        self.out.width = self.hand.n_fingers
+        self.out.fields = [PointField(name=n, offset=8 * k, datatype=FLOAT64_DATATYPE, count=1)
+                           for k, n in enumerate(NORMAL_FIELDS)]
+        self.out.is_bigendian = False
+        self.out.point_step = point_step(NORMAL_FIELDS)
+        self.out.row_step = self.out.point_step * self.out.width
+        self.out.is_dense = True
+        self._checked_layout: tuple[Any, ...] | None = None
+        self.get_logger().info(f"surface_normals ready: source={self.config.source} "
+                               f"hold_time={self.config.hold_time} noise={self.config.noise_std}")
+
+    def _warn(self, text: str) -> None:
+        self.get_logger().warning(text, throttle_duration_sec=2.0)
+
+    def _stamp_ok(self, ns: int) -> bool:
+        """False when ns was already answered (re-publish the cache)."""
+        if ns == self.last_ns:
+            self.pub.publish(self.out)
+            return False
+        if ns < self.last_ns:
+            self.extractor.reset()
+        return True
+
+    def _publish(self, ns: int, points: np.ndarray, normals: np.ndarray,
+                 valid: np.ndarray) -> None:
+        self.last_ns = ns
+        self.out.header.stamp.sec, self.out.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+        self.out.data = array.array("B", pack_normals(points, normals, valid))
+        self.pub.publish(self.out)
+
+    def _on_contacts(self, msg: PointCloud2) -> None:
+        ns = _ns(msg.header.stamp)
+        if not self._stamp_ok(ns):
+            return
+        layout = tuple((f.name, f.offset, f.datatype) for f in msg.fields)
+        try:
+            if layout != self._checked_layout:
+                check_fields([f.name for f in msg.fields], [f.offset for f in msg.fields],
+                             [f.datatype for f in msg.fields], CONTACT_FIELDS,
+                             "/hand_sim/contacts")
+                if msg.is_bigendian:
+                    raise CloudLayoutError("/hand_sim/contacts.is_bigendian: must be false")
+                self._checked_layout = layout
+            contacts = unpack_contacts(msg.data, msg.width * msg.height)
+        except CloudLayoutError as exc:
+            self._warn(f"rejected /hand_sim/contacts: {exc}")
+            return
+        res = self.extractor.from_contacts(contacts, ns * 1e-9)
+        self._publish(ns, res.points, res.normals, res.valid)
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        p, o = msg.pose.position, msg.pose.orientation
+        pos = np.array([p.x, p.y, p.z])
+        quat = np.array([o.w, o.x, o.y, o.z])
+        if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(quat))
+                and np.linalg.norm(quat) > 1e-9):
+            self._warn("rejected /hand_sim/object_pose: field pose is not finite / unit")
+            return
+        self._pose = (_ns(msg.header.stamp), pos, quat)
+        self._try_geometry()
+
+    def _on_joints(self, msg: JointState) -> None:
+        q = np.asarray(msg.position, dtype=float)
+        if q.size != self.hand.n_joints or not np.all(np.isfinite(q)):
+            self._warn(f"rejected /joint_states: field position must have "
+                       f"{self.hand.n_joints} finite values")
+            return
+        self._joints = (_ns(msg.header.stamp), q)
+        self._try_geometry()
+
+    def _try_geometry(self) -> None:
+        if self._pose is None or self._joints is None or self._pose[0] != self._joints[0]:
+            return
+        ns = self._pose[0]
+        if not self._stamp_ok(ns):
+            return
+        tips, _ = hand_tips_and_jacobian(self.hand.fingers, self._joints[1])
+        res = self.extractor.from_geometry(self._pose[1], self._pose[2], tips, ns * 1e-9)
+        self._publish(ns, res.points, res.normals, res.valid)
+
+
+def spin(executor: Any, future: Any = None) -> None:
+    """Spin until ``future`` is done or the context shuts down (SIGINT/SIGTERM).
+
+    This build's EventsExecutor busy-waits and misses the shutdown when spun without a
+    timeout, so it is spun in 0.5 s slices.
+    """
+    from rclpy.task import Future
+    future = future if future is not None else Future()
+    while rclpy.ok() and not future.done():
+        executor.spin_until_future_complete(future, timeout_sec=0.5)
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args if args is not None else sys.argv)
+    node = None
+    code = 0
+    try:
+        from rclpy.experimental import EventsExecutor
+        node = SurfaceNormalsNode()
+        ex = EventsExecutor()
+        ex.add_node(node)
+        spin(ex)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except IpcError as exc:
+        print(f"[surface_normals] configuration error: {exc}", file=sys.stderr, flush=True)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,87 @@
+"""Bags: every topic recorded, counts match, messages deserialize; SIGINT leaves a good bag."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+pytestmark = pytest.mark.graph
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _read_bag(path: Path) -> tuple[dict[str, int], dict[str, str]]:
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    counts: dict[str, int] = {}
+    types: dict[str, str] = {}
+    with Reader(path) as reader:
+        for conn in reader.connections:
+            counts.setdefault(conn.topic, 0)
+            types[conn.topic] = conn.msgtype
+        for conn, _t, raw in reader.messages():
+            ts.deserialize_cdr(raw, conn.msgtype)  # raises if the CDR is not readable
+            counts[conn.topic] += 1
+    meta = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["version"] == 9
+    assert meta["storage_identifier"] == "mcap"
+    per_topic = {t["topic_metadata"]["name"]: t["message_count"]
+                 for t in meta["topics_with_message_count"]}
+    for topic, n in counts.items():
+        assert per_topic[topic] == n, f"{topic}: metadata says {per_topic[topic]}, read {n}"
+    return counts, types
+
+
+def test_recorded_bag_is_complete(ros_env: dict[str, str], tmp_path: Path) -> None:
+    import launch
+
+    bag = tmp_path / "bag"
+    opts = launch.GraphOptions(scenario="rotz", duration=0.3, record=str(bag), quiet=True,
+                               timeout=120.0)
+    res = launch.run_graph(opts, ros_env)
+    assert res["status"] == "done", res
+    counts, types = _read_bag(bag)
+    assert set(counts) == set(launch.TOPICS), "every topic of the graph is in the bag"
+    assert types == launch.TOPICS
+    st = res["stats"]
+    for topic, published in st["published"].items():
+        assert counts[topic] == published, f"{topic}: bag {counts[topic]} != published {published}"
+    states = st["published"]["/joint_states"]
+    assert states == st["steps"] + 1  # states 0..steps, the final one too
+    # one command per state (the final one is answered too), one normals cloud per contacts
+    assert counts["/effort_controller/commands"] == states
+    assert counts["/surface_normals"] == counts["/hand_sim/contacts"]
+    assert counts["/ipc_controller/virtual_frame"] == states
+    assert counts["/hand_sim/external_wrench"] == 1  # kind none: one zero wrench
+    assert counts == res["recorded"]
+
+
+def test_bag_stopped_by_sigint_is_readable(ros_env: dict[str, str], tmp_path: Path) -> None:
+    bag = tmp_path / "bag"
+    proc = subprocess.Popen([sys.executable, str(REPO / "scripts" / "launch.py"),
+                             "--scenario", "hold", "--duration", "100", "--record", str(bag),
+                             "--quiet"], env=ros_env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not (bag / "bag.mcap").exists():
+            time.sleep(0.2)
+        time.sleep(4.0)  # let it record for a while
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=40)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, out
+    assert "status: interrupted" in out
+    counts, _ = _read_bag(bag)
+    assert counts["/joint_states"] > 10, counts
+    assert abs(counts["/effort_controller/commands"] - counts["/joint_states"]) <= 2
