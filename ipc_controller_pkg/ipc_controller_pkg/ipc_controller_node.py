@@ -348,8 +348,13 @@ class IpcControllerNode(Node):
         self.pending = None
         ctl = self.ctl
         t = ns * 1e-9
+        nrm = self.normals.get(ns)
+        if nrm is None and self.normals:
+            older = [k for k in self.normals if k <= ns]
+            nrm = self.normals[max(older)] if older else None
         if self.frame0 is None:
-            self.frame0 = ctl.current_frame(q.copy())
+            self.frame0 = ctl.current_frame(
+                q.copy(), nrm[1] if nrm is not None and nrm[2].all() else None)
         if not self.topic_desired:
             translation, rotation = self.scenario.pose_offset(t)
             offset = (*translation, *rotation)
@@ -364,10 +369,6 @@ class IpcControllerNode(Node):
             self.compensation = True
             self.config = self.config.with_changes(gravity_compensation=True)
             ctl.set_config(self.config)
-        nrm = self.normals.get(ns)
-        if nrm is None and self.normals:
-            older = [k for k in self.normals if k <= ns]
-            nrm = self.normals[max(older)] if older else None
         if nrm is not None and nrm[2].all():
             out = ctl.compute(q, qd, nrm[1], nrm[0])
         else:

@@ -47,6 +47,16 @@ def model(hand) -> HandModel:
     return HandModel(hand)
 
 
+def _tip_rotations(model: HandModel, q: np.ndarray) -> np.ndarray:
+    """World rotations of the fingertip site frames, shape (N, 3, 3)."""
+    import mujoco
+
+    model.update(q)
+    ids = [mujoco.mj_name2id(model.model, mujoco.mjtObj.mjOBJ_SITE, s)
+           for s in model.hand.tip_sites]
+    return model.data.site_xmat[ids].reshape(-1, 3, 3).copy()
+
+
 def _frame(model: HandModel, q: np.ndarray):
     model.update(q)
     vf = virtual_frame(model.tips.copy(), model.hand.frame_pairs)
@@ -157,6 +167,7 @@ def test_assembled_torque_is_minus_potential_gradient(hand, sim, rng, mode) -> N
                            stiffness_translational=(700.0, 650.0, 720.0),
                            stiffness_rotational=(200.0, 180.0, 220.0))
     ctl = IpcController(hand, cfg)
+    probe = HandModel(hand)
     zeros = np.zeros(hand.n_joints)
     normals = sim.initial.contact_normals
     for q in _configs(sim, rng, 3):
@@ -166,8 +177,12 @@ def test_assembled_torque_is_minus_potential_gradient(hand, sim, rng, mode) -> N
         ctl.set_desired(pos_des, mat_to_quat(rot_des))
         out = ctl.compute(q, zeros, normals)
         analytic = -(out.tau_unsaturated - ctl.model.gravity)
+        # IPC-IF controls the contact points, fixed on the distal links: carry the normals
+        # (hence the tip-surface offsets) along with each fingertip's rotation
+        rot0 = _tip_rotations(probe, q)
 
-        def potential(qq: np.ndarray) -> float:
-            return ctl.compute(qq, zeros, normals).potential
+        def potential(qq: np.ndarray, rot0=rot0) -> float:
+            turn = np.einsum("nij,nkj->nik", _tip_rotations(probe, qq), rot0)
+            return ctl.compute(qq, zeros, np.einsum("nij,nj->ni", turn, normals)).potential
 
         assert _rel_err(analytic, _central_difference(potential, q)) < REL_TOL

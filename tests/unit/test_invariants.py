@@ -25,7 +25,7 @@ def test_nullspace_torque_is_dynamically_consistent(hand, sim, rng) -> None:
     ctl = IpcController(hand, cfg)
     worst = 0.0
     for q in _configs(sim, rng):
-        pos, rot = ctl.current_frame(q)
+        pos, rot = ctl.current_frame(q, sim.initial.contact_normals)
         ctl.set_desired(pos, mat_to_quat(rot))  # no object-level error: tau = g + N tau_0
         qd = np.zeros(hand.n_joints)
         out = ctl.compute(q, qd, sim.initial.contact_normals)
@@ -43,7 +43,7 @@ def test_designed_damping_is_symmetric_positive_semidefinite(hand, sim, rng, mod
     ctl = IpcController(hand, cfg)
     nj = hand.n_joints
     for q in _configs(sim, rng, 4):
-        pos, rot = ctl.current_frame(q)
+        pos, rot = ctl.current_frame(q, sim.initial.contact_normals)
         ctl.set_desired(pos, mat_to_quat(rot))
         base = ctl.compute(q, np.zeros(nj), sim.initial.contact_normals).tau_unsaturated
         damping = np.zeros((nj, nj))

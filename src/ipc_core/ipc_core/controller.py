@@ -114,10 +114,21 @@ class IpcController:
         self.pos_des = np.asarray(pos, dtype=float).copy()
         self.rot_des = quat_to_mat(quat)
 
-    def current_frame(self, q: NDArray[np.float64]) -> tuple[NDArray[np.float64],
-                                                              NDArray[np.float64]]:
-        """Virtual frame (x_o, R_o) at joint angles q, e.g. to hold the current pose."""
-        self.model.update(q)
+    def current_frame(self, q: NDArray[np.float64],
+                      normals_out: NDArray[np.float64] | None = None
+                      ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Virtual frame (x_o, R_o) at joint angles q, e.g. to hold the current pose.
+
+        Pass the contact normals that :meth:`compute` will get, so that with contact-point
+        kinematics (IPC-IF) the frame is built from the same points as in the control law.
+        """
+        cfg = self.config
+        offsets = None
+        if (cfg.mode == "ipc_if" and cfg.contact_point_kinematics
+                and normals_out is not None):
+            offsets = (np.asarray(normals_out, dtype=float)
+                       * -np.asarray(self.hand.tip_radius)[:, None])
+        self.model.update(q, offsets=offsets)
         vf = virtual_frame(self.model.tips, self.pairs)
         return vf.pos.copy(), vf.rot.copy()
 
@@ -144,10 +155,8 @@ class IpcController:
         """
         cfg = self.config
         prep = self._prep if self._prep_cfg is cfg else self._prepare(cfg)
-        self.model.update(q)
-        frame = self._stage_frame(prep)
-        pot = self._stage_potentials(prep, frame)
         fallback = ""
+        offsets = None
         if prep.if_mode:
             if normals_out is not None:
                 self._last_normals = np.asarray(normals_out, dtype=float)
@@ -155,6 +164,11 @@ class IpcController:
                                      else np.asarray(contact_points, dtype=float))
             if self._last_normals is None:
                 fallback = "ipc"
+            elif prep.contact_points:
+                offsets = self._last_normals * prep.neg_tip_radius
+        self.model.update(q, offsets=offsets)
+        frame = self._stage_frame(prep)
+        pot = self._stage_potentials(prep, frame)
         internal = self._stage_internal(prep, frame, pot)
         self._stage_damping(prep, frame, pot, qd)
         v_n = self._stage_nullspace(prep, q, qd)
@@ -164,7 +178,7 @@ class IpcController:
     # Notation: rows = [J_xo; J_o,r; J_conn; J_H] (6 + 4N, 4N), z the matching generalized
     # wrench, so that tau = rows^T z + tau0 + g with the null-space terms folded into z.
     def _prepare(self, cfg: ControllerConfig) -> _Prepared:
-        self._prep = _Prepared(cfg, self.n)
+        self._prep = _Prepared(cfg, self.n, self.hand.tip_radius)
         self._prep_cfg = cfg
         return self._prep
 
@@ -357,8 +371,10 @@ def _solve(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64
 class _Prepared:
     """Per-configuration constants of the tick (rebuilt whenever ``config`` is replaced)."""
 
-    def __init__(self, cfg: ControllerConfig, n: int) -> None:
+    def __init__(self, cfg: ControllerConfig, n: int, tip_radius: tuple[float, ...]) -> None:
         self.if_mode = cfg.mode == "ipc_if"
+        self.contact_points = bool(cfg.contact_point_kinematics)
+        self.neg_tip_radius = -np.asarray(tip_radius, dtype=float)[:, None]
         self.kt = np.asarray(cfg.k_trans, dtype=float).ravel().tolist()
         self.kr = np.asarray(cfg.k_rot, dtype=float).ravel().tolist()
         self.kt_diag = _is_diagonal(self.kt)

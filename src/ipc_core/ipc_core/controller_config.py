@@ -55,6 +55,11 @@ class ControllerConfig:
         torque_limit: per-joint saturation [N m], > 0.
         tip_force_limit: saturation of the Cartesian fingertip force the internal forces ask
             for [N], > 0 (the DLR Hand II exerts up to 30 N).
+        contact_point_kinematics: IPC-IF only: control the contact points on the fingertip
+            surfaces (tip site minus tip radius along the measured normal, with their
+            link-fixed Jacobian) instead of the tip sites, so a tangential fingertip force acts
+            with the lever arm the object really sees. IPC has no normals and always uses
+            the tip sites, as in the thesis.
         grasp_rank_tol: IPC-IF grasp-matrix directions weaker than this times the strongest
             are kept as internal-force modes, above 10x it they are removed; (0, 0.1].
     """
@@ -78,6 +83,7 @@ class ControllerConfig:
     torque_limit: float = 500.0
     tip_force_limit: float = 1.0e6
     grasp_rank_tol: float = 0.01
+    contact_point_kinematics: bool = True
     # derived, filled in __post_init__
     k_trans: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     k_rot: NDArray[np.float64] = field(init=False, repr=False, compare=False)
@@ -117,6 +123,9 @@ class ControllerConfig:
         finite_vector(owner, "gravity", self.gravity, 3)
         positive(owner, "torque_limit", self.torque_limit)
         positive(owner, "tip_force_limit", self.tip_force_limit)
+        if not isinstance(self.contact_point_kinematics, bool | np.bool_):
+            raise fail(owner, "contact_point_kinematics", self.contact_point_kinematics,
+                       "a bool")
         if not 0.0 < float(self.grasp_rank_tol) <= 0.1:
             raise fail(owner, "grasp_rank_tol", self.grasp_rank_tol, "in (0, 0.1]")
 

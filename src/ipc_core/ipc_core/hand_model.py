@@ -50,9 +50,31 @@ class HandModel:
         self._views_of: tuple[object, object] = (None, None)
         self._jac_rows: list[NDArray[np.float64]] = []
         self._jac_rot_rows: list[NDArray[np.float64]] = []
+        self._skew = np.zeros((3, 3))
 
-    def update(self, q: NDArray[np.float64], *, rotational: bool = False) -> None:
-        """Evaluate every term at joint angles ``q`` (4N,) [rad]."""
+    def update(self, q: NDArray[np.float64], *, rotational: bool = False,
+               offsets: NDArray[np.float64] | None = None) -> None:
+        """Evaluate every term at joint angles ``q`` (4N,) [rad].
+
+        Args:
+            q: joint angles.
+            rotational: also fill ``jac_rot``.
+            offsets: optional (N, 3) palm-frame vectors from each fingertip site to a point
+                fixed on the distal link (e.g. the contact point on the fingertip's surface);
+                ``tips`` and ``jac`` then describe those points (J_p = J_site - [o x] J_rot).
+        """
+        if offsets is not None:
+            self._update(q, rotational=True)
+            self.tips += offsets
+            for i in range(self.n):
+                o0, o1, o2 = offsets[i].tolist()
+                self._skew[:] = ((0.0, -o2, o1), (o2, 0.0, -o0), (-o1, o0, 0.0))
+                blk = self.jac[3 * i:3 * i + 3]
+                blk -= self._skew @ self.jac_rot[3 * i:3 * i + 3]
+            return
+        self._update(q, rotational=rotational)
+
+    def _update(self, q: NDArray[np.float64], *, rotational: bool) -> None:
         m, d = self.model, self.data
         self._qpos[:] = q
         self._qvel[:] = 0.0

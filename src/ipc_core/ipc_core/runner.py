@@ -117,7 +117,6 @@ class InProcessRunner:
         ctl.reset()
         ctl.set_config(self.config)
         n, nj = self.hand.n_fingers, self.hand.n_joints
-        pos0, rot0 = ctl.current_frame(sim.q.copy())
         steps = int(round(scenario.duration / self.hand.timestep))
         # one row per step: the columns of every recorded series, in the order of ``layout``
         layout = list(RECORDED.items()) + [("internal", n), ("tau", nj), ("q", nj),
@@ -126,6 +125,7 @@ class InProcessRunner:
         post = width - 2 * n  # contact_force, contact_count: filled in after the step
         buf = np.zeros((steps, width))
         normals, points, valid = self._normals()
+        pos0, rot0 = ctl.current_frame(sim.q.copy(), normals if valid.all() else None)
         geometry = self.extractor.config.source == "geometry"
         qpos = sim.data.qpos
         obj = sim._obj_qpos
