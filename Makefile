@@ -39,7 +39,7 @@ export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= osmesa
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 
-.PHONY: venv deps test demo lint bench colcon lock clean distclean
+.PHONY: venv deps jit test demo lint bench colcon lock clean distclean
 
 venv: $(VENV_STAMP)
 
@@ -89,17 +89,26 @@ deps:
 	$$sudo apt-get update -q; \
 	$$sudo apt-get install -y -q --no-install-recommends $$missing
 
-test: deps venv
+# Compile (or load from numba's on-disk cache) the controller's kernels once, so that no
+# test or node pays the first-time compilation (~20 s) inside its own time budget.
+jit: venv
+	@$(VPY) -c "from ipc_core.controller import IpcController; \
+	from ipc_core.controller_config import ControllerConfig; \
+	from ipc_core.hand_description import thesis_hand; \
+	ctl = IpcController(thesis_hand(), ControllerConfig()); \
+	print(f'controller tick path: {ctl.tick_path}, warm-up {ctl.warm_up():.1f} s')"
+
+test: deps venv jit
 	$(VPY) -m pytest -q tests --timeout=$(TEST_TIMEOUT) $(PYTEST_ARGS)
 
-demo: deps venv
+demo: deps venv jit
 	@mkdir -p out && touch out/COLCON_IGNORE
 	$(VPY) scripts/demo.py --out out/demo
 
 lint: venv
 	$(VENV)/bin/ruff check .
 
-bench: venv
+bench: venv jit
 	$(VPY) scripts/bench.py
 
 # Workspace build as a ROS 2 user would do it (then: source install/setup.bash).

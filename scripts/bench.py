@@ -4,14 +4,20 @@
     scripts/bench.py            readable table
     scripts/bench.py --json     the same figures; the LAST line of stdout is one JSON object
     scripts/bench.py --graph    also run the ROS-graph lockstep benchmark, if available
-                                (scripts/graph_bench.py or any lockstep_benchmark(duration))
+                                (scripts/launch.py benchmark_lockstep; lockstep_rtf and
+                                lockstep_rate_hz in the JSON)
 
 What is measured (time.perf_counter_ns, warm-up first, median and p99 over many repetitions):
 
 * ``controller_tick_us``: IpcController.compute (model terms + control law) per mode, on
   realistic states (q, qd, normals, contact points) sampled from a short closed-loop run;
-* ``tick_breakdown_us``: the stages of that tick (hand model, virtual frame, potentials,
-  internal forces, damping, null space, output), each timed on its own on the same states;
+  ``tick_path`` says which implementation compute() runs ("numba": the compiled kernels of
+  ipc_core.tick_kernel, "python": the staged reference); with numba active,
+  ``controller_tick_us_python`` times the reference path too (IPC_CORE_NO_JIT=1 forces it),
+  and ``jit_warm_up_s`` is IpcController.warm_up() (kernel load or compile);
+* ``tick_breakdown_us``: the stages of that tick (hand model, plain and at the contact
+  points as IPC-IF runs it, virtual frame, potentials, internal forces, damping, null space,
+  output), each timed on its own on the same states;
 * ``sim_step_us``: HandSimulation.step with the grasp in contact (closed loop, IPC-IF);
 * ``loop_breakdown_us``: mean per-step cost of the closed-loop parts (sim step, contacts,
   normals, controller, and the rest = scenario + recording, from the measured run);
@@ -109,20 +115,32 @@ def sample_states(duration: float = 0.25) -> tuple[InProcessRunner, list[tuple]]
     return runner, with_normals or states
 
 
-def make_controller(runner: InProcessRunner, mode: str) -> IpcController:
-    ctl = IpcController(runner.hand, runner.config.with_changes(mode=mode))
+def make_controller(runner: InProcessRunner, mode: str, python: bool = False
+                    ) -> IpcController:
+    """A controller like the runner's in ``mode``; ``python``: force the reference path."""
+    old = os.environ.get("IPC_CORE_NO_JIT")
+    if python:
+        os.environ["IPC_CORE_NO_JIT"] = "1"
+    try:
+        ctl = IpcController(runner.hand, runner.config.with_changes(mode=mode))
+    finally:
+        if python:
+            if old is None:
+                del os.environ["IPC_CORE_NO_JIT"]
+            else:
+                os.environ["IPC_CORE_NO_JIT"] = old
     pos0, rot0 = ctl.current_frame(runner.sim.initial.q)
     pos_d, rot_d = desired_pose(pos0, rot0, np.zeros(3), np.array([0.0, 0.0, 0.6]))
     ctl.set_desired(pos_d, mat_to_quat(rot_d))
     return ctl
 
 
-def bench_ticks(runner: InProcessRunner, states: list[tuple], reps: int, warmup: int
-                ) -> dict[str, dict[str, float]]:
+def bench_ticks(runner: InProcessRunner, states: list[tuple], reps: int, warmup: int,
+                python: bool = False) -> dict[str, dict[str, float]]:
     out = {}
     ns = len(states)
     for mode in MODES:
-        ctl = make_controller(runner, mode)
+        ctl = make_controller(runner, mode, python)
 
         def tick(i: int, ctl: IpcController = ctl) -> None:
             q, qd, nrm, pts = states[i % ns]
@@ -134,8 +152,9 @@ def bench_ticks(runner: InProcessRunner, states: list[tuple], reps: int, warmup:
 
 def bench_tick_breakdown(runner: InProcessRunner, states: list[tuple], reps: int,
                          warmup: int) -> dict[str, Any]:
-    """Stages of IpcController.compute (ipc_if), each timed alone on the sampled states."""
-    ctl = make_controller(runner, "ipc_if")
+    """Stages of IpcController.compute (ipc_if), each timed alone on the sampled states
+    (the stages of the Python reference path)."""
+    ctl = make_controller(runner, "ipc_if", python=True)
     ns = len(states)
     q0, qd0, n0, p0 = states[0]
     ctl.compute(q0, qd0, n0, p0)
@@ -148,6 +167,14 @@ def bench_tick_breakdown(runner: InProcessRunner, states: list[tuple], reps: int
         ctl.model.update(states[i % ns][0])
 
     res["hand_model.update"] = time_calls(upd, reps, warmup)
+    if n0 is not None and ctl.config.contact_point_kinematics:
+        # what an IPC-IF tick with normals runs: the model at the contact points
+        off0 = np.asarray(n0, dtype=float) * -np.asarray(runner.hand.tip_radius)[:, None]
+
+        def upd_off(i: int) -> None:
+            ctl.model.update(states[i % ns][0], offsets=off0)
+
+        res["hand_model.update(offsets)"] = time_calls(upd_off, reps, warmup)
     if stages:
         prep = ctl._prep
         # per state, the inputs of each stage (computed once, untimed)
@@ -265,6 +292,16 @@ def bench_rtf(duration: float, mode: str, repeats: int) -> dict[str, Any]:
 
 # -- optional ROS-graph lockstep benchmark ----------------------------------------------------
 def _find_lockstep() -> tuple[Callable[..., Any] | None, str]:
+    launch = Path(__file__).resolve().parent / "launch.py"
+    if launch.exists():  # the launcher's benchmark_lockstep(sim_seconds, mode)
+        spec = importlib.util.spec_from_file_location("ipc_launch", launch)
+        if spec is not None and spec.loader is not None:
+            mod = importlib.util.module_from_spec(spec)
+            sys.modules.setdefault("ipc_launch", mod)  # dataclasses look their module up
+            spec.loader.exec_module(mod)
+            fn = getattr(mod, "benchmark_lockstep", None)
+            if callable(fn):
+                return fn, f"{launch}:benchmark_lockstep"
     candidates: list[tuple[str, Any]] = []
     path = Path(__file__).resolve().parent / "graph_bench.py"
     if path.exists():
@@ -354,7 +391,14 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     reps, warmup = args.reps, max(args.reps // 10, 50)
     runner, states = sample_states()
     result: dict[str, Any] = {"environment": environment(), "states": len(states)}
+    probe = make_controller(runner, "ipc_if")
+    result["tick_path"] = probe.tick_path
+    result["jit_warm_up_s"] = (round(probe.warm_up(), 4) if probe.tick_path == "numba"
+                               else None)
     result["controller_tick_us"] = bench_ticks(runner, states, reps, warmup)
+    if probe.tick_path != "python":
+        result["controller_tick_us_python"] = bench_ticks(runner, states, reps, warmup,
+                                                          python=True)
     breakdown = bench_tick_breakdown(runner, states, reps, warmup)
     result["tick_breakdown_us"] = {k: v["median"] for k, v in breakdown.items() if k != "api"}
     result["tick_breakdown_detail_us"] = {k: v for k, v in breakdown.items() if k != "api"}
@@ -383,11 +427,15 @@ def print_table(res: dict[str, Any]) -> None:
     env = res["environment"]
     print(f"numpy {env['numpy']}  mujoco {env['mujoco']}  cpus {env['cpus']}  "
           f"load {env.get('loadavg')}  OPENBLAS_CORETYPE={env['OPENBLAS_CORETYPE']}")
-    print(f"\ncontroller tick (IpcController.compute, {res['states']} sampled states) [us]")
+    print(f"\ncontroller tick (IpcController.compute, {res['states']} sampled states, "
+          f"path {res.get('tick_path')}) [us]")
     print(f"  {'mode':<10}{'median':>10}{'p99':>10}{'min':>10}")
     for mode, st in res["controller_tick_us"].items():
         print(f"  {mode:<10}{st['median']:>10.1f}{st['p99']:>10.1f}{st['min']:>10.1f}")
-    print("\ntick breakdown, ipc_if (each stage alone, median) [us]")
+    for mode, st in res.get("controller_tick_us_python", {}).items():
+        print(f"  {mode + ' (py)':<10}{st['median']:>10.1f}{st['p99']:>10.1f}"
+              f"{st['min']:>10.1f}")
+    print("\ntick breakdown, ipc_if, Python reference stages (each alone, median) [us]")
     for k, v in res["tick_breakdown_us"].items():
         print(f"  {k:<28}{v:>10.1f}")
     print("\npublic building blocks (median) [us]")

@@ -1,16 +1,21 @@
 #!/usr/bin/env python3
 """`make demo`: an IPC-IF grasp of the sphere, rotz(0.6 rad) then tranx(0.40), with plots.
 
-Runs the in-process closed loop (simulation + normals + controller, no ROS) on the 'demo'
-scenario, prints the final pose errors and writes the plots and the recording to --out.
+By default it runs the ROS 2 node graph through the launcher (scripts/launch.py) on the
+'demo' scenario in lockstep, records every topic into a rosbag2 bag (``--out``/bag), reads
+the bag back with rosbags into arrays, prints the final pose errors and writes the plots and
+the recording (recording.npz) to ``--out``. ``--backend inprocess`` runs the in-process closed
+loop instead (simulation + normals + controller, no ROS; the same trajectory).
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -20,32 +25,52 @@ from ipc_core.runner import InProcessRunner
 from ipc_core.scenario import scenario_by_name
 
 
+def _launcher() -> Any:
+    path = Path(__file__).resolve().parent / "launch.py"
+    spec = importlib.util.spec_from_file_location("ipc_launch", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("ipc_launch", module)
+    spec.loader.exec_module(module)
+    return module
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, default=Path("out/demo"))
     parser.add_argument("--mode", choices=("ipc", "ipc_if"), default="ipc_if")
     parser.add_argument("--scenario", default="demo")
+    parser.add_argument("--backend", choices=("ros", "inprocess"), default="ros",
+                        help="ros: the node graph through the launcher, lockstep, bag in "
+                             "OUT/bag (default); inprocess: the closed loop without ROS")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     scenario = scenario_by_name(args.scenario)
-    runner = InProcessRunner(config_overrides={"mode": args.mode})
     start = time.perf_counter()
-    rec = runner.run(scenario)
+    if args.backend == "ros":
+        arrays = _launcher().run_scenario_ros(scenario, args.mode, args.out)
+        where = f"ROS graph, lockstep, bag {args.out / 'bag'}"
+    else:
+        rec = InProcessRunner(config_overrides={"mode": args.mode}).run(scenario)
+        rec.save(str(args.out / "recording.npz"))
+        arrays = rec.arrays
+        where = "in-process"
     wall = time.perf_counter() - start
-    pos_err = rec["frame_pos"][-1] - rec["desired_pos"][-1]
-    rot_err = rotation_angle(quat_to_mat(rec["frame_quat"][-1]),
-                             quat_to_mat(rec["desired_quat"][-1]))
-    moved = rec["object_pos"][-1] - rec["object_pos"][0]
-    turned = rotation_angle(quat_to_mat(rec["object_quat"][0]), quat_to_mat(rec["object_quat"][-1]))
-    rec.save(str(args.out / "recording.npz"))
-    paths = plot_run(rec.arrays, args.out, f"{args.scenario}_{args.mode}")
-    print(f"scenario {scenario.name} ({scenario.duration:.1f} s simulated, {wall:.1f} s wall), "
-          f"controller {args.mode}")
+    pos_err = arrays["frame_pos"][-1] - arrays["desired_pos"][-1]
+    rot_err = rotation_angle(quat_to_mat(arrays["frame_quat"][-1]),
+                             quat_to_mat(arrays["desired_quat"][-1]))
+    moved = arrays["object_pos"][-1] - arrays["object_pos"][0]
+    turned = rotation_angle(quat_to_mat(arrays["object_quat"][0]),
+                            quat_to_mat(arrays["object_quat"][-1]))
+    paths = plot_run(arrays, args.out, f"{args.scenario}_{args.mode}")
+    print(f"scenario {scenario.name} ({scenario.duration:.1f} s simulated, {wall:.1f} s wall, "
+          f"{where}), controller {args.mode}")
     print(f"final virtual-frame position error [mm]: {np.round(pos_err * 1e3, 3).tolist()}"
           f"  |e| = {np.linalg.norm(pos_err) * 1e3:.3f} mm")
     print(f"final virtual-frame orientation error: {rot_err * 1e3:.3f} mrad")
     print(f"object moved {np.round(moved, 4).tolist()}, turned {turned:.4f} rad")
-    print(f"fingertip contacts kept throughout: {bool(rec['contact_count'].min() >= 1)}")
+    print(f"fingertip contacts kept throughout: {bool(arrays['contact_count'].min() >= 1)}")
+    print(f"recording: {args.out / 'recording.npz'}")
     print("plots:", ", ".join(str(p) for p in paths))
     return 0
 

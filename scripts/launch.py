@@ -30,6 +30,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+if __name__ not in sys.modules:  # loaded by spec_from_file_location + exec_module alone:
+    import types  # dataclasses look the defining module up in sys.modules
+
+    sys.modules[__name__] = types.ModuleType(__name__)
 REPO = Path(__file__).resolve().parents[1]
 PKG_DIRS = ["src/ipc_core", "hand_sim_pkg", "surface_normals_pkg", "disturbance_pkg",
             "ipc_controller_pkg"]
@@ -54,6 +58,8 @@ TOPICS: dict[str, str] = {
     "/ipc_controller/internal_forces": "std_msgs/msg/Float64MultiArray",
     "/ipc_controller/markers": "visualization_msgs/msg/MarkerArray",
 }
+LOCKSTEP_NORMALS_TIMEOUT = 0.3  # [wall s] ipc_controller normals_timeout in lockstep runs
+LOCKSTEP_CLOCK_EVERY = 10  # hand_sim clock_every in lockstep runs (1 with a wrench)
 # topics that must have a publisher before the run starts when recording
 PUBLISHED = [t for t in TOPICS if t != "/ipc_controller/desired_pose"]
 
@@ -89,13 +95,32 @@ class GraphOptions:
     nodes: tuple[str, ...] = ("hand_sim", "surface_normals", "disturbance", "ipc_controller")
     timeout: float = 600.0  # wall-time bound of the whole run [s]
     quiet: bool = False
+    diagnostics_every: int | None = None  # controller diagnostics period [ticks]; None = yaml
+    markers_every: int | None = None  # controller RViz markers period [ticks]; None = yaml
+    scenario_obj: Any = None  # an ipc_core Scenario object instead of the built-in `scenario`
 
 
 def _scenario(opts: GraphOptions) -> Any:
+    if opts.scenario_obj is not None:
+        return opts.scenario_obj
     sys.path.insert(0, str(REPO / "src/ipc_core"))
     from ipc_core.hand_description import hand_by_name
     from ipc_core.scenario import scenario_by_name
     return scenario_by_name(opts.scenario, hand_by_name(opts.hand).length_unit)
+
+
+def _param_text(v: Any) -> str:
+    """A parameter value as ``-p k:=<text>`` YAML; floats round-trip exactly (repr)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        text = repr(v)
+        if "e" in text and "." not in text:  # YAML needs 1.0e-05, not 1e-05, for a float
+            text = text.replace("e", ".0e")
+        return text
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_param_text(x) for x in v) + "]"
+    return str(v)
 
 
 def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
@@ -115,6 +140,35 @@ def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
         "ipc_controller": {"use_sim_time": True, "scenario": opts.scenario,
                            "mode": opts.mode},
     }
+    if opts.scenario_obj is not None:  # play the Scenario object through explicit parameters
+        for name in ("hand_sim", "disturbance", "ipc_controller"):
+            per[name]["scenario"] = ""
+        if scen.gravity_on_at is not None:
+            per["hand_sim"]["gravity_on_at"] = float(scen.gravity_on_at)
+        flat = [float(v) for st in scen.pose_steps
+                for v in (st.time, *st.translation, *st.rotation)]
+        if flat:
+            per["ipc_controller"]["pose_steps"] = flat
+        if scen.compensation_on_at is not None:
+            per["ipc_controller"]["compensation_on_at"] = float(scen.compensation_on_at)
+        from dataclasses import fields as dc_fields
+        for f in dc_fields(scen.wrench):
+            value = getattr(scen.wrench, f.name)
+            per["disturbance"][f.name] = ([float(v) for v in value]
+                                          if isinstance(value, tuple) else value)
+    if opts.sim_mode == "lockstep":
+        # determinism: wait for the normals of the previous state even when the machine is
+        # loaded (a 50 ms wall timeout fires under load and the fallback normals differ);
+        # stays below hand_sim's command_timeout (0.5 s) so the watchdog does not trip first
+        per["ipc_controller"]["normals_timeout"] = LOCKSTEP_NORMALS_TIMEOUT
+        # nothing in the lockstep cycle needs /clock (stamps drive it; timers are wall-clock);
+        # each /clock wakes three processes on the critical CPUs, so publish it less often
+        # (hand_sim forces 1 with wrench_lockstep: the disturbance answers every /clock)
+        per["hand_sim"]["clock_every"] = LOCKSTEP_CLOCK_EVERY
+    if opts.diagnostics_every is not None:
+        per["ipc_controller"]["diagnostics_every"] = int(opts.diagnostics_every)
+    if opts.markers_every is not None:
+        per["ipc_controller"]["markers_every"] = int(opts.markers_every)
     if opts.trajectory_file:
         per["hand_sim"]["trajectory_file"] = opts.trajectory_file
     if opts.stats_file:
@@ -126,7 +180,7 @@ def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
         pfile = opts.params_files.get(name, str(REPO / pkg / "config" / f"{name}.yaml"))
         cmd += ["--params-file", pfile]
         for k, v in {**common, **per[name]}.items():
-            val = ("true" if v else "false") if isinstance(v, bool) else str(v)
+            val = _param_text(v)
             cmd += ["-p", f"{k}:={val}" if val != "" else f"{k}:=''"]
         for kv in opts.params.get(name, []):
             cmd += ["-p", kv]
@@ -368,6 +422,199 @@ def benchmark_lockstep(sim_seconds: float = 2.0, mode: str = "ipc_if",
             "steps": st["steps"], "timestep": st["timestep"], "controller_tick_us": tick_us}
 
 
+
+def _config_param(value: Any) -> Any:
+    """A ControllerConfig override as an ipc_controller parameter value."""
+    import numpy as np
+    if isinstance(value, (bool, str)):
+        return value
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        return float(arr)
+    if arr.ndim == 2:  # a diagonal stiffness given as a matrix
+        arr = np.diag(arr)
+    return [float(v) for v in arr.reshape(-1)]
+
+
+def read_bag_arrays(bag: str | Path, scenario: Any, timestep: float,
+                    n_fingers: int = 4) -> dict[str, Any]:
+    """Read a lockstep run's bag back into the arrays of ``runner.Recording.arrays``.
+
+    Row k is the controller tick at state k (k < round(duration / timestep)), as the
+    in-process runner records: the state the controller saw (t, object pose, q, qd), what it
+    computed and commanded (frame pose, impedance force/torque, internal forces, tau), the
+    desired pose (initial virtual frame + the scenario's offset at t, as the controller
+    sets it), the external wrench applied in the step from state k, object gravity /
+    compensation flags, and the contacts after the step (published with state k+1):
+    ``contact_force`` (sum of normal forces) and ``contact_count`` per finger.
+    ``potential``, ``kinetic``, ``quat_error`` and ``saturated`` are not on any topic.
+    """
+    import numpy as np
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    sys.path.insert(0, str(REPO / "src/ipc_core"))
+    from ipc_core.rotations import mat_to_quat, quat_to_mat
+    from ipc_core.scenario import desired_pose
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    steps = int(round(scenario.duration / timestep))
+
+    def ns_of(stamp: Any) -> int:
+        return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+    js: dict[int, tuple[Any, Any]] = {}
+    pose: dict[int, tuple[list[float], list[float]]] = {}
+    cmd: dict[int, Any] = {}
+    vf: list[tuple[int, list[float], list[float]]] = []
+    wrench_obj: dict[int, list[float]] = {}
+    internal: list[Any] = []
+    ext: dict[int, list[float]] = {}
+    contacts: dict[int, tuple[Any, Any]] = {}
+    want = {"/joint_states", "/hand_sim/object_pose", "/effort_controller/commands",
+            "/ipc_controller/virtual_frame", "/ipc_controller/object_wrench",
+            "/ipc_controller/internal_forces", "/hand_sim/external_wrench",
+            "/hand_sim/contacts"}
+    with Reader(Path(bag)) as reader:
+        conns = [c for c in reader.connections if c.topic in want]
+        for conn, _t, raw in reader.messages(connections=conns):
+            msg = ts.deserialize_cdr(raw, conn.msgtype)
+            topic = conn.topic
+            if topic == "/joint_states":
+                js.setdefault(ns_of(msg.header.stamp),
+                              (np.array(msg.position), np.array(msg.velocity)))
+            elif topic == "/hand_sim/object_pose":
+                p, o = msg.pose.position, msg.pose.orientation
+                pose.setdefault(ns_of(msg.header.stamp),
+                                ([p.x, p.y, p.z], [o.w, o.x, o.y, o.z]))
+            elif topic == "/effort_controller/commands":
+                label = msg.layout.dim[0].label if len(msg.layout.dim) else ""
+                if label.startswith("joints@"):
+                    cmd.setdefault(int(label[len("joints@"):]), np.array(msg.data))
+            elif topic == "/ipc_controller/virtual_frame":
+                p, o = msg.pose.position, msg.pose.orientation
+                vf.append((ns_of(msg.header.stamp), [p.x, p.y, p.z], [o.w, o.x, o.y, o.z]))
+            elif topic == "/ipc_controller/object_wrench":
+                f, m = msg.wrench.force, msg.wrench.torque
+                wrench_obj.setdefault(ns_of(msg.header.stamp), [f.x, f.y, f.z, m.x, m.y, m.z])
+            elif topic == "/ipc_controller/internal_forces":
+                internal.append(np.array(msg.data))
+            elif topic == "/hand_sim/external_wrench":
+                f, m = msg.wrench.force, msg.wrench.torque
+                ext[ns_of(msg.header.stamp)] = [f.x, f.y, f.z, m.x, m.y, m.z]
+            elif topic == "/hand_sim/contacts":
+                npts = msg.width * msg.height
+                arr = np.frombuffer(bytes(msg.data), dtype="<f8").reshape(npts, -1)
+                contacts.setdefault(ns_of(msg.header.stamp), (arr[:, 9], arr[:, 6]))
+    stamps = sorted(js)
+    if len(stamps) < steps + 1:
+        raise RuntimeError(f"bag {bag}: {len(stamps)} joint states, need {steps + 1}")
+    stamps, after = stamps[:steps], stamps[1:steps + 1]
+    # internal_forces has no header: its i-th message belongs to the i-th virtual_frame one
+    internal_at = {vf[i][0]: internal[i] for i in range(min(len(vf), len(internal)))}
+    vf_at = {ns: (p, q) for ns, p, q in reversed(vf)}
+    missing = [ns for ns in stamps if ns not in vf_at or ns not in cmd]
+    if missing:
+        raise RuntimeError(f"bag {bag}: no controller output for {len(missing)} states (first "
+                           f"t={missing[0] * 1e-9:.6f}s); record with diagnostics_every 1")
+    rec: dict[str, Any] = {"t": np.array(stamps, dtype=float) * 1e-9}
+    rec["object_pos"] = np.array([pose[ns][0] for ns in stamps])
+    rec["object_quat"] = np.array([pose[ns][1] for ns in stamps])
+    rec["q"] = np.array([js[ns][0] for ns in stamps])
+    rec["qd"] = np.array([js[ns][1] for ns in stamps])
+    rec["frame_pos"] = np.array([vf_at[ns][0] for ns in stamps])
+    rec["frame_quat"] = np.array([vf_at[ns][1] for ns in stamps])
+    w = np.array([wrench_obj[ns] for ns in stamps])
+    rec["force"], rec["torque"] = w[:, :3], w[:, 3:]
+    rec["internal"] = np.array([internal_at[ns] for ns in stamps])
+    rec["tau"] = np.array([cmd[ns] for ns in stamps])
+    # the desired pose: offsets from the initial virtual frame, as the controller plays them
+    pos0, rot0 = rec["frame_pos"][0], quat_to_mat(rec["frame_quat"][0])
+    des_p, des_q, cache = [], [], {}
+    for t in rec["t"]:
+        off = scenario.pose_offset(float(t))
+        key = (*off[0], *off[1])
+        if key not in cache:
+            pd, rd = desired_pose(pos0, rot0, off[0], off[1])
+            cache[key] = (np.asarray(pd, dtype=float), mat_to_quat(rd))
+        des_p.append(cache[key][0])
+        des_q.append(cache[key][1])
+    rec["desired_pos"], rec["desired_quat"] = np.array(des_p), np.array(des_q)
+    ext_times = sorted(ext)
+    cur, j, ew = [0.0] * 6, 0, []
+    for ns in stamps:  # the latest wrench stamped at or before the state
+        while j < len(ext_times) and ext_times[j] <= ns:
+            cur = ext[ext_times[j]]
+            j += 1
+        ew.append(cur)
+    rec["external_wrench"] = np.array(ew, dtype=float)
+    t = rec["t"]
+    g_on, c_on = scenario.gravity_on_at, scenario.compensation_on_at
+    rec["object_gravity"] = (t >= g_on - 1e-12).astype(float) if g_on is not None \
+        else np.zeros(len(t))
+    rec["compensation"] = (t >= c_on - 1e-12).astype(float) if c_on is not None \
+        else np.zeros(len(t))
+    cf = np.zeros((len(after), n_fingers))
+    cc = np.zeros((len(after), n_fingers))
+    for k, ns in enumerate(after):
+        if ns in contacts:
+            finger, fn = contacts[ns]
+            for f, v in zip(finger.astype(int).tolist(), fn.tolist(), strict=True):
+                if 0 <= f < n_fingers:
+                    cf[k, f] += v
+                    cc[k, f] += 1.0
+    rec["contact_force"], rec["contact_count"] = cf, cc
+    return rec
+
+
+def run_scenario_ros(scenario: Any, mode: str, out_dir: str | Path,
+                     config_overrides: dict[str, Any] | None = None, *, hand: str = "thesis",
+                     env: dict[str, str] | None = None, timeout: float | None = None
+                     ) -> dict[str, Any]:
+    """Run an ipc_core ``Scenario`` through the ROS graph in lockstep and read it back.
+
+    Pose steps and compensation_on_at go to ipc_controller (``pose_steps``,
+    ``compensation_on_at``), gravity_on_at to hand_sim, the wrench profile to the
+    disturbance node (with ``wrench_lockstep``); ``config_overrides`` (ControllerConfig
+    fields that are ipc_controller parameters) become ``-p`` parameters. Diagnostics are
+    published every tick; the bag is written to ``out_dir/bag`` (replaced if present) and
+    the arrays to ``out_dir/recording.npz``.
+
+    Returns the arrays of :func:`read_bag_arrays` (the keys and sampling of
+    ``runner.Recording.arrays`` where a topic carries them, plus ``qd``).
+    """
+    import shutil
+
+    import numpy as np
+
+    sys.path.insert(0, str(REPO / "src/ipc_core"))
+    from ipc_core.hand_description import hand_by_name
+
+    ctl_params = [f"mode:={mode}"]
+    for key, value in (config_overrides or {}).items():
+        if key == "mode":
+            continue
+        ctl_params.append(f"{key}:={_param_text(_config_param(value))}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    bag = out / "bag"
+    if bag.exists():
+        shutil.rmtree(bag)
+    hand_desc = hand_by_name(hand)
+    opts = GraphOptions(scenario=scenario.name, mode=mode, duration=scenario.duration,
+                        hand=hand, record=str(bag), params={"ipc_controller": ctl_params},
+                        quiet=True, diagnostics_every=1, markers_every=0,
+                        scenario_obj=scenario,
+                        timeout=timeout or 120.0 + 100.0 * scenario.duration)
+    res = run_graph(opts, env)
+    if res["status"] != "done":
+        why = res.get("error") or res["status"]
+        raise RuntimeError(f"graph run of {scenario.name} failed: {why} "
+                           f"(node {res['failed_node']}, logs in {res['logs']})")
+    rec = read_bag_arrays(bag, scenario, hand_desc.timestep, hand_desc.n_fingers)
+    np.savez_compressed(out / "recording.npz", **rec)
+    return rec
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenario", default="rotz")
@@ -386,6 +633,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--trajectory", default=None, help="hand_sim trajectory npz")
     ap.add_argument("--timeout", type=float, default=3600.0)
     ap.add_argument("--quiet", action="store_true", help="node output to log files")
+    ap.add_argument("--diagnostics-every", type=int, default=None, metavar="N",
+                    help="controller virtual_frame/object_wrench/internal_forces every N "
+                         "ticks (1 for analysis runs; default: the yaml's)")
+    ap.add_argument("--markers-every", type=int, default=None, metavar="N",
+                    help="controller RViz markers every N ticks (0 = never)")
     a = ap.parse_args(argv)
     params: dict[str, list[str]] = {}
     for item in a.param:
@@ -398,7 +650,8 @@ def main(argv: list[str] | None = None) -> int:
                         speed_factor=a.speed_factor, duration=a.duration, timestep=a.timestep,
                         hand=a.hand, normals_source=a.normals_source, record=a.record,
                         params=params, params_files=files, trajectory_file=a.trajectory,
-                        timeout=a.timeout, quiet=a.quiet)
+                        timeout=a.timeout, quiet=a.quiet,
+                        diagnostics_every=a.diagnostics_every, markers_every=a.markers_every)
     res = run_graph(opts)
     st = res.get("stats") or {}
     print("==== graph summary ====")

@@ -22,9 +22,10 @@ import multiprocessing as mp
 import os
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "ipc_core"))
 os.environ.setdefault("MUJOCO_GL", "osmesa")
@@ -63,14 +64,32 @@ def experiments() -> dict[str, Scenario]:
 
 
 # -- backends -------------------------------------------------------------------------------
+def config_overrides_for(mode: str) -> dict[str, Any]:
+    """Controller overrides of the reproduction (the same for both backends)."""
+    # the COM lever arm of the compensation is the runner's default for the mode
+    # (runner.controller_config_for: the contact-point frame for IPC-IF), on both backends
+    return {"mode": mode}
+
+
 def run_scenario_inprocess(scenario: Scenario, mode: str,
-                           progress: Callable[[int, int], None] | None = None
+                           progress: Callable[[int, int], None] | None = None,
+                           config_overrides: dict[str, Any] | None = None,
+                           contact: Any = None, model_options: dict[str, Any] | None = None
                            ) -> dict[str, np.ndarray]:
     """One run with the in-process runner. Also records the normals and contact points the
-    controller used (for the IPC-IF internal-force resultant), keys 'normals', 'points'."""
-    from ipc_core.runner import InProcessRunner
+    controller used (for the IPC-IF internal-force resultant), keys 'normals', 'points'.
 
-    runner = InProcessRunner(config_overrides={"mode": mode})
+    ``contact`` (an ``ipc_core.mjcf.ContactParams``) and ``model_options`` (MjModel.opt
+    fields, e.g. ``noslip_iterations``) change the simulated contact model; they are for the
+    gravity diagnosis only (the ROS backend's hand_sim does not take them)."""
+    from ipc_core.runner import InProcessRunner
+    from ipc_core.simulation import HandSimulation
+
+    runner = InProcessRunner(config_overrides=config_overrides or {"mode": mode})
+    if contact is not None:
+        runner.sim = HandSimulation(runner.hand, runner.obj, None, contact)
+    for key, value in (model_options or {}).items():
+        setattr(runner.sim.model.opt, key, value)
     seen: list[tuple[np.ndarray, np.ndarray, bool]] = []
     original = runner.extractor.from_contacts
 
@@ -90,6 +109,18 @@ def run_scenario_inprocess(scenario: Scenario, mode: str,
     return arrays
 
 
+#: gravity diagnosis (in-process only): the same gravity run with other contact models, to
+#: show where the object's residual sag after compensation comes from.
+DIAGNOSIS = {
+    "soft_friction": {"label": "noslip_iterations = 0 (MuJoCo's soft friction alone)",
+                      "options": {"noslip_iterations": 0}},
+    "stiffer_contact_soft_friction": {
+        "label": "solref (0.002, 1), solimp (0.99, 0.999, 0.001), noslip_iterations = 0",
+        "contact": {"solref": (0.002, 1.0), "solimp": (0.99, 0.999, 0.001)},
+        "options": {"noslip_iterations": 0}},
+}
+
+
 def _load_ros_backend() -> Callable[..., dict[str, np.ndarray]]:
     path = Path(__file__).resolve().parent / "launch.py"
     if not path.exists():
@@ -106,12 +137,25 @@ def _load_ros_backend() -> Callable[..., dict[str, np.ndarray]]:
     return fn
 
 
-def _job(args: tuple[str, str, Scenario, str]
+def _job(args: tuple[str, str, Scenario, str, dict[str, Any]]
          ) -> tuple[str, str, dict[str, np.ndarray], list[str]]:
-    mode, name, scenario, out_dir = args
-    rec = run_scenario_inprocess(scenario, mode)
+    mode, name, scenario, out_dir, overrides = args
+    if name.startswith("diag_"):
+        from ipc_core.mjcf import ContactParams
+
+        d = DIAGNOSIS[name[5:]]
+        contact = ContactParams(**d["contact"]) if "contact" in d else None
+        rec = run_scenario_inprocess(scenario, mode, config_overrides=overrides,
+                                     contact=contact, model_options=d.get("options"))
+        return mode, name, _slim(rec), []
+    rec = run_scenario_inprocess(scenario, mode, config_overrides=overrides)
     paths = _plots(rec, Path(out_dir), name, mode)
     return mode, name, rec, paths
+
+
+def _slim(rec: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    keep = ("t", "object_pos", "object_quat", "frame_pos", "frame_quat", "force", "torque")
+    return {k: rec[k] for k in keep}
 
 
 # -- plots ----------------------------------------------------------------------------------
@@ -145,7 +189,7 @@ def _stiffness_plot(samples: analysis.StaircaseSamples, fits: dict[str, analysis
     for ax, kind, shift, dx, unit in ((axes[0], "translational", 0, samples.frame_dx, "m"),
                                       (axes[1], "rotational", 3, samples.frame_dr, "rad")):
         k = fits[kind].stiffness
-        for a, c in zip(range(3), ("C0", "C1", "C2")):
+        for a, c in zip(range(3), ("C0", "C1", "C2"), strict=True):
             rows = samples.axis == a + shift
             f = samples.wrench[rows, a + shift]
             d = dx[rows, a]
@@ -165,33 +209,77 @@ def _stiffness_plot(samples: analysis.StaircaseSamples, fits: dict[str, analysis
 
 
 # -- analysis -------------------------------------------------------------------------------
-def _internal_resultants(rec: dict[str, np.ndarray], mode: str) -> dict[str, float]:
-    """Peak |resultant| (force and moment about the object COM) of the internal forces."""
+def _internal_resultants(rec: dict[str, np.ndarray], mode: str, tail: float = 0.3
+                         ) -> dict[str, float]:
+    """Resultant wrench on the object of the internal forces alone.
+
+    IPC-IF: the projected normal forces ``-n_i f_i`` (``rec['internal']``) at the contact
+    points, with the normals and points the controller used at that tick (recorded), moments
+    about the virtual-frame origin (the reference point of the controller's grasp matrix).
+    IPC: the connection-spring forces at the fingertips, moments about the object COM.
+    Relative measures: ``|sum f_i| / sum |f_i|`` and ``|sum r_i x f_i| / sum |r_i| |f_i|``.
+    'peak' is over the whole run (every 10th step), 'steady' the mean over the last ``tail`` s
+    (every step). The controller takes the IPC-IF residual back through the virtual frame,
+    so what it applies has no resultant; the observable consequence is the steady-state
+    impedance force (spring term f_o) it leaves, recorded here too.
+    """
     from ipc_core.dh_kinematics import hand_tips_and_jacobian
     from ipc_core.hand_description import thesis_hand
 
     hand = thesis_hand()
     n = hand.n_fingers
-    idx = np.arange(0, rec["t"].size, 10)
-    res = []
-    for k in idx:
-        center = rec["object_pos"][k]
+    t = rec["t"]
+    steady = np.nonzero(t >= t[-1] - tail)[0]
+    sparse = np.arange(0, t.size, 10)
+    rows: dict[int, tuple[float, float, float, float, float]] = {}
+    for k in sorted(set(sparse.tolist()) | set(steady.tolist())):
         if mode == "ipc_if":
             if "normals" not in rec or not rec["normals_valid"][k]:
                 continue
-            res.append(analysis.internal_resultant(rec["normals"][k], rec["points"][k],
-                                                   rec["internal"][k], center))
+            normals, points, mags = rec["normals"][k], rec["points"][k], rec["internal"][k]
+            center = rec["frame_pos"][k]
+            w = analysis.internal_resultant(normals, points, mags, center)
+            forces = -normals * mags[:, None]
         else:
-            tips, _ = hand_tips_and_jacobian(hand.fingers, rec["q"][k])
-            res.append(analysis.connection_resultant(np.asarray(tips).reshape(n, 3),
-                                                     np.full(n, 800.0), np.full(n, 0.15),
-                                                     center))
-    if not res:
+            tips = np.asarray(hand_tips_and_jacobian(hand.fingers, rec["q"][k])[0]).reshape(n, 3)
+            center = rec["object_pos"][k]
+            w = analysis.connection_resultant(tips, np.full(n, 800.0), np.full(n, 0.15), center)
+            from ipc_core.potentials import connection
+            forces = -connection(tips, np.full(n, 800.0), np.full(n, 0.15))[1]
+            points = tips
+        mag = np.linalg.norm(forces, axis=1)
+        lever = np.linalg.norm(points - center, axis=1)
+        fn, mn = float(np.linalg.norm(w[:3])), float(np.linalg.norm(w[3:]))
+        rows[k] = (fn, mn, fn / max(mag.sum(), 1e-12),
+                   mn / max(float(np.sum(mag * lever)), 1e-12), float(mag.mean()))
+    if not rows:
         return {}
-    arr = np.array(res)
-    return {"max_resultant_force_N": float(np.max(np.linalg.norm(arr[:, :3], axis=1))),
-            "max_resultant_moment_Nm": float(np.max(np.linalg.norm(arr[:, 3:], axis=1))),
-            "mean_internal_force_N": float(np.mean(np.abs(rec["internal"])))}
+    pk = np.array([rows[k] for k in sparse if k in rows])
+    st = np.array([rows[k] for k in steady if k in rows])
+    end = t >= t[-1] - tail
+    return {
+        "max_resultant_force_N": float(pk[:, 0].max()),
+        "max_resultant_moment_Nm": float(pk[:, 1].max()),
+        "max_relative_resultant_force": float(pk[:, 2].max()),
+        "max_relative_resultant_moment": float(pk[:, 3].max()),
+        "steady_resultant_force_N": float(st[:, 0].mean()),
+        "steady_resultant_moment_Nm": float(st[:, 1].mean()),
+        "steady_relative_resultant_force": float(st[:, 2].mean()),
+        "steady_relative_resultant_moment": float(st[:, 3].mean()),
+        "mean_internal_force_N": float(np.mean(np.abs(rec["internal"]))),
+        "steady_internal_force_per_finger_N": float(st[:, 4].mean()),
+        "steady_impedance_force_N": float(np.linalg.norm(rec["force"][end].mean(axis=0))),
+        "steady_impedance_torque_Nm": float(np.linalg.norm(rec["torque"][end].mean(axis=0))),
+    }
+
+
+def overrides_com(mode: str) -> tuple[float, float, float]:
+    """The gravity-compensation lever arm the run used (object COM in the virtual frame)."""
+    com = config_overrides_for(mode).get("object_com_virtual")
+    if com is None:
+        from ipc_core.runner import InProcessRunner
+        com = InProcessRunner(config_overrides={"mode": mode}).config.object_com_virtual
+    return tuple(float(c) for c in com)
 
 
 def analyse(recs: dict[tuple[str, str], dict[str, np.ndarray]], scen: dict[str, Scenario],
@@ -224,6 +312,12 @@ def analyse(recs: dict[tuple[str, str], dict[str, np.ndarray]], scen: dict[str, 
         g = scen["gravity"]
         r["gravity"] = analysis.gravity_metrics(recs[(mode, "gravity")], g.gravity_on_at,
                                                 g.compensation_on_at)
+        r["gravity_diagnosis"] = {
+            d: {"contact_model": DIAGNOSIS[d]["label"],
+                **analysis.gravity_metrics(recs[(mode, f"diag_{d}")], g.gravity_on_at,
+                                           g.compensation_on_at)}
+            for d in DIAGNOSIS if (mode, f"diag_{d}") in recs}
+        r["object_com_virtual"] = list(overrides_com(mode))
         r["internal_forces"] = {name: _internal_resultants(recs[(mode, name)], mode)
                                 for name in ("rotz", "tranx")}
         r["plots"] = {"stiffness_fit": _stiffness_plot(samples, fits, out, mode)}
@@ -268,6 +362,10 @@ def _f(x: float, nd: int = 2) -> str:
     return "n/a" if x is None or not np.isfinite(x) else f"{x:.{nd}f}"
 
 
+def _vec(v: list[float], nd: int = 4) -> str:
+    return "(" + ", ".join(f"{x:.{nd}f}" for x in v) + ")"
+
+
 def _mat(k: list[list[float]], nd: int = 1) -> str:
     return "<br>".join("[" + ", ".join(f"{v:.{nd}f}" for v in row) + "]" for row in k)
 
@@ -279,7 +377,8 @@ def write_report(results: dict[str, Any], out: Path, backend: str, wall: float,
     L: list[str] = []
     a = L.append
     a("# Reproduction of the thesis, Chapter 4 (IPC and IPC-IF)\n")
-    a(f"Backend: `{backend}`; wall time {wall:.1f} s. Generated by `scripts/reproduce_thesis.py`.\n")
+    a(f"Backend: `{backend}`; wall time {wall:.1f} s. "
+      "Generated by `scripts/reproduce_thesis.py`.\n")
     a("## What was run\n")
     a("Thesis hand (4 fingers), sphere of section 4.2.1 (diameter 0.54, mass 0.8), gains of "
       "section 4.2: K_t = 700 N/m, K_r = 200 N m/rad (isotropic), xi = 0.9, l_des = 0.15, "
@@ -391,34 +490,76 @@ def write_report(results: dict[str, Any], out: Path, backend: str, wall: float,
     a(f"![stiffness IPC]({ipc['plots']['stiffness_fit']}) "
       f"![stiffness IPC-IF]({iff['plots']['stiffness_fit']})\n")
     a("## 3. Gravity compensation (4.5)\n")
-    a("Sag = object displacement from its pose just before gravity is switched on (0.3 s); "
-      "tilt = rotation angle vs that pose. 'Before' = mean over the 0.2 s before compensation "
-      "(1.3 s), 'after' = mean over the last 0.2 s.\n")
+    a("Sag = displacement from the pose just before gravity is switched on (0.3 s); tilt = "
+      "rotation angle vs that pose; for the object and for the virtual frame (what the "
+      "controller regulates). 'Before' = mean over the 0.2 s before compensation (1.3 s), "
+      "'after' = mean over the last 0.2 s. Creep = speed of the object relative to the "
+      "virtual frame over the last 0.5 s. Lever arm of the compensation moment (object COM "
+      f"in the virtual frame): IPC {_vec(ipc['object_com_virtual'])}, IPC-IF "
+      f"{_vec(iff['object_com_virtual'])} (IPC-IF: frame built from the contact points, see "
+      "below).\n")
     a("| | IPC | IPC-IF | goal |")
     a("|---|---|---|---|")
     for label, key, scale, goal in (
-            ("sag before compensation [mm]", "error_before_compensation_m", 1e3, ""),
-            ("tilt before compensation [mrad]", "tilt_before_compensation_rad", 1e3, ""),
-            ("sag after compensation [mm]", "error_after_compensation_m", 1e3, "<= 0.5"),
-            ("tilt after compensation [mrad]", "tilt_after_compensation_rad", 1e3, "<= 1"),
-            ("reduction factor (sag)", "reduction_factor", 1, ">= 10 (test)"),
+            ("object sag before compensation [mm]", "error_before_compensation_m", 1e3, ""),
+            ("object tilt before compensation [mrad]", "tilt_before_compensation_rad", 1e3, ""),
+            ("object sag after compensation [mm]", "error_after_compensation_m", 1e3,
+             "<= 0.5"),
+            ("object tilt after compensation [mrad]", "tilt_after_compensation_rad", 1e3,
+             "<= 1"),
+            ("reduction factor (object sag)", "reduction_factor", 1, ">= 10 (test)"),
+            ("virtual frame sag before / after [mm]", None, 1e3, ""),
+            ("virtual frame tilt before / after [mrad]", None, 1e3, ""),
+            ("object creep relative to the frame [mm/s]", "object_creep_rate_mps", 1e3, ""),
             ("residual motion in the 'after' window [mm]", "residual_motion_after_m", 1e3, "")):
+        if key is None:
+            k = "error" if "sag" in label else "tilt"
+            unit = "m" if k == "error" else "rad"
+            cells = [f"{_f(r['gravity'][f'frame_{k}_before_compensation_{unit}'] * scale, 3)}"
+                     f" / {_f(r['gravity'][f'frame_{k}_after_compensation_{unit}'] * scale, 3)}"
+                     for r in (ipc, iff)]
+            a(f"| {label} | {cells[0]} | {cells[1]} | {goal} |")
+            continue
         a(f"| {label} | {_f(ipc['gravity'][key] * scale, 3)} | "
           f"{_f(iff['gravity'][key] * scale, 3)} | {goal} |")
     a("")
+    if ipc.get("gravity_diagnosis"):
+        a("**Diagnosis: the same gravity run with other contact models** (in-process only; "
+          "not the reproduction's contact model, which both backends share):\n")
+        a("| contact model | controller | object sag after [mm] | object tilt after [mrad] | "
+          "reduction | frame sag after [mm] | creep [mm/s] |")
+        a("|---|---|---|---|---|---|---|")
+        rows = [("default: solref (0.004, 1), solimp (0.95, 0.99, 0.001), noslip 10", m,
+                 results[m]["gravity"]) for m in CONTROLLERS]
+        for d in DIAGNOSIS:
+            rows += [(DIAGNOSIS[d]["label"], m, results[m]["gravity_diagnosis"][d])
+                     for m in CONTROLLERS if d in results[m]["gravity_diagnosis"]]
+        for label, m, gd in rows:
+            a(f"| {label} | {LABEL[m]} | {gd['error_after_compensation_m'] * 1e3:.3f} | "
+              f"{gd['tilt_after_compensation_rad'] * 1e3:.3f} | {gd['reduction_factor']:.1f} | "
+              f"{gd['frame_error_after_compensation_m'] * 1e3:.3f} | "
+              f"{gd['object_creep_rate_mps'] * 1e3:.3f} |")
+        a("")
+    a(GRAVITY_TEXT)
     a("## Internal forces\n")
-    a("Peak resultant wrench on the object of the internal forces alone (IPC: connection "
-      "springs on the fingertips, moment about the object COM; IPC-IF: projected normal "
-      "forces at the contact points, with the normals the controller used), every 10th step:\n")
-    a("| run | IPC force [N] / moment [N m] | IPC-IF force [N] / moment [N m] |")
-    a("|---|---|---|")
+    a(INTERNAL_TEXT)
+    a("| run | controller | peak abs(sum f) [N] / rel. | peak abs(sum r x f) [N m] / rel. | "
+      "steady abs(sum f) [N] / rel. | steady abs(sum r x f) [N m] / rel. | steady squeeze per "
+      "finger [N] | steady f_o [N] |")
+    a("|---|---|---|---|---|---|---|---|")
     for name in ("rotz", "tranx"):
-        cells = []
-        for r in (ipc, iff):
-            d = r["internal_forces"][name]
-            cells.append(f"{d.get('max_resultant_force_N', float('nan')):.2e} / "
-                         f"{d.get('max_resultant_moment_Nm', float('nan')):.2e}")
-        a(f"| {name} | " + " | ".join(cells) + " |")
+        for mode in CONTROLLERS:
+            d = results[mode]["internal_forces"][name]
+            a(f"| {name} | {LABEL[mode]} | {d['max_resultant_force_N']:.2e} / "
+              f"{100 * d['max_relative_resultant_force']:.2f} % | "
+              f"{d['max_resultant_moment_Nm']:.2e} / "
+              f"{100 * d['max_relative_resultant_moment']:.2f} % | "
+              f"{d['steady_resultant_force_N']:.2e} / "
+              f"{100 * d['steady_relative_resultant_force']:.3f} % | "
+              f"{d['steady_resultant_moment_Nm']:.2e} / "
+              f"{100 * d['steady_relative_resultant_moment']:.3f} % | "
+              f"{d['steady_internal_force_per_finger_N']:.1f} | "
+              f"{d['steady_impedance_force_N']:.3f} |")
     a("")
     a("## Goals\n")
     a(_goals_text(results))
@@ -441,47 +582,87 @@ def write_report(results: dict[str, Any], out: Path, backend: str, wall: float,
 
 
 def _goals_text(results: dict[str, Any]) -> str:
-    iff = results["ipc_if"]
-    lines = ["| goal | measured (IPC-IF) | met |", "|---|---|---|"]
-    de_t = max(abs(v) for v in iff["diagonal_error_translational"])
-    de_r = max(abs(v) for v in iff["diagonal_error_rotational"])
-    c = max(iff["coupling_translational"], iff["coupling_rotational"])
-    fe = max(iff["step_rotz"]["impedance_force_error"], iff["step_tranx"]["impedance_force_error"])
-    g = iff["gravity"]
-    gi = results["ipc"]["gravity"]
-    sag = max(g["error_after_compensation_m"], gi["error_after_compensation_m"])
-    tilt = max(g["tilt_after_compensation_rad"], gi["tilt_after_compensation_rad"])
+    iff, ipc = results["ipc_if"], results["ipc"]
+    lines = ["The goals are stated for IPC-IF (the thesis's improved controller); IPC is shown "
+             "for comparison.\n", "| goal | IPC-IF | met | IPC (comparison) |",
+             "|---|---|---|---|"]
+
+    def vals(r: dict[str, Any]) -> dict[str, float]:
+        return {
+            "de_t": max(abs(v) for v in r["diagonal_error_translational"]),
+            "de_r": max(abs(v) for v in r["diagonal_error_rotational"]),
+            "c": max(r["coupling_translational"], r["coupling_rotational"]),
+            "fe": max(r["step_rotz"]["impedance_force_error"],
+                      r["step_tranx"]["impedance_force_error"]),
+            "sag": r["gravity"]["error_after_compensation_m"],
+            "tilt": r["gravity"]["tilt_after_compensation_rad"]}
+
+    v, w = vals(iff), vals(ipc)
     items = [
-        ("diagonal stiffness within 1 % of commanded (translational)", f"{100 * de_t:.2f} %",
-         de_t <= 0.01),
-        ("diagonal stiffness within 1 % of commanded (rotational)", f"{100 * de_r:.2f} %",
-         de_r <= 0.01),
-        ("off-diagonal coupling < 1 %", f"{100 * c:.2f} %", c < 0.01),
-        ("steady-state impedance force error < 0.5 N (rotz, tranx)", f"{fe:.3f} N", fe < 0.5),
-        ("gravity: sag after compensation <= 0.5 mm (both)", f"{sag * 1e3:.3f} mm",
-         sag <= 0.5e-3),
-        ("gravity: tilt after compensation <= 1 mrad (both)", f"{tilt * 1e3:.3f} mrad",
-         tilt <= 1e-3),
+        ("diagonal stiffness within 1 % of commanded (translational, virtual frame)", "de_t",
+         100, "%", 0.01),
+        ("diagonal stiffness within 1 % of commanded (rotational, virtual frame)", "de_r",
+         100, "%", 0.01),
+        ("off-diagonal coupling < 1 % (virtual frame)", "c", 100, "%", 0.01),
+        ("steady-state impedance force error < 0.5 N (rotz, tranx)", "fe", 1, "N", 0.5),
+        ("gravity: object sag after compensation <= 0.5 mm", "sag", 1e3, "mm", 0.5e-3),
+        ("gravity: object tilt after compensation <= 1 mrad", "tilt", 1e3, "mrad", 1e-3),
     ]
-    for label, val, ok in items:
-        lines.append(f"| {label} | {val} | {'yes' if ok else '**no**'} |")
+    for label, key, scale, unit, lim in items:
+        ok = v[key] <= lim
+        lines.append(f"| {label} | {v[key] * scale:.3f} {unit} | {'yes' if ok else '**no**'} | "
+                     f"{w[key] * scale:.3f} {unit} |")
     return "\n".join(lines) + "\n\n" + EXPLANATION + "\n"
 
 
-EXPLANATION = """Notes on the goals. The stiffness is measured at the virtual frame (the
-fingertip-defined frame the controller regulates) and at the object. In MuJoCo the contacts
-are soft and the fingertips roll on the sphere, so the fingertip frame moves relative to the
-object under load: the object-based stiffness differs from the frame-based one by the contact
-compliance. The IPC-IF steady-state impedance force after a large step is the part of the
-fingertip forces the internal-force projection does not cancel: the projection uses the
-contact points and normals of the previous step, removes grasp directions softly (rank
-tolerance), and the virtual frame (fingertip centres) is not the contact points, so a
-residual resultant has to be balanced by the impedance spring (see 'Internal forces' and the
-per-axis f_o table). Check with a config override only (not part of this run): IPC-IF tranx
-with grasp_rank_tol = 0.001 instead of the default 0.01 ends with f_o = (-0.028, 0.0, -0.006) N
-and a 0.04 mm steady-state error (default: 3.27 N on z, 4.7 mm): the soft rank decision keeps
-part of a weak grasp direction in the 'internal' forces, and that part is the resultant the
-impedance spring has to balance (it matches the IPC-IF internal-force resultant above)."""
+EXPLANATION = """Notes on the goals. The stiffness is measured at the virtual frame (the frame
+the controller regulates; with contact-point kinematics, IPC-IF builds it from the contact
+points on the fingertip surfaces) and, for information, at the object. In MuJoCo the contacts
+are soft and the fingertips roll on the sphere, so the object moves relative to the
+fingertips under load: the object-based stiffness is the controller's stiffness in series
+with the contact compliance and rolling, and is lower (and more coupled) than the frame-based
+one. IPC's frame-based rotational stiffness is about 10 % low because its virtual frame is
+built from the fingertip centres, not from the contact points: the fingertips roll on the
+sphere, so a rotation of the object and of the frame of the tip centres differ, and the
+commanded moment reaches the object with the contact points' lever arms (0.27 instead of
+0.29). IPC-IF, with contact-point kinematics, measures the commanded 200 N m/rad (it measured
+179 with tip-centre kinematics too).
+IPC-IF's steady-state impedance force after the steps is now close to zero: the internal
+normal forces are projected on the null space of the grasp matrix built from the points and
+normals the controller uses, and what the soft rank decision leaves as a resultant is taken
+back through the virtual frame (see 'Internal forces'). The gravity goals are discussed in
+section 3."""
+
+GRAVITY_TEXT = """The residual sag and its cause. After compensation the virtual frame of IPC-IF is
+back within a few micrometres of its pre-gravity pose, and its tilt within a few
+micro-radians, because the compensation moment uses the lever arm from the contact-point frame
+(with the lever arm from the tip sites, 0.085 instead of 0.079 per axis, a 0.06 N m moment
+error remained and the frame stayed 0.32 mrad tilted). Whether the object follows the frame is
+a property of the contact model: the fingertips carry the weight in friction, and MuJoCo's
+friction constraint is soft (regularised), so a contact that carries a steady tangential load
+slips at a speed proportional to that load -- the object creeps down between the fingertips
+(the 'creep' column of the diagnosis rows, about 0.5 mm/s without the no-slip pass) and the sag
+grows with the length of the run. The thesis's ODE solves friction as a hard LCP constraint;
+the reproduction's contact model therefore runs MuJoCo's no-slip post-processor
+(noslip_iterations = 10, `ipc_core.mjcf.ContactParams`), which makes static friction hard in
+the same way, and the object then stays with the frame. IPC additionally keeps its virtual
+frame about 0.5 mm low after compensation: its connection springs leave a steady resultant (the
+steady-state impedance force of about 0.35 N on z / 700 N/m), which is the thesis's IPC
+steady-state error."""
+
+INTERNAL_TEXT = """Resultant on the object of the internal forces alone. IPC-IF: the projected
+normal forces -n_i f_i (recorded magnitudes) at the contact points, with the normals and points the
+controller used at that tick, moments about the virtual-frame origin (the reference of the
+controller's grasp matrix); relative values are abs(sum f_i) / sum abs(f_i) and
+abs(sum r_i x f_i) / sum abs(r_i) abs(f_i). IPC: the connection-spring forces at the
+fingertips (they sum to zero by construction; their effect is that they are not normal to the
+surface, so they load the contacts in friction). The projection uses a soft rank decision, so
+the normal forces alone keep a small resultant, largest during the transients; the controller
+subtracts that resultant from the wrench it sends through the virtual frame, so the applied
+squeeze has none: the observable consequence is the steady-state impedance force f_o (last
+column), which would otherwise balance it. 'peak': over the whole run (every 10th step);
+'steady': mean over the last 0.3 s.
+"""
 
 
 # -- main -----------------------------------------------------------------------------------
@@ -492,6 +673,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--backend", choices=("inprocess", "ros"), default="inprocess")
     parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1))
     parser.add_argument("--no-render", action="store_true")
+    parser.add_argument("--no-diagnosis", action="store_true",
+                        help="skip the gravity runs with other contact models (in-process)")
     args = parser.parse_args(argv)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -499,33 +682,37 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
     recs: dict[tuple[str, str], dict[str, np.ndarray]] = {}
     plots: dict[tuple[str, str], list[str]] = {}
-    # longest runs first, so the two workers finish together
+    overrides = {m: config_overrides_for(m) for m in CONTROLLERS}
+    # longest runs first, so the workers finish together
     jobs = sorted(((m, n, s) for m in CONTROLLERS for n, s in scen.items()),
                   key=lambda j: -j[2].duration)
-    total = sum(s.duration for _, _, s in jobs)
+    diag = [] if args.no_diagnosis else [
+        (m, f"diag_{d}", scen["gravity"]) for d in DIAGNOSIS for m in CONTROLLERS]
+    total = sum(s.duration for _, _, s in jobs + diag)
     bar = tqdm(total=round(total, 2), unit="sim s", desc=f"reproduce ({args.backend})")
+
+    def collect(mode: str, name: str, rec: dict[str, np.ndarray], paths: list[str]) -> None:
+        recs[(mode, name)] = rec
+        plots[(mode, name)] = paths
+        bar.update(scen[name].duration if name in scen else scen["gravity"].duration)
+
     if args.backend == "ros":
         run_ros = _load_ros_backend()
         for mode, name, s in jobs:
-            rec = run_ros(s, mode, out / "bags" / f"{name}_{mode}")
-            recs[(mode, name)] = {k: np.asarray(v) for k, v in rec.items()}
-            plots[(mode, name)] = _plots(recs[(mode, name)], out, name, mode)
-            bar.update(s.duration)
+            rec = run_ros(s, mode, out / "bags" / f"{name}_{mode}",
+                          config_overrides=overrides[mode])
+            arrays = {k: np.asarray(v) for k, v in rec.items()}
+            collect(mode, name, arrays, _plots(arrays, out, name, mode))
+        jobs = []  # the gravity diagnosis (contact-model variants) runs in-process
+    payload = [(m, n, s, str(out), overrides[m]) for m, n, s in jobs + diag]
+    if args.jobs > 1 and len(payload) > 1:
+        ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
+        with ctx.Pool(args.jobs) as pool:
+            for res in pool.imap_unordered(_job, payload):
+                collect(*res)
     else:
-        payload = [(m, n, s, str(out)) for m, n, s in jobs]
-        if args.jobs > 1:
-            ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-            with ctx.Pool(args.jobs) as pool:
-                for mode, name, rec, paths in pool.imap_unordered(_job, payload):
-                    recs[(mode, name)] = rec
-                    plots[(mode, name)] = paths
-                    bar.update(scen[name].duration)
-        else:
-            for p in payload:
-                mode, name, rec, paths = _job(p)
-                recs[(mode, name)] = rec
-                plots[(mode, name)] = paths
-                bar.update(scen[name].duration)
+        for p in payload:
+            collect(*_job(p))
     bar.close()
     results = analyse(recs, scen, out)
     renders: list[str] = []

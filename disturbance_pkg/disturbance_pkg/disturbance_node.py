@@ -14,8 +14,11 @@ import sys
 from typing import Any
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -24,6 +27,8 @@ from rosgraph_msgs.msg import Clock
 from ipc_core.disturbance import WrenchProfile
 from ipc_core.errors import IpcError
 from ipc_core.hand_description import hand_by_name
+from ipc_core.health import Health
+from ipc_core.input_checks import CheckResult, check_vector
 from ipc_core.scenario import scenario_by_name
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -61,7 +66,26 @@ class DisturbanceNode(Node):
         self.msg = WrenchStamped()
         self.sent_zero = False
         self.last_ns = -1
+        self.health = Health("disturbance")
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_timer(1.0, self._publish_health,
+                          clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"disturbance ready: {self.profile}")
+
+    def _reject(self, source: str, result: CheckResult) -> None:
+        text = self.health.reject(source, result)
+        if text is not None:
+            self.get_logger().warning(text)
+
+    def _publish_health(self) -> None:
+        level, message, kv = self.health.status({"last_stamp": self.last_ns,
+                                                 "kind": self.profile.kind})
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [DiagnosticStatus(level=bytes([level]), name=self.get_name(),
+                                       message=message, hardware_id="disturbance",
+                                       values=[KeyValue(key=k, value=v) for k, v in kv])]
+        self.pub_diag.publish(arr)
 
     def _build(self, changes: dict[str, Any]) -> WrenchProfile:
         kw = {n: changes.get(n, self.get_parameter(n).value) for n in PROFILE_PARAMS}
@@ -82,6 +106,11 @@ class DisturbanceNode(Node):
         return SetParametersResult(successful=True)
 
     def _on_clock(self, msg: Clock) -> None:
+        if msg.clock.nanosec >= 1_000_000_000 or msg.clock.sec < 0:
+            self._reject("/clock", CheckResult.bad("clock", f"{msg.clock.sec}s "
+                                                   f"{msg.clock.nanosec}ns",
+                                                   "nanosec must be < 1e9, sec >= 0"))
+            return
         ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
         if ns == self.last_ns:
             self.pub.publish(self.msg)  # re-published state: answer again
@@ -92,6 +121,10 @@ class DisturbanceNode(Node):
                 return
             self.sent_zero = True
         w = self.profile(ns * 1e-9)
+        chk = check_vector("wrench", w, 6, 1e300)
+        if not chk.ok:  # never publish a non-finite wrench
+            self._reject("profile", chk)
+            return
         m = self.msg
         m.header.stamp = msg.clock
         m.header.frame_id = self.frame_id

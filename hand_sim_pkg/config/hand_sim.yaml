@@ -13,8 +13,8 @@ hand_sim:
     speed_factor: 1.0           # realtime: sim seconds per wall second
     command_timeout: 0.5        # watchdog [s] (wall time)
     handshake_period: 0.2       # lockstep: re-publish state 0 until the first command [s]
-    watchdog_kp: 50.0           # watchdog joint hold PD (+ MuJoCo bias forces)
-    watchdog_kd: 2.0
+    watchdog_kp: 1000.0         # watchdog joint hold PD (+ MuJoCo bias forces + last grasp forces)
+    watchdog_kd: 20.0
     object_gravity: false       # switchable at run time (ros2 param set / set_parameters)
     scenario: ""                # built-in scenario whose gravity_on_at event to apply
     gravity_on_at: -1.0         # [s], < 0 never

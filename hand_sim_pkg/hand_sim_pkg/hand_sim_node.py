@@ -16,7 +16,9 @@ Command watchdog: when no (matching) command arrived for ``command_timeout`` sec
 time (lockstep) or the last command is older than ``command_timeout`` (real time), the hand is
 NOT left limp: the node holds the joints where they were when the watchdog tripped with a PD
 law plus MuJoCo's bias forces (gravity and Coriolis of the hand),
-``tau = qfrc_bias + watchdog_kp (q_hold - q) - watchdog_kd qd`` (clipped to the torque
+``tau = qfrc_bias + tau_ff + watchdog_kp (q_hold - q) - watchdog_kd qd`` with
+``tau_ff = tau_last - qfrc_bias`` at the trip (the last command's grasp forces, so a held
+object is still squeezed; ``watchdog_hold_command``) (clipped to the torque
 limit), logs an error naming the timeout, counts the trips, and in lockstep keeps stepping one
 step per timeout. A fresh command resumes normal operation (logged).
 """
@@ -31,14 +33,18 @@ import time
 from dataclasses import replace
 from typing import Any
 
+import mujoco
 import numpy as np
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rcl_interfaces.msg import (
     FloatingPointRange,
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -51,6 +57,15 @@ from std_srvs.srv import SetBool, Trigger
 from ipc_core.cloud_layout import CONTACT_FIELDS, FLOAT64_DATATYPE, pack_contacts, point_step
 from ipc_core.errors import IpcError
 from ipc_core.hand_description import hand_by_name
+from ipc_core.health import Health
+from ipc_core.input_checks import (
+    CheckResult,
+    InputBounds,
+    StampTracker,
+    check_command,
+    check_stamp_age,
+    check_wrench,
+)
 from ipc_core.objects import ObjectSpec
 from ipc_core.rotations import quat_to_mat
 from ipc_core.scenario import scenario_by_name
@@ -99,8 +114,8 @@ class HandSimNode(Node):
                                         lo=1e-4, hi=1e3))
         p("handshake_period", 0.2, _desc("lockstep: re-publish state 0 until a command [s]",
                                          lo=1e-3, hi=1e3))
-        p("watchdog_kp", 50.0, _desc("watchdog hold stiffness [N m/rad]", lo=0.0, hi=1e6))
-        p("watchdog_kd", 2.0, _desc("watchdog hold damping [N m s/rad]", lo=0.0, hi=1e6))
+        p("watchdog_kp", 1000.0, _desc("watchdog hold stiffness [N m/rad]", lo=0.0, hi=1e6))
+        p("watchdog_kd", 20.0, _desc("watchdog hold damping [N m s/rad]", lo=0.0, hi=1e6))
         p("object_gravity", False, _desc("gravity on the object (switchable at run time)"))
         p("scenario", "", _desc("scenario whose gravity_on_at event this node applies",
                                 read_only=True))
@@ -115,6 +130,25 @@ class HandSimNode(Node):
         p("trajectory_file", "", _desc("write the state trajectory (npz) here at exit",
                                        read_only=True))
         p("stats_file", "", _desc("write run statistics (json) here at exit", read_only=True))
+        p("clock_every", 1, ParameterDescriptor(
+            description="lockstep: publish /clock with every N-th state (and the first and "
+                        "last); 1 = every state. Forced to 1 with wrench_lockstep (the "
+                        "disturbance node answers each /clock)", read_only=True))
+        p("max_command_abs", 1.0e5, _desc("reject commands with |tau| above this [N m] "
+                                          "(absurd, not saturated)", read_only=True,
+                                          lo=1e-9, hi=1e300))
+        p("max_wrench_abs", 1.0e6, _desc("reject wrenches with a component above this",
+                                         read_only=True, lo=1e-9, hi=1e300))
+        p("wrench_max_age", 1.0, _desc("reject a wrench stamped more than this before the "
+                                       "state [s]", read_only=True, lo=0.0, hi=1e9))
+        p("checkpoint_every", 200, ParameterDescriptor(
+            description="steps between checkpoints the divergence fallback restores",
+            read_only=True))
+        p("watchdog_hold_command", True, _desc("watchdog: keep the last command's grasp "
+                                               "forces (last tau - bias) as a feed-forward",
+                                               read_only=True))
+        p("diagnostics_period", 1.0, _desc("/diagnostics period [wall s]", read_only=True,
+                                           lo=0.01, hi=3600.0))
         g = self.get_parameter
         hand = hand_by_name(g("hand").value)
         ts = float(g("timestep").value)
@@ -139,6 +173,8 @@ class HandSimNode(Node):
             if s.gravity_on_at is not None and self.gravity_on_at < 0:
                 self.gravity_on_at = s.gravity_on_at
         self.wrench_lockstep = bool(g("wrench_lockstep").value)
+        self.clock_every = 1 if self.wrench_lockstep or self.mode != "lockstep" \
+            else max(1, int(g("clock_every").value))
         self.max_steps = (int(round(g("max_sim_time").value / hand.timestep))
                           if g("max_sim_time").value > 0 else -1)
         self.paused = bool(g("start_paused").value)
@@ -192,6 +228,21 @@ class HandSimNode(Node):
         self.t_published = time.monotonic()
         self.t_last_cmd = -math.inf
         self.bad_msgs = 0
+        self.health = Health("hand_sim")
+        self.bounds = InputBounds(torque=float(g("max_command_abs").value),
+                                  force=float(g("max_wrench_abs").value),
+                                  moment=float(g("max_wrench_abs").value))
+        self.wrench_max_age = float(g("wrench_max_age").value)
+        self.wrench_stamps = StampTracker()
+        self.checkpoint_every = max(1, int(g("checkpoint_every").value))
+        self.hold_command = bool(g("watchdog_hold_command").value)
+        self.hold_ff = np.zeros(nj)
+        self._badqacc = self.sim.data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+        self._badqacc_seen = self._badqacc.number
+        self.good_state = self.sim.get_state()
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_timer(float(g("diagnostics_period").value), self._publish_health,
+                          clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self.published = {"/joint_states": 0, "/clock": 0, "/hand_sim/object_pose": 0,
                           "/hand_sim/contacts": 0}
         self.traj: list[np.ndarray] = []
@@ -242,6 +293,10 @@ class HandSimNode(Node):
         self.sim.reset()
         self.sim.set_object_gravity(self._initial_gravity)
         self.wrench[:] = 0.0
+        self.wrench_stamps.reset()
+        self.good_state = self.sim.get_state()
+        self.health.set_fallback("watchdog_hold", False)
+        self.health.event("reset_service")
         self.steps = 0
         self.pending_tau = None
         self.ever_commanded = False
@@ -270,20 +325,45 @@ class HandSimNode(Node):
         self.bad_msgs += 1
         self.get_logger().warning(text, throttle_duration_sec=2.0)
 
+    def _reject(self, source: str, result: CheckResult) -> None:
+        """Count a rejected message; throttled warning naming the field and the value."""
+        self.bad_msgs += 1
+        text = self.health.reject(source, result)
+        if text is not None:
+            self.get_logger().warning(text + "; keeping the last good input")
+
+    def _publish_health(self) -> None:
+        level, message, kv = self.health.status({
+            "watchdog_trips": self.watchdog_trips, "steps": self.steps,
+            "sim_time": f"{self.sim.time:.6f}", "late_steps": self.late_steps})
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [DiagnosticStatus(level=bytes([level]), name=self.get_name(),
+                                       message=message, hardware_id="hand_sim",
+                                       values=[KeyValue(key=k, value=v) for k, v in kv])]
+        self.pub_diag.publish(arr)
+
     def _on_wrench(self, msg: WrenchStamped) -> None:
         f, m = msg.wrench.force, msg.wrench.torque
         w = np.array([f.x, f.y, f.z, m.x, m.y, m.z])
-        if not np.all(np.isfinite(w)):
-            self._warn("rejected /hand_sim/external_wrench: field wrench is not finite")
+        res = check_wrench(w, self.bounds)
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if res.ok:
+            res = self.wrench_stamps.check_monotonic("header.stamp", stamp_ns)
+        if res.ok:
+            res = check_stamp_age("header.stamp", stamp_ns, self.state_ns, self.wrench_max_age)
+        if not res.ok:
+            self._reject("/hand_sim/external_wrench", res)
             return
         frame = msg.header.frame_id
         if frame == "object":
             rot = quat_to_mat(self.sim.object_quat)
             w = np.concatenate([rot @ w[:3], rot @ w[3:]])
         elif frame not in ("", "world", "palm"):
-            self._warn(f"rejected /hand_sim/external_wrench: header.frame_id {frame!r} "
-                       "must be world, palm, object or empty")
+            self._reject("/hand_sim/external_wrench", CheckResult.bad(
+                "header.frame_id", frame, "must be world, palm, object or empty"))
             return
+        self.wrench_stamps.accept(stamp_ns)
         self.wrench = w
         self.wrench_stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         if self.wrench_lockstep and self.pending_tau is not None:
@@ -292,23 +372,24 @@ class HandSimNode(Node):
     def _on_command(self, msg: Float64MultiArray) -> None:
         data = np.frombuffer(msg.data, dtype=np.float64) if isinstance(msg.data, array.array) \
             else np.asarray(msg.data, dtype=np.float64)
-        if data.size != self.nj:
-            self._warn(f"rejected /effort_controller/commands: field data has {data.size} "
-                       f"values, must be {self.nj} (order: {self.joint_names})")
-            return
-        if not np.all(np.isfinite(data)):
-            self._warn("rejected /effort_controller/commands: field data is not finite")
+        res = check_command(data, self.nj, self.bounds)
+        if not res.ok:
+            self._reject("/effort_controller/commands", res)
             return
         tag = msg.layout.dim[0].label if msg.layout.dim else ""
         if tag.startswith(TAG_PREFIX):
             try:
                 ns = int(tag[len(TAG_PREFIX):])
             except ValueError:
-                self._warn(f"rejected /effort_controller/commands: field layout.dim[0].label "
-                           f"{tag!r} is not joints@<ns>")
+                self._reject("/effort_controller/commands", CheckResult.bad(
+                    "layout.dim[0].label", tag, "must be joints@<stamp ns>"))
                 return
-            if ns != self.state_ns:
-                return  # stale answer to an earlier (re-published) state
+            if ns != self.state_ns and (self.mode == "lockstep" or ns > self.state_ns):
+                # lockstep: a stale answer to an earlier (re-published) state; real time: an
+                # answer to an earlier state is still the latest command (zero-order hold),
+                # only one from the future (a previous run) is dropped
+                self.health.event("stale_command")
+                return
         self.t_last_cmd = time.monotonic()
         if self.wall_start is None or not self.ever_commanded:
             self.wall_start = time.perf_counter()  # RTF counts from the first command
@@ -317,6 +398,7 @@ class HandSimNode(Node):
         self.ever_commanded = True
         if self.watchdog_active:
             self.watchdog_active = False
+            self.health.set_fallback("watchdog_hold", False)
             self.get_logger().info("command watchdog: commands are back, control resumed")
         if self.mode == "lockstep" and not self.paused and not self.finished:
             self.pending_tau = self.last_tau
@@ -333,7 +415,7 @@ class HandSimNode(Node):
 
     def _hold_torque(self) -> np.ndarray:
         sim = self.sim
-        tau = (sim.data.qfrc_bias[: self.nj] + self.kp * (self.q_hold - sim.q)
+        tau = (sim.data.qfrc_bias[: self.nj] + self.hold_ff + self.kp * (self.q_hold - sim.q)
                - self.kd * sim.qd)
         lim = self.hand.torque_limit
         return np.clip(tau, -lim, lim)
@@ -346,17 +428,43 @@ class HandSimNode(Node):
         sim.set_external_wrench(self.wrench[:3], self.wrench[3:])
         sim.step(tau)
         self.steps += 1
-        if not sim.is_finite():
-            self.get_logger().error("simulation diverged (non-finite state); resetting")
-            sim.reset()
+        bad = self._badqacc.number  # MuJoCo resets the data itself on a non-finite qacc
+        if bad != self._badqacc_seen or not sim.is_finite():
+            self._badqacc_seen = bad
+            self._diverged()
+        elif self.steps % self.checkpoint_every == 0:
+            self.good_state = sim.get_state()
         if self.max_steps >= 0 and self.steps >= self.max_steps:
             self._finish()
 
+    def _diverged(self) -> None:
+        """Non-finite state: back to the last finite checkpoint (else the initial grasp)."""
+        sim = self.sim
+        self.health.event("divergence")
+        t_next = self.state_ns * 1e-9 + self.hand.timestep  # keep the stamps monotonic
+        restored = "the initial grasp"
+        if np.all(np.isfinite(self.good_state)):
+            sim.set_state(self.good_state)
+            restored = f"the checkpoint at t={sim.time:.6f}s"
+        if not sim.is_finite():
+            sim.reset()
+            restored = "the initial grasp"
+        self.wrench[:] = 0.0
+        sim.data.time = max(sim.time, t_next)
+        self.get_logger().error(f"simulation diverged (non-finite state); restored {restored}"
+                                f" (time continues at {sim.time:.6f}s), external wrench cleared")
+
     def _trip(self, why: str) -> None:
         if not self.watchdog_active:
+            self.health.set_fallback("watchdog_hold", True, why)
             self.watchdog_active = True
             self.watchdog_trips += 1
             self.q_hold = self.sim.q.copy()
+            # keep squeezing: the last command's part beyond the bias forces (its grasp
+            # forces) is held as a feed-forward, so a held object is not dropped
+            self.hold_ff = (self.last_tau - self.sim.data.qfrc_bias[: self.nj]
+                            if self.ever_commanded and self.hold_command
+                            else np.zeros(self.nj))
             self.get_logger().error(
                 f"command watchdog: {why}; holding the joints (PD kp={self.kp}, "
                 f"kd={self.kd} + gravity/bias forces)")
@@ -379,6 +487,14 @@ class HandSimNode(Node):
 
     def _realtime_tick(self) -> None:
         if self.paused or self.finished:
+            return
+        if not self.ever_commanded:
+            # no physics before the first command: the grasp would run unsqueezed (and an
+            # object under gravity slide out) while the controller starts up; re-publish
+            # the state every handshake_period, as in lockstep
+            if time.monotonic() - self.t_published >= self.handshake:
+                self._publish_state()
+            self.rt_wall0, self.rt_sim0 = time.monotonic(), self.sim.time
             return
         now = time.monotonic()
         target = self.rt_sim0 + (now - self.rt_wall0) * self.speed
@@ -407,8 +523,18 @@ class HandSimNode(Node):
         sim = self.sim
         ns = stamp_ns_of(sim.time)
         self.state_ns = ns
-        self.msg_clock.clock.sec, self.msg_clock.clock.nanosec = divmod(ns, 1_000_000_000)
-        self.pub_clock.publish(self.msg_clock)
+        # the joint state first: it is the controller's critical-path input (its normals come
+        # from the previous state's contacts), then the clock (the disturbance answers it)
+        js = self.msg_js
+        set_stamp(js.header.stamp, ns)
+        js.position = array.array("d", sim.q.tobytes())
+        js.velocity = array.array("d", sim.qd.tobytes())
+        js.effort = array.array("d", sim.applied_torque[: self.nj].tobytes())
+        self.pub_js.publish(js)
+        clock = self.clock_every == 1 or self.steps % self.clock_every == 0 or self.finished
+        if clock:
+            self.msg_clock.clock.sec, self.msg_clock.clock.nanosec = divmod(ns, 1_000_000_000)
+            self.pub_clock.publish(self.msg_clock)
         contacts = sim.contacts()
         cl = self.msg_cloud
         set_stamp(cl.header.stamp, ns)
@@ -423,14 +549,9 @@ class HandSimNode(Node):
         o = ps.pose.orientation
         o.w, o.x, o.y, o.z = (float(v) for v in quat)
         self.pub_pose.publish(ps)
-        js = self.msg_js
-        set_stamp(js.header.stamp, ns)
-        js.position = array.array("d", sim.q.tobytes())
-        js.velocity = array.array("d", sim.qd.tobytes())
-        js.effort = array.array("d", sim.applied_torque[: self.nj].tobytes())
-        self.pub_js.publish(js)
         for k in self.published:
-            self.published[k] += 1
+            if clock or k != "/clock":
+                self.published[k] += 1
         if self.traj_file and (not self.traj or self.traj[-1][0] != sim.time):
             self.traj.append(np.concatenate([[sim.time], pos, quat, sim.q, sim.qd]))
         self.t_published = time.monotonic()
@@ -451,7 +572,8 @@ class HandSimNode(Node):
                 "rate_hz": n / wall if wall > 0 else 0.0,
                 "late_steps": self.late_steps, "watchdog_trips": self.watchdog_trips,
                 "mode": self.mode, "speed_factor": self.speed, "timestep": self.hand.timestep,
-                "published": dict(self.published), "rejected_messages": self.bad_msgs}
+                "published": dict(self.published), "rejected_messages": self.bad_msgs,
+                "divergences": self.health.events.get("divergence", 0)}
 
     def _finish(self) -> None:
         self.finished = True

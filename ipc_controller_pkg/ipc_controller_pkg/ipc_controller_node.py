@@ -6,11 +6,13 @@ Outputs: ``/effort_controller/commands`` (Float64MultiArray in the order of the 
 parameter; ``layout.dim[0].label = "joints@<stamp ns>"`` tags the state it answers) and the
 diagnostics ``~/virtual_frame``, ``~/object_wrench``, ``~/internal_forces``, ``~/markers``.
 
-Tick k (the in-process runner's order): on joint state k (stamp t_k) the controller waits up
-to ``normals_timeout`` s for the ``/surface_normals`` cloud with the same stamp (computed from
-the contacts hand_sim published with state k, i.e. MuJoCo's contacts at the positions of state
-k-1), evaluates the scenario events at t_k, computes tau and publishes it. Without a
-``/surface_normals`` publisher it does not wait (e.g. against a plain hand driver).
+Tick k (the in-process runner's order): on joint state k (stamp t_k) the controller uses the
+``/surface_normals`` cloud stamped t_{k-1}, the previous state's (computed from the contacts
+hand_sim published with state k-1; at the first state, the normals of that state), so the
+normals extractor runs one step behind, in parallel with the controller, off the critical
+path. It waits up to ``normals_timeout`` wall seconds only if that cloud has not arrived yet,
+evaluates the scenario events at t_k, computes tau and publishes it, then the diagnostics.
+Without a ``/surface_normals`` publisher it does not wait (e.g. against a plain hand driver).
 
 Desired pose: the initial virtual frame pose (captured at the first joint state) is held until
 a ``desired_pose`` message arrives or a scenario pose step (parameter ``scenario`` or
@@ -25,10 +27,14 @@ import sys
 import time
 from typing import Any
 
+import mujoco
 import numpy as np
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PoseStamped, WrenchStamped
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -42,9 +48,25 @@ from ipc_core.controller_config import ControllerConfig
 from ipc_core.errors import IpcError
 from ipc_core.grasp import solve_initial_grasp
 from ipc_core.hand_description import hand_by_name
+from ipc_core.health import Health
+from ipc_core.input_checks import (
+    CheckResult,
+    InputBounds,
+    check_joint_state,
+    check_normals,
+    check_pose,
+    check_stamp_age,
+)
 from ipc_core.objects import ObjectSpec
 from ipc_core.rotations import mat_to_quat
 from ipc_core.runner import controller_config_for
+from ipc_core.safety import (
+    SafetyConfig,
+    hold_torque,
+    inertia_condition,
+    limit_tip_forces,
+    saturate_torques,
+)
 from ipc_core.scenario import PoseStep, Scenario, desired_pose, scenario_by_name
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -148,6 +170,36 @@ class IpcControllerNode(Node):
             description="publish virtual_frame/object_wrench/internal_forces every N ticks"))
         p("markers_every", 50, ParameterDescriptor(
             description="publish RViz markers every N ticks (0 = never)"))
+        ro_float = {"read_only": True}
+        p("fingertip_force_limit", 30.0 if hand.name == "dlr_hand2" else 1000.0,
+          ParameterDescriptor(description="limit of the commanded Cartesian fingertip force "
+                              "|(J_i^T)^+ (tau_i - g_i)| [N]; finger torques are scaled down "
+                              "(DLR Hand II: 30 N; thesis units: 1000)",
+                              floating_point_range=[FloatingPointRange(
+                                  from_value=1e-6, to_value=1e12, step=0.0)]))
+        p("max_position_abs", 100.0, ParameterDescriptor(
+            description="reject joint states with |q| above [rad]", **ro_float))
+        p("max_velocity_abs", 1.0e4, ParameterDescriptor(
+            description="reject joint states with |qd| above [rad/s]", **ro_float))
+        p("max_state_age", 0.5, ParameterDescriptor(
+            description="with use_sim_time: reject states/poses older than this [s]",
+            **ro_float))
+        p("max_desired_offset", 1.0 * hand.length_unit, ParameterDescriptor(
+            description="reject desired poses farther than this from the initial frame",
+            **ro_float))
+        p("normals_max_age", 0.5, ParameterDescriptor(
+            description="IPC-IF: hold the last normals at most this long [sim s], then "
+                        "fall back to the IPC springs", **ro_float))
+        p("min_frame_conditioning", 0.02, ParameterDescriptor(
+            description="hold the joints when the virtual frame is worse conditioned",
+            **ro_float))
+        p("max_inertia_condition", 1.0e6, ParameterDescriptor(
+            description="hold the joints when cond(M) exceeds this", **ro_float))
+        p("hold_kp", 50.0, ParameterDescriptor(description="fallback hold stiffness",
+                                               **ro_float))
+        p("hold_kd", 2.0, ParameterDescriptor(description="fallback hold damping", **ro_float))
+        p("diagnostics_period", 1.0, ParameterDescriptor(
+            description="/diagnostics period [wall s]", **ro_float))
         self.joints = list(self.get_parameter("joints").value)
         if sorted(self.joints) != sorted(hand.joint_names):
             raise IpcError(f"ipc_controller.joints = {self.joints}: must be a permutation of "
@@ -155,8 +207,13 @@ class IpcControllerNode(Node):
         # command order -> hand order permutation
         self.cmd_perm = np.array([hand.joint_names.index(j) for j in self.joints])
         changes = {n: _to_config(k, self.get_parameter(n).value) for n, (k, _) in GAINS.items()}
+        # the COM lever arm belongs to the frame the chosen mode controls (runner's rule)
+        base = controller_config_for(hand, obj, initial, mode=changes.get("mode", base.mode))
         self.config: ControllerConfig = base.with_changes(**changes)
         self.ctl = IpcController(hand, self.config)
+        # load (or compile, the first time on a machine) the compiled tick before any state
+        self.get_logger().info(f"controller tick path {self.ctl.tick_path}, warm-up "
+                               f"{self.ctl.warm_up():.2f} s")
         self.base_config = self.config
         scen_name = self.get_parameter("scenario").value
         length = hand.length_unit
@@ -173,6 +230,30 @@ class IpcControllerNode(Node):
         self.diag_every = max(1, int(self.get_parameter("diagnostics_every").value))
         self.markers_every = int(self.get_parameter("markers_every").value)
         self.add_on_set_parameters_callback(self._on_set)
+        gp = self.get_parameter
+        self.bounds = InputBounds(position=float(gp("max_position_abs").value),
+                                  velocity=float(gp("max_velocity_abs").value))
+        self.safety = SafetyConfig(
+            torque_limit=self.config.torque_limit,
+            tip_force_limit=float(gp("fingertip_force_limit").value),
+            min_conditioning=float(gp("min_frame_conditioning").value),
+            max_inertia_condition=float(gp("max_inertia_condition").value))
+        self.max_state_age = float(gp("max_state_age").value)
+        self.max_desired_offset = float(gp("max_desired_offset").value)
+        self.normals_max_age_ns = int(float(gp("normals_max_age").value) * 1e9)
+        self.hold_kp = float(gp("hold_kp").value)
+        self.hold_kd = float(gp("hold_kd").value)
+        self.health = Health("ipc_controller")
+        self._use_sim_time = bool(gp("use_sim_time").value)
+        self.q_hold: np.ndarray | None = None
+        self.normals_ok_ns = -1
+        self.mass = np.zeros((hand.n_joints, hand.n_joints))
+        self.last_peak = 0.0
+        self.last_tip_force = 0.0
+        self.last_conditioning = float("nan")
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_timer(float(gp("diagnostics_period").value), self._publish_health,
+                          clock=RosClock(clock_type=ClockType.STEADY_TIME))
 
         self.pub_cmd = self.create_publisher(Float64MultiArray, "/effort_controller/commands",
                                              QOS)
@@ -183,7 +264,9 @@ class IpcControllerNode(Node):
         self.create_subscription(JointState, "/joint_states", self._on_joints, QOS)
         self.create_subscription(PointCloud2, "/surface_normals", self._on_normals, QOS)
         self.create_subscription(PoseStamped, "~/desired_pose", self._on_desired, QOS)
-        self.wait_timer = self.create_timer(self.normals_timeout or 1e-3, self._on_wait_timeout)
+        # wall-clock timer: in lockstep the sim clock does not advance while we wait
+        self.wait_timer = self.create_timer(self.normals_timeout or 1e-3, self._on_wait_timeout,
+                                            clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self.wait_timer.cancel()
 
         self.cmd = Float64MultiArray()
@@ -197,6 +280,8 @@ class IpcControllerNode(Node):
         self.pending: tuple[int, np.ndarray, np.ndarray] | None = None
         self.normals: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self.last_answered = -1
+        self.prev_state_ns = -1  # stamp of the previous joint state (its normals are used)
+        self.need_ns = -1  # stamp of the normals the pending state waits for
         self.ticks = 0
         self._reset_run()
         self._pub_check_t = -math.inf
@@ -214,6 +299,8 @@ class IpcControllerNode(Node):
         self.topic_desired = False
         self.compensation = False
         self.normals.clear()
+        self.q_hold = None
+        self.normals_ok_ns = -1
         if self.config.gravity_compensation != self.base_config.gravity_compensation:
             self.config = self.config.with_changes(
                 gravity_compensation=self.base_config.gravity_compensation)
@@ -221,6 +308,48 @@ class IpcControllerNode(Node):
 
     def _warn(self, text: str) -> None:
         self.get_logger().warning(text, throttle_duration_sec=2.0)
+
+    def _reject(self, source: str, result: CheckResult) -> None:
+        """Count a rejected message; throttled warning naming the field and the value."""
+        text = self.health.reject(source, result)
+        if text is not None:
+            self.get_logger().warning(text + "; keeping the last good state")
+
+    def _warn_key(self, key: str, text: str) -> None:
+        msg = self.health.warn_due(key, text)
+        if msg is not None:
+            self.get_logger().warning(msg)
+
+    def _fallback(self, name: str, active: bool, reason: str = "") -> None:
+        if self.health.set_fallback(name, active, reason):  # log transitions, throttled
+            n = self.health.fallbacks[name].activations
+            if active:
+                self._warn_key(f"fb:{name}", f"fallback {name} active: {reason} "
+                               f"(activation {n})")
+            else:
+                msg = self.health.warn_due(f"fb_end:{name}", f"fallback {name} ended")
+                if msg is not None:
+                    self.get_logger().info(msg)
+
+    def _sim_now_ns(self) -> int:
+        """Sim time now with use_sim_time, else 0 (no stale-stamp checks on wall time)."""
+        if not self._use_sim_time:
+            return 0
+        return self.get_clock().now().nanoseconds
+
+    def _publish_health(self) -> None:
+        level, message, kv = self.health.status({
+            "ticks": self.ticks, "mode": self.config.mode,
+            "torque_peak": f"{self.last_peak:.6g}", "torque_limit": self.config.torque_limit,
+            "tip_force_max": f"{self.last_tip_force:.6g}",
+            "tip_force_limit": self.safety.tip_force_limit,
+            "frame_conditioning": f"{self.last_conditioning:.6g}"})
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [DiagnosticStatus(level=bytes([level]), name=self.get_name(),
+                                       message=message, hardware_id="ipc_controller",
+                                       values=[KeyValue(key=k, value=v) for k, v in kv])]
+        self.pub_diag.publish(arr)
 
     # -- parameters ---------------------------------------------------------------------------
     def _on_set(self, params: list[Any]) -> SetParametersResult:
@@ -230,9 +359,14 @@ class IpcControllerNode(Node):
                 kind = GAINS[prm.name][0]
                 try:
                     changes[prm.name] = _to_config(kind, prm.value)
-                except (TypeError, ValueError) as exc:
+                except (TypeError, ValueError, IndexError) as exc:
                     return SetParametersResult(successful=False,
-                                               reason=f"{prm.name}: {exc}")
+                                               reason=f"{prm.name} = {prm.value!r}: {exc}")
+            elif prm.name == "fingertip_force_limit":
+                v = float(prm.value)
+                if not (math.isfinite(v) and v > 0):
+                    return SetParametersResult(
+                        successful=False, reason=f"fingertip_force_limit = {v}: must be > 0")
             elif prm.name == "normals_timeout":
                 self.normals_timeout = float(prm.value)
             elif prm.name == "diagnostics_every":
@@ -249,6 +383,10 @@ class IpcControllerNode(Node):
             except IpcError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
             self.config = new
+            self.safety = SafetyConfig(
+                torque_limit=new.torque_limit, tip_force_limit=self.safety.tip_force_limit,
+                min_conditioning=self.safety.min_conditioning,
+                max_inertia_condition=self.safety.max_inertia_condition)
             self.get_logger().info(f"gains changed: {sorted(changes)}")
         return SetParametersResult(successful=True)
 
@@ -257,14 +395,22 @@ class IpcControllerNode(Node):
         p, o = msg.pose.position, msg.pose.orientation
         pos = np.array([p.x, p.y, p.z])
         quat = np.array([o.w, o.x, o.y, o.z])
-        if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(quat))
-                and abs(np.linalg.norm(quat) - 1.0) < 1e-3):
-            self._warn("rejected desired_pose: field pose must be finite with a unit "
-                       "quaternion")
-            return
-        if msg.header.frame_id not in ("", "world", "palm"):
-            self._warn(f"rejected desired_pose: header.frame_id {msg.header.frame_id!r} "
-                       "must be world, palm or empty")
+        src = "desired_pose"
+        res = check_pose(pos, quat, self.bounds)
+        if res.ok and msg.header.frame_id not in ("", "world", "palm"):
+            res = CheckResult.bad("header.frame_id", msg.header.frame_id,
+                                  "must be world, palm or empty")
+        if res.ok:
+            res = check_stamp_age("header.stamp", _ns(msg.header.stamp), self._sim_now_ns(),
+                                  self.max_state_age)
+        if res.ok and self.frame0 is not None:
+            off = float(np.linalg.norm(pos - self.frame0[0]))
+            if off > self.max_desired_offset:
+                res = CheckResult.bad("pose.position", pos, f"is {off:.4g} from the initial "
+                                      f"frame: must be <= max_desired_offset "
+                                      f"{self.max_desired_offset:g}")
+        if not res.ok:
+            self._reject(src, res)
             return
         self.ctl.set_desired(pos, quat)
         self.topic_desired = True
@@ -278,13 +424,17 @@ class IpcControllerNode(Node):
                 raise CloudLayoutError(f"/surface_normals.width = {msg.width}: must be {n}")
             pts, nrm, valid = unpack_normals(msg.data, n)
         except CloudLayoutError as exc:
-            self._warn(f"rejected /surface_normals: {exc}")
+            self._reject("/surface_normals", CheckResult.bad("cloud", "layout/data", str(exc)))
+            return
+        res = check_normals(pts, nrm, valid, self.bounds)
+        if not res.ok:
+            self._reject("/surface_normals", res)
             return
         ns = _ns(msg.header.stamp)
         self.normals[ns] = (pts, nrm, valid)
         if len(self.normals) > 8:
             del self.normals[min(self.normals)]
-        if self.pending is not None and self.pending[0] == ns:
+        if self.pending is not None and self.need_ns == ns:
             self._compute()
 
     def _on_joints(self, msg: JointState) -> None:
@@ -294,31 +444,30 @@ class IpcControllerNode(Node):
             else np.asarray(pos, dtype=float)
         qd = np.frombuffer(vel, dtype=np.float64) if isinstance(vel, array.array) \
             else np.asarray(vel, dtype=float)
-        if q.size != nj or qd.size != nj:
-            self._warn(f"rejected /joint_states: fields position/velocity have "
-                       f"{q.size}/{qd.size} values, must be {nj}")
-            return
-        if list(msg.name) != list(self.hand.joint_names):
-            try:
-                idx = [list(msg.name).index(j) for j in self.hand.joint_names]
-            except ValueError:
-                self._warn(f"rejected /joint_states: field name {list(msg.name)} lacks joints "
-                           f"of {list(self.hand.joint_names)}")
-                return
-            q, qd = q[idx], qd[idx]
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-            self._warn("rejected /joint_states: fields position/velocity are not finite")
-            return
+        res, q, qd = check_joint_state(msg.name, q, qd, self.hand.joint_names, self.bounds)
         ns = _ns(msg.header.stamp)
+        if res.ok and ns > self.last_answered:  # backwards = simulator reset, handled below
+            res = check_stamp_age("header.stamp", ns, self._sim_now_ns(), self.max_state_age)
+        if not res.ok or nj != q.size:
+            self._reject("/joint_states", res)
+            return
         if ns == self.last_answered:
             self.pub_cmd.publish(self.cmd)  # re-published state: same answer
             return
         if ns < self.last_answered:
             self.get_logger().info("joint state time went backwards: simulator reset, "
                                    "restarting from the initial frame")
+            fresh = {k: v for k, v in self.normals.items() if k <= ns}  # the new run's
+            self.health.event("sim_reset_detected")
             self._reset_run()
+            self.normals.update(fresh)
+            self.last_answered = self.prev_state_ns = -1
+        # one step of sensor latency: state k uses the normals of state k-1 (first state: its own)
+        self.need_ns = ns if self.prev_state_ns < 0 or self.prev_state_ns > ns \
+            else self.prev_state_ns
+        self.prev_state_ns = ns
         self.pending = (ns, q.copy(), qd.copy())
-        if ns in self.normals or not self._wait_for_normals():
+        if self.need_ns in self.normals or not self._wait_for_normals():
             self._compute()
         else:
             self.wait_timer.reset()
@@ -335,7 +484,7 @@ class IpcControllerNode(Node):
     def _on_wait_timeout(self) -> None:
         self.wait_timer.cancel()
         if self.pending is not None:
-            self._warn(f"no /surface_normals for t={self.pending[0] * 1e-9:.6f}s within "
+            self._warn(f"no /surface_normals for t={self.need_ns * 1e-9:.6f}s within "
                        f"{self.normals_timeout}s; using the latest earlier normals")
             self._compute()
 
@@ -348,9 +497,10 @@ class IpcControllerNode(Node):
         self.pending = None
         ctl = self.ctl
         t = ns * 1e-9
-        nrm = self.normals.get(ns)
+        need = self.need_ns
+        nrm = self.normals.get(need)
         if nrm is None and self.normals:
-            older = [k for k in self.normals if k <= ns]
+            older = [k for k in self.normals if k <= need]
             nrm = self.normals[max(older)] if older else None
         if self.frame0 is None:
             self.frame0 = ctl.current_frame(
@@ -369,11 +519,19 @@ class IpcControllerNode(Node):
             self.compensation = True
             self.config = self.config.with_changes(gravity_compensation=True)
             ctl.set_config(self.config)
-        if nrm is not None and nrm[2].all():
-            out = ctl.compute(q, qd, nrm[1], nrm[0])
-        else:
-            out = ctl.compute(q, qd, None, None)
-        tau = out.tau[self.cmd_perm]
+        fresh = nrm is not None and bool(nrm[2].all())
+        if self.config.mode == "ipc_if":
+            used = need if need in self.normals else max(
+                (k for k in self.normals if k <= need), default=-1)
+            fresh = self._normals_fallbacks(ns, nrm, fresh, used, need)
+        out = None
+        why = ""
+        try:
+            out = ctl.compute(q, qd, nrm[1], nrm[0]) if fresh else ctl.compute(q, qd, None, None)
+        except (FloatingPointError, np.linalg.LinAlgError, IpcError, ValueError) as exc:
+            why = f"control law undefined ({type(exc).__name__}: {exc})"
+        tau_hand = self._safe_torque(q, qd, out, why)
+        tau = tau_hand[self.cmd_perm]
         self.cmd.data = array.array("d", tau.tobytes())
         self.cmd.layout.dim[0].label = f"{TAG_PREFIX}{ns}"
         self.pub_cmd.publish(self.cmd)
@@ -384,6 +542,94 @@ class IpcControllerNode(Node):
             del self.normals[k]
         if self.ticks % self.diag_every == 0:
             self._publish_diagnostics(ns, out, nrm)
+
+    def _normals_fallbacks(self, ns: int, nrm: Any, valid: bool, used: int, need: int
+                           ) -> bool:
+        """IPC-IF degradation: fresh normals; else the last ones (lost contact or missing
+        normals) for normals_max_age; then the IPC springs (ctl.reset forgets the normals).
+
+        ``used`` is the stamp of the cloud ``nrm`` (``need`` the one wanted); the age that
+        counts is that of the last valid cloud used. Returns whether ``nrm`` is to be passed
+        to the control law."""
+        if valid:
+            self.normals_ok_ns = used
+            if self.health.active_fallbacks:
+                self._fallback("ipc_springs", False)
+                self._fallback("contact_lost", False)
+                if used == need:
+                    self._fallback("normals_held", False)
+            if used == need:
+                return True
+        if nrm is not None and not nrm[2].all():
+            lost = [int(i) for i in np.flatnonzero(~nrm[2])]
+            self._fallback("contact_lost", True, f"no valid normal for fingers {lost}")
+        if self.normals_ok_ns < 0:
+            if not valid:
+                self._fallback("ipc_springs", True, "no valid normals received yet")
+            return valid
+        if ns - self.normals_ok_ns > self.normals_max_age_ns:
+            self.ctl.reset()
+            self._fallback("normals_held", False)
+            self._fallback("ipc_springs", True, f"no fresh normals for more than "
+                           f"{self.normals_max_age_ns * 1e-9:g}s")
+            return False
+        self._fallback("normals_held", True, f"using normals of "
+                       f"t={self.normals_ok_ns * 1e-9:.6f}s or older")
+        return valid
+
+    def _safe_torque(self, q: np.ndarray, qd: np.ndarray, out: Any, why: str) -> np.ndarray:
+        """Limits and fallbacks on the control law's output (hand order)."""
+        ctl = self.ctl
+        sc = self.safety
+        if out is not None:
+            self.last_conditioning = float(out.conditioning)
+            if out.conditioning < sc.min_conditioning:
+                why = (f"virtual frame near-singular (conditioning {out.conditioning:.3g} < "
+                       f"{sc.min_conditioning:g})")
+            elif not np.all(np.isfinite(out.tau_unsaturated)):
+                why = "control law output not finite"
+            elif self.ticks % 10 == 0:
+                mujoco.mj_fullM(ctl.model.model, ctl.model.data, self.mass)
+                cond = inertia_condition(self.mass)
+                self._fallback("inertia_ill_conditioned", cond > sc.max_inertia_condition,
+                               f"cond(M) = {cond:.3g} > {sc.max_inertia_condition:g}")
+        if self.health.fallbacks.get("inertia_ill_conditioned") is not None and \
+                self.health.fallbacks["inertia_ill_conditioned"].active and not why:
+            why = "inertia matrix badly conditioned"
+        if why or out is None:
+            if self.q_hold is None:
+                self.q_hold = q.copy()
+            self._fallback("hold", True, why)
+            try:
+                ctl.model.update(q)
+                grav = ctl.model.gravity
+            except (FloatingPointError, ValueError, IpcError):
+                grav = np.zeros_like(q)
+            tau = hold_torque(q, qd, self.q_hold, grav, self.hold_kp, self.hold_kd,
+                              sc.torque_limit)
+            self.last_peak = float(np.max(np.abs(tau)))
+            return tau
+        self.q_hold = None
+        self._fallback("hold", False)
+        tau = out.tau
+        if out.saturated:
+            rep = saturate_torques(out.tau_unsaturated, sc.torque_limit)
+            self.health.event("torque_saturated")
+            self._warn_key("sat", f"torque saturated at {sc.torque_limit:g} on joints "
+                           f"{[self.hand.joint_names[j] for j in rep.joints]} (peak "
+                           f"{rep.peak:.4g})")
+        self.last_peak = float(np.max(np.abs(out.tau_unsaturated)))
+        if math.isfinite(sc.tip_force_limit):
+            rep = limit_tip_forces(tau, ctl.model.jac, self.hand.n_fingers, sc.tip_force_limit,
+                                   ctl.model.gravity)
+            self.last_tip_force = float(rep.force.max())
+            if rep.limited:
+                tau = rep.tau
+                self.health.event("tip_force_limited")
+                self._warn_key("tip", f"fingertip force limited to {sc.tip_force_limit:g} N "
+                               f"on fingers {list(rep.limited)} (asked "
+                               f"{self.last_tip_force:.4g} N)")
+        return tau
 
     def _publish_diagnostics(self, ns: int, out: Any, nrm: Any) -> None:
         sec, nsec = divmod(ns, 1_000_000_000)

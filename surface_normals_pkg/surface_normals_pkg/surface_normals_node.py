@@ -17,12 +17,16 @@ from typing import Any
 
 import numpy as np
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, PointCloud2, PointField
+from std_msgs.msg import Float64MultiArray
 
 from ipc_core.cloud_layout import (
     CONTACT_FIELDS,
@@ -37,8 +41,17 @@ from ipc_core.cloud_layout import (
 from ipc_core.dh_kinematics import hand_tips_and_jacobian
 from ipc_core.errors import IpcError
 from ipc_core.hand_description import hand_by_name
+from ipc_core.health import Health
+from ipc_core.input_checks import (
+    CheckResult,
+    InputBounds,
+    check_contacts,
+    check_joint_state,
+    check_pose,
+)
 from ipc_core.normals import NormalExtractor, NormalsConfig
 from ipc_core.objects import ObjectSpec
+from ipc_core.safety import friction_margin
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                  reliability=ReliabilityPolicy.RELIABLE)
@@ -68,6 +81,12 @@ class SurfaceNormalsNode(Node):
                                    lo=0.0, hi=10.0))
         p("noise_std", 0.0, _desc("angular noise std [rad]", read_only=True, lo=0.0, hi=1.0))
         p("seed", 0, ParameterDescriptor(description="noise seed", read_only=True))
+        p("friction", 1.0, _desc("friction coefficient mu of the friction-cone margin",
+                                 read_only=True, lo=1e-6, hi=1e3))
+        p("slip_warn_ratio", 0.8, _desc("warn when |f_t| / (mu f_n) of a finger exceeds this",
+                                        read_only=True, lo=1e-6, hi=1.0))
+        p("diagnostics_period", 1.0, _desc("/diagnostics period [wall s]", read_only=True,
+                                           lo=0.01, hi=3600.0))
         g = self.get_parameter
         self.hand = hand_by_name(g("hand").value)
         obj = ObjectSpec(g("object_shape").value, tuple(g("object_size").value))
@@ -96,11 +115,58 @@ class SurfaceNormalsNode(Node):
         self.out.row_step = self.out.point_step * self.out.width
         self.out.is_dense = True
         self._checked_layout: tuple[Any, ...] | None = None
+        self.health = Health("surface_normals")
+        self.bounds = InputBounds()
+        self.mu = float(g("friction").value)
+        self.slip_warn_ratio = float(g("slip_warn_ratio").value)
+        self.margin_msg = Float64MultiArray()
+        self.min_ratio_margin = float("inf")
+        self.max_ratio = 0.0
+        self.pub_margin = self.create_publisher(Float64MultiArray, "~/friction_margin", QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_timer(float(g("diagnostics_period").value), self._publish_health,
+                          clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"surface_normals ready: source={self.config.source} "
                                f"hold_time={self.config.hold_time} noise={self.config.noise_std}")
 
     def _warn(self, text: str) -> None:
         self.get_logger().warning(text, throttle_duration_sec=2.0)
+
+    def _reject(self, source: str, result: CheckResult) -> None:
+        """Count a rejected message; throttled warning naming the field and the value."""
+        text = self.health.reject(source, result)
+        if text is not None:
+            self.get_logger().warning(text + "; keeping the last good normals")
+
+    def _publish_health(self) -> None:
+        level, message, kv = self.health.status({"last_stamp": self.last_ns,
+                                                 "max_slip_ratio": f"{self.max_ratio:.4g}"})
+        self.max_ratio = 0.0
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [DiagnosticStatus(level=bytes([level]), name=self.get_name(),
+                                       message=message, hardware_id="surface_normals",
+                                       values=[KeyValue(key=k, value=v) for k, v in kv])]
+        self.pub_diag.publish(arr)
+
+    def _friction(self, contacts: Any) -> None:
+        """Publish the friction-cone margin per finger; warn before a finger slips."""
+        n = self.hand.n_fingers
+        fm = friction_margin(contacts.force_normal, contacts.force_t1, contacts.force_t2,
+                             contacts.finger, n, self.mu)
+        self.margin_msg.data = array.array("d", np.concatenate([fm.margin, fm.ratio]).tobytes())
+        self.pub_margin.publish(self.margin_msg)
+        self.max_ratio = max(self.max_ratio, float(fm.ratio.max()))
+        near = fm.near_slip(self.slip_warn_ratio)
+        self.health.set_fallback("near_slip", bool(near), f"fingers {list(near)}")
+        if near:
+            self.health.event("near_slip")
+            text = self.health.warn_due("slip", f"fingers {list(near)} near slip: |f_t|/(mu f_n) "
+                                        f"= {[round(float(fm.ratio[i]), 3) for i in near]} > "
+                                        f"{self.slip_warn_ratio} (margin "
+                                        f"{[round(float(fm.margin[i]), 3) for i in near]} N)")
+            if text:
+                self.get_logger().warning(text)
 
     def _stamp_ok(self, ns: int) -> bool:
         """False when ns was already answered (re-publish the cache)."""
@@ -120,8 +186,6 @@ class SurfaceNormalsNode(Node):
 
     def _on_contacts(self, msg: PointCloud2) -> None:
         ns = _ns(msg.header.stamp)
-        if not self._stamp_ok(ns):
-            return
         layout = tuple((f.name, f.offset, f.datatype) for f in msg.fields)
         try:
             if layout != self._checked_layout:
@@ -133,27 +197,39 @@ class SurfaceNormalsNode(Node):
                 self._checked_layout = layout
             contacts = unpack_contacts(msg.data, msg.width * msg.height)
         except CloudLayoutError as exc:
-            self._warn(f"rejected /hand_sim/contacts: {exc}")
+            self._reject("/hand_sim/contacts", CheckResult.bad("cloud", "layout/data", str(exc)))
+            return
+        raw_finger = np.frombuffer(msg.data, dtype="<f8")[len(CONTACT_FIELDS) - 1::
+                                                          len(CONTACT_FIELDS)]  # before int()
+        chk = check_contacts(contacts.points, contacts.normals, contacts.force_normal,
+                             np.concatenate([contacts.force_t1, contacts.force_t2]),
+                             raw_finger, self.hand.n_fingers, self.bounds)
+        if not chk.ok:
+            self._reject("/hand_sim/contacts", chk)
+            return
+        if not self._stamp_ok(ns):  # only a valid message may re-publish or reset
             return
         res = self.extractor.from_contacts(contacts, ns * 1e-9)
         self._publish(ns, res.points, res.normals, res.valid)
+        self._friction(contacts)  # after the normals: off the controller's critical path
 
     def _on_pose(self, msg: PoseStamped) -> None:
         p, o = msg.pose.position, msg.pose.orientation
         pos = np.array([p.x, p.y, p.z])
         quat = np.array([o.w, o.x, o.y, o.z])
-        if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(quat))
-                and np.linalg.norm(quat) > 1e-9):
-            self._warn("rejected /hand_sim/object_pose: field pose is not finite / unit")
+        chk = check_pose(pos, quat, self.bounds)
+        if not chk.ok:
+            self._reject("/hand_sim/object_pose", chk)
             return
         self._pose = (_ns(msg.header.stamp), pos, quat)
         self._try_geometry()
 
     def _on_joints(self, msg: JointState) -> None:
-        q = np.asarray(msg.position, dtype=float)
-        if q.size != self.hand.n_joints or not np.all(np.isfinite(q)):
-            self._warn(f"rejected /joint_states: field position must have "
-                       f"{self.hand.n_joints} finite values")
+        chk, q, _ = check_joint_state(msg.name, np.asarray(msg.position, dtype=float),
+                                      np.zeros(len(msg.position)), self.hand.joint_names,
+                                      self.bounds)
+        if not chk.ok:
+            self._reject("/joint_states", chk)
             return
         self._joints = (_ns(msg.header.stamp), q)
         self._try_geometry()

@@ -47,8 +47,8 @@ def test_with_changes_validates_and_keeps_the_original() -> None:
     with pytest.raises(ConfigError, match="no field"):
         cfg.with_changes(stiffnes=1.0)
     assert np.allclose(np.diag(cfg.k_trans), 700.0)
-    assert np.allclose(np.diag(cfg.with_changes(stiffness_translational=500.0 * np.ones(3)).k_trans),
-                       500.0)
+    softer = cfg.with_changes(stiffness_translational=500.0 * np.ones(3))
+    assert np.allclose(np.diag(softer.k_trans), 500.0)
 
 
 def test_wrong_number_of_fingers_for_the_hand() -> None:

@@ -307,7 +307,24 @@ def gravity_metrics(rec: dict[str, Arr], gravity_on_at: float, compensation_on_a
     db, rb, mb, mrb = stats(before)
     da, ra, ma, mra = stats(after)
     peak = float(np.max(np.linalg.norm(dp[t >= gravity_on_at], axis=1)))
-    return {
+    extra: dict[str, Any] = {}
+    if "frame_pos" in rec and "frame_quat" in rec:
+        # the virtual frame (what the controller regulates), and the object's motion
+        # relative to it (creep of the contacts): slope over the last 0.5 s [m/s]
+        fdp = rec["frame_pos"] - rec["frame_pos"][pre]
+        frv = rotvecs_relative(rec["frame_quat"], rec["frame_quat"][pre])
+        rel = dp - fdp
+        late = window(t, t[-1] - 0.5, t[-1] + 1.0)
+        slope = np.polyfit(t[late], rel[late], 1)[0] if late.sum() > 2 else np.zeros(3)
+        extra = {
+            "frame_error_before_compensation_m": float(np.linalg.norm(fdp[before].mean(0))),
+            "frame_error_after_compensation_m": float(np.linalg.norm(fdp[after].mean(0))),
+            "frame_tilt_before_compensation_rad": float(np.linalg.norm(frv[before].mean(0))),
+            "frame_tilt_after_compensation_rad": float(np.linalg.norm(frv[after].mean(0))),
+            "object_minus_frame_after_compensation_m": rel[after].mean(0).tolist(),
+            "object_creep_rate_mps": float(np.linalg.norm(slope)),
+        }
+    return {**extra,
         "error_before_compensation_m": float(np.linalg.norm(db)),
         "error_after_compensation_m": float(np.linalg.norm(da)),
         "tilt_before_compensation_rad": float(np.linalg.norm(rb)),

@@ -8,11 +8,18 @@ One call of :meth:`IpcController.compute` is a full control tick::
 
 with the damping designed from the generalized inertia (3.87-3.99) and the null-space coupling
 projected by the dynamically consistent N = I - J^T Lambda J M^-1 (3.81-3.83).
+
+The staged Python code below (``_stage_frame`` ... ``_stage_output``) is the reference
+implementation. When numba imports, :meth:`IpcController.compute` runs the same arithmetic
+compiled (:mod:`ipc_core.tick_kernel`, equal to rounding, <= 1e-9 on the torques) and falls
+back to the reference for every degenerate case; ``IPC_CORE_NO_JIT=1`` in the environment
+(read when a controller is constructed) forces the reference path.
 """
 
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 
 import mujoco
@@ -23,7 +30,7 @@ from .controller_config import ControllerConfig
 from .errors import ConfigError
 from .hand_description import HandDescription
 from .hand_model import HandModel
-from .internal_forces import _grasp_matrix_f, null_projector
+from .internal_forces import _grasp_flat, _project_f, null_projector
 from .potentials import _connection_f, _rotational_f, _translational_f
 from .rotations import mat_to_quat, quat_to_mat
 from .virtual_frame import _frame_floats, virtual_frame
@@ -100,6 +107,57 @@ class IpcController:
         self._distinct_pairs = len(set(self.pairs[0]) | set(self.pairs[1])) == 4
         self._prep_cfg: ControllerConfig | None = None
         self._prep: _Prepared | None = None
+        # the compiled fast path (None: the Python reference path); see tick_kernel.py
+        self._kernel = None if os.environ.get("IPC_CORE_NO_JIT", "") not in ("", "0") \
+            else _load_kernel()
+        self._lay = None if self._kernel is None else self._kernel.out_layout(n, nv)
+
+    @property
+    def tick_path(self) -> str:
+        """'numba' when compute() runs the compiled kernels, 'python' otherwise."""
+        return "python" if self._kernel is None else "numba"
+
+    def warm_up(self, q: NDArray[np.float64] | None = None) -> float:
+        """Run ticks on an initial configuration so that the compiled kernels are loaded
+        (or compiled, the first time on a machine) before the first real state.
+
+        Args:
+            q: joint angles (4N,); default the initial grasp of the default object
+                (:func:`ipc_core.grasp.solve_initial_grasp`), or q = 0 if that fails.
+
+        Runs the spring tick, and for IPC-IF also the tick with normals; the controller's
+        held normals and set-point are restored afterwards. Returns the wall time [s].
+        """
+        import time
+        t0 = time.perf_counter()
+        saved = (self._last_normals, self._last_points, self.pos_des, self.rot_des)
+        try:
+            if q is None:
+                try:
+                    from .grasp import solve_initial_grasp
+                    from .objects import ObjectSpec
+                    q = solve_initial_grasp(self.hand, ObjectSpec()).q
+                except Exception:  # noqa: BLE001 - any configuration compiles the kernels
+                    q = np.zeros(self.model.nv)
+            q = np.array(q, dtype=float).reshape(-1)
+            qd = np.zeros(self.model.nv)
+            try:
+                self.model.update(q)
+                tips = self.model.tips.copy()
+                pos, rot = self.current_frame(q)
+                self.pos_des, self.rot_des = pos, rot
+                normals = tips - pos
+                normals /= np.maximum(np.linalg.norm(normals, axis=1), 1e-12)[:, None]
+                self.reset()
+                self.compute(q, qd)  # springs (IPC or IPC-IF without normals)
+                if self.config.mode == "ipc_if":
+                    self.compute(q, qd, normals, tips)
+            except (FloatingPointError, ValueError, ZeroDivisionError,
+                    np.linalg.LinAlgError):
+                pass  # a degenerate initial configuration: the kernels are compiled anyway
+        finally:
+            self._last_normals, self._last_points, self.pos_des, self.rot_des = saved
+        return time.perf_counter() - t0
 
     # -- set-points and gains ---------------------------------------------------------------
     def set_config(self, config: ControllerConfig) -> None:
@@ -167,6 +225,10 @@ class IpcController:
             elif prep.contact_points:
                 offsets = self._last_normals * prep.neg_tip_radius
         self.model.update(q, offsets=offsets)
+        if self._kernel is not None:
+            out = self._compute_compiled(prep, q, qd, fallback)
+            if out is not None:
+                return out
         frame = self._stage_frame(prep)
         pot = self._stage_potentials(prep, frame)
         internal = self._stage_internal(prep, frame, pot)
@@ -174,11 +236,45 @@ class IpcController:
         v_n = self._stage_nullspace(prep, q, qd)
         return self._stage_output(prep, frame, pot, internal, v_n, fallback)
 
+    def _compute_compiled(self, prep: _Prepared, q: NDArray[np.float64],
+                          qd: NDArray[np.float64], fallback: str) -> ControlOutput | None:
+        """The tick by the compiled kernels, or None to run the Python reference instead
+        (unusual inputs, or a case the reference handles by raising or by numpy fallbacks)."""
+        hm = self.model
+        n, nv = self.n, hm.nv
+        tips, jac = hm.tips, hm.jac
+        use_if = prep.if_mode and self._last_normals is not None
+        normals = self._last_normals if use_if else tips
+        points = self._last_points if (use_if and self._last_points is not None) else tips
+        if not (_plain(q, (nv,)) and _plain(qd, (nv,)) and _plain(tips, (n, 3))
+                and _plain(jac, (3 * n, nv)) and _plain(normals, (n, 3))
+                and _plain(points, (n, 3)) and _plain(self.pos_des, (3,))
+                and _plain(self.rot_des, (3, 3)) and _plain(hm.gravity, (nv,))
+                and _plain(self._tau0, (nv,))):
+            return None
+        kern, lay = self._kernel, self._lay
+        out = np.empty(lay["size"])
+        if kern.tick_pre(tips, jac, self.pos_des, self.rot_des, normals, points, use_if,
+                         prep.jit_ip, prep.jit_fp, self._rows, self._z, out):
+            return None
+        mujoco.mj_solveM(hm.model, hm.data, self._minv, self._rows)
+        if kern.tick_post(self._rows, self._minv, jac, q, qd, hm.gravity, use_if,
+                          prep.jit_ip, prep.jit_fp, self._z, self._tau0, out):
+            return None
+        o_t, o_s = lay["tau"], lay["scalars"]
+        _, _, cond, potential, sat = out[o_s:o_s + 5].tolist()
+        return ControlOutput(
+            tau=out[o_t + nv:o_t + 2 * nv], tau_unsaturated=out[o_t:o_t + nv],
+            saturated=sat != 0.0, frame_pos=out[0:3], frame_rot=out[3:12].reshape(3, 3),
+            force=out[12:15], torque=out[15:18], internal=out[22:22 + n],
+            quat_error=out[19:22], potential=potential, fallback=fallback,
+            conditioning=cond)
+
     # The tick in stages (what compute() runs; scripts/bench.py times them one by one).
     # Notation: rows = [J_xo; J_o,r; J_conn; J_H] (6 + 4N, 4N), z the matching generalized
     # wrench, so that tau = rows^T z + tau0 + g with the null-space terms folded into z.
     def _prepare(self, cfg: ControllerConfig) -> _Prepared:
-        self._prep = _Prepared(cfg, self.n, self.hand.tip_radius)
+        self._prep = _Prepared(cfg, self.n, self.hand.tip_radius, self.pairs)
         self._prep_cfg = cfg
         return self._prep
 
@@ -266,19 +362,35 @@ class IpcController:
         pts = self._last_points
         points = frame[5] if pts is None else pts.tolist()
         nrm = normals.tolist()
-        grasp = _grasp_matrix_f([[-x, -y, -z] for x, y, z in nrm], points, frame[0])
-        internal = null_projector(grasp, prep.rank_tol) @ prep.f_internal
-        internal = np.minimum(np.maximum(internal, 0.0), prep.tip_force_limit)
+        n = self.n
+        g_flat = _grasp_flat([[-x, -y, -z] for x, y, z in nrm], points, frame[0])
+        grasp = np.array(g_flat).reshape(6, n)
+        projected = _project_f(grasp, prep.rank_tol, prep.f_internal_l)
+        wrench = pot[3]
+        if projected is None:  # SVD not known finite: numpy's own path (and its errors)
+            internal = null_projector(grasp, prep.rank_tol) @ prep.f_internal
+            internal = np.minimum(np.maximum(internal, 0.0), prep.tip_force_limit)
+            residual = (grasp @ internal).tolist()
+            for k in range(6):
+                wrench[k] -= residual[k]
+            np.multiply(normals, internal[:, None], out=self._tf)
+            np.negative(self._tf_flat, out=tail)
+            return internal
+        # clamp to [0, limit] (max/min keep a nan like np.maximum/np.minimum do)
+        limit = prep.tip_force_limit
+        f_l = [min(max(f, 0.0), limit) for f in projected]
         # What the soft rank decision (and the clamp) leaves as a resultant on the object is
         # taken back through the virtual frame, whose wrench reaches the fingertips without
         # an internal component: the squeeze then has no resultant at all.
-        residual = (np.asarray(grasp) @ internal).tolist()
-        wrench = pot[3]
         for k in range(6):
-            wrench[k] -= residual[k]
-        np.multiply(normals, internal[:, None], out=self._tf)
-        np.negative(self._tf_flat, out=tail)
-        return internal
+            row = g_flat[k * n:(k + 1) * n]
+            acc = 0.0
+            for g, f in zip(row, f_l, strict=True):
+                acc += g * f
+            wrench[k] -= acc
+        # fingertip forces -n_i f_i into the J_H part of z
+        tail[:] = [-(c * f) for n_i, f in zip(nrm, f_l, strict=True) for c in n_i]
+        return np.array(f_l)
 
     def _stage_damping(self, prep: _Prepared, frame: tuple, pot: tuple,
                        qd: NDArray[np.float64]) -> None:
@@ -286,12 +398,17 @@ class IpcController:
         hm = self.model
         mujoco.mj_solveM(hm.model, hm.data, self._minv, self._rows)
         top = self._rows_top
-        inv_mass = np.einsum("ij,ij->i", top, self._minv_top)
-        mass_x = 1.0 / inv_mass + prep.mass_add
+        inv_mass = np.einsum("ij,ij->i", top, self._minv_top).tolist()
+        vel = (top @ qd).tolist()
         r = frame[1]
         k_x = _diag_rkrt(r, prep.kt, prep.kt_diag) + _diag_rkrt(r, prep.kr, prep.kr_diag)
-        d_x = prep.two_ratios * np.sqrt(mass_x * np.array(k_x + prep.k_conn))
-        np.subtract(np.array(pot[3] + prep.zeros_n), d_x * (top @ qd), out=self._z_top)
+        # z_k = w_k - 2 zeta_k sqrt(m_k k_k) v_k on floats: the same IEEE operations in the
+        # same order as the elementwise numpy form (bit-identical), without ~8 array calls
+        self._z_top[:] = [
+            w - (two_zeta * math.sqrt((1.0 / im + add) * k)) * v
+            for w, two_zeta, im, add, k, v in zip(
+                pot[3] + prep.zeros_n, prep.two_ratios_l, inv_mass, prep.mass_add_l,
+                k_x + prep.k_conn, vel, strict=True)]
 
     def _stage_nullspace(self, prep: _Prepared, q: NDArray[np.float64],
                          qd: NDArray[np.float64]) -> float:
@@ -330,6 +447,23 @@ class IpcController:
             frame_pos=frame[2], frame_rot=frame[3], force=np.array(pot[1]),
             torque=np.array(pot[2]), internal=internal, quat_error=quat[1:],
             potential=potential + v_n, fallback=fallback, conditioning=frame[4])
+
+
+def _load_kernel():  # type: ignore[no-untyped-def]
+    """ipc_core.tick_kernel if numba imports, else None."""
+    try:
+        from . import tick_kernel
+    except ImportError:
+        return None
+    return tick_kernel
+
+
+def _plain(x: object, shape: tuple[int, ...]) -> bool:
+    """x is a writeable C-contiguous float64 ndarray of this shape (what the kernels take)."""
+    if type(x) is not np.ndarray or x.shape != shape or x.dtype != np.float64:
+        return False
+    flags = x.flags
+    return flags.c_contiguous and flags.writeable
 
 
 def _diag_rkrt(r: list[float], k: list[float], diagonal: bool) -> list[float]:
@@ -371,7 +505,8 @@ def _solve(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64
 class _Prepared:
     """Per-configuration constants of the tick (rebuilt whenever ``config`` is replaced)."""
 
-    def __init__(self, cfg: ControllerConfig, n: int, tip_radius: tuple[float, ...]) -> None:
+    def __init__(self, cfg: ControllerConfig, n: int, tip_radius: tuple[float, ...],
+                 pairs: tuple[tuple[int, int], tuple[int, int]] = ((0, 1), (2, 3))) -> None:
         self.if_mode = cfg.mode == "ipc_if"
         self.contact_points = bool(cfg.contact_point_kinematics)
         self.neg_tip_radius = -np.asarray(tip_radius, dtype=float)[:, None]
@@ -382,6 +517,7 @@ class _Prepared:
         self.k_conn = np.asarray(cfg.k_conn, dtype=float).tolist()
         self.l_rest = np.asarray(cfg.l_rest, dtype=float).tolist()
         self.f_internal = np.asarray(cfg.f_internal, dtype=float)
+        self.f_internal_l = self.f_internal.tolist()
         self.rank_tol = cfg.grasp_rank_tol
         self.tip_force_limit = cfg.tip_force_limit
         self.torque_limit = cfg.torque_limit
@@ -393,11 +529,23 @@ class _Prepared:
         mass_add[:3] += cfg.object_mass
         mass_add[3:6] += cfg.object_inertia
         self.mass_add = mass_add
+        self.mass_add_l = mass_add.tolist()
+        self.two_ratios_l = self.two_ratios.tolist()
         self.zeros_n = [0.0] * n
         self.null_k = cfg.null_stiffness
         self.null_c3 = -cfg.coupling * cfg.null_stiffness
         self.null_d = cfg.null_damping
         self.alpha = cfg.coupling
+        # the same constants packed for the compiled kernels (layout: tick_kernel.py)
+        self.jit_ip = np.array([n, 4 * n, *pairs[0], *pairs[1], int(self.if_mode),
+                                int(self.kt_diag), int(self.kr_diag),
+                                int(self.gravity_compensation)], dtype=np.int64)
+        self.jit_fp = np.array(
+            self.kt + self.kr + self.k_conn + self.l_rest + self.f_internal_l
+            + [float(self.rank_tol), float(self.tip_force_limit), float(self.torque_limit)]
+            + list(self.weight) + list(self.com) + self.two_ratios_l + self.mass_add_l
+            + [float(self.null_k), float(self.null_c3), float(self.null_d),
+               float(self.alpha)], dtype=np.float64)
 
 
 def _is_diagonal(k: list[float]) -> bool:

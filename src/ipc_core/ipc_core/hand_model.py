@@ -47,6 +47,7 @@ class HandModel:
         self._qvel = self.data.qvel
         self._site_xpos = self.data.site_xpos
         self._site_idx = np.asarray(self._site_ids, dtype=np.intp)
+        self._site_body = [int(self.model.site_bodyid[s]) for s in self._site_ids]
         self._views_of: tuple[object, object] = (None, None)
         self._jac_rows: list[NDArray[np.float64]] = []
         self._jac_rot_rows: list[NDArray[np.float64]] = []
@@ -64,6 +65,9 @@ class HandModel:
                 ``tips`` and ``jac`` then describe those points (J_p = J_site - [o x] J_rot).
         """
         if offsets is not None:
+            if self._update_at_points(q, offsets):
+                return
+            # fallback (jac / jac_rot replaced by arrays MuJoCo cannot write into)
             self._update(q, rotational=True)
             self.tips += offsets
             for i in range(self.n):
@@ -97,6 +101,33 @@ class HandModel:
             self.jac[3 * i:3 * i + 3] = self._jp
             if rotational:
                 self.jac_rot[3 * i:3 * i + 3] = self._jr
+
+    def _update_at_points(self, q: NDArray[np.float64], offsets: NDArray[np.float64]) -> bool:
+        """update() with offsets: MuJoCo's mj_jac evaluated directly at the offset points.
+
+        mj_jac gives the Jacobian of a point fixed on a body, i.e. J_site - [o x] J_rot
+        (to rounding), and the rotational rows in the same call; this saves the per-finger
+        skew products. Returns False (having done nothing) when the row views are unusable.
+        """
+        if self._views_of[0] is not self.jac or self._views_of[1] is not self.jac_rot:
+            self._make_row_views()
+        jp_rows, jr_rows = self._jac_rows, self._jac_rot_rows
+        if not (jp_rows and jr_rows):
+            return False
+        m, d = self.model, self.data
+        self._qpos[:] = q
+        self._qvel[:] = 0.0
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_crb(m, d)
+        mujoco.mj_factorM(m, d)
+        mujoco.mj_rne(m, d, 0, self.gravity)  # with qvel = 0 the bias is gravity alone
+        tips = self.tips
+        np.take(self._site_xpos, self._site_idx, axis=0, out=tips)
+        tips += offsets
+        for i, body in enumerate(self._site_body):
+            mujoco.mj_jac(m, d, jp_rows[i], jr_rows[i], tips[i], body)
+        return True
 
     def _make_row_views(self) -> None:
         """Views of the 3-row blocks of jac / jac_rot; empty when they cannot be written to."""

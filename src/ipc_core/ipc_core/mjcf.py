@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 
 from .hand_description import FingerSpec, HandDescription
 from .objects import ObjectSpec
+from .validation import fail
 
 OBJECT_BODY = "object"
 
@@ -34,11 +35,27 @@ class ContactParams:
             at least two time steps. The default is stiff, close to the thesis's ERP 0.2 / CFM 0.
         solimp: MuJoCo impedance parameters.
         cone: 'elliptic' (true Coulomb cone) or 'pyramidal'.
+        noslip_iterations: iterations of MuJoCo's no-slip post-processor. MuJoCo's friction
+            is soft: under a constant tangential load (the object's weight) a held object
+            creeps between the fingertips (measured 0.45 mm/s). The thesis's ODE solves
+            friction as a hard LCP constraint; the no-slip pass makes static friction hard
+            in the same way.
     """
 
     solref: tuple[float, float] = (0.004, 1.0)
     solimp: tuple[float, float, float] = (0.95, 0.99, 0.001)
     cone: str = "elliptic"
+    noslip_iterations: int = 10
+
+    def __post_init__(self) -> None:
+        if self.cone not in ("elliptic", "pyramidal"):
+            raise fail("ContactParams", "cone", self.cone, "'elliptic' or 'pyramidal'")
+        if not isinstance(self.noslip_iterations, int) or self.noslip_iterations < 0:
+            raise fail("ContactParams", "noslip_iterations", self.noslip_iterations,
+                       "an integer >= 0")
+        if len(self.solref) != 2 or len(self.solimp) != 3:
+            raise fail("ContactParams", "solref/solimp", (self.solref, self.solimp),
+                       "2 and 3 values")
 
 
 def _fmt(values: object) -> str:
@@ -118,7 +135,8 @@ def build_mjcf(hand: HandDescription, obj: ObjectSpec | None = None,
     root = ET.Element("mujoco", model=hand.name + ("" if obj is None else "_" + obj.shape))
     ET.SubElement(root, "compiler", angle="radian", autolimits="true")
     ET.SubElement(root, "option", timestep=repr(hand.timestep), gravity=_fmt(hand.gravity),
-                  cone=contact.cone, integrator="implicitfast")
+                  cone=contact.cone, integrator="implicitfast",
+                  noslip_iterations=str(contact.noslip_iterations))
     size = 2.5 * max(f.reach for f in hand.fingers)
     visual = ET.SubElement(root, "visual")
     ET.SubElement(visual, "global", offwidth="1280", offheight="960")

@@ -21,14 +21,60 @@ def ensure_offscreen_gl() -> None:
         os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 
 
+#: free-camera views (azimuth, elevation) [deg] for the named cameras; the model's fixed
+#: cameras of the same name are placed for the whole workspace and show the grasp too small.
+VIEWS: dict[str, tuple[float, float]] = {"front": (90.0, -20.0), "top": (90.0, -89.9),
+                                         "side": (0.0, -15.0)}
+
+
+def _frame_camera(model: object, data: object, cam: str, zoom: float) -> object:
+    """A free camera looking at the grasp (fingertips, object and palm) from ``VIEWS[cam]``."""
+    import mujoco
+
+    camera = mujoco.MjvCamera()
+    camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+    pts = np.asarray(data.xpos[1:], dtype=float)  # every body but the world
+    body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "object")
+    if body >= 0:  # the whole object and its axes, not only its centre
+        reach = 1.6 * float(np.max(model.geom_rbound[model.geom_bodyid == body]))
+        pts = np.vstack([pts, data.xpos[body] + reach * np.eye(3),
+                         data.xpos[body] - reach * np.eye(3)])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    camera.lookat[:] = 0.5 * (lo + hi)
+    camera.distance = zoom * float(np.linalg.norm(hi - lo))
+    camera.azimuth, camera.elevation = VIEWS[cam]
+    return camera
+
+
+def _add_axes(scene: object, pos: NDArray[np.float64], rot: NDArray[np.float64],
+              length: float, width: float) -> None:
+    """Object frame axes (x red, y green, z blue) as rods, so that rotations are visible."""
+    import mujoco
+
+    for axis, rgba in enumerate(((1, 0.1, 0.1, 1), (0.1, 0.8, 0.1, 1), (0.1, 0.3, 1, 1))):
+        if scene.ngeom >= scene.maxgeom:
+            return
+        geom = scene.geoms[scene.ngeom]
+        mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3),
+                            np.zeros(9), np.asarray(rgba, dtype=np.float32))
+        mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, width, pos,
+                             pos + length * rot[:, axis])
+        geom.category = mujoco.mjtCatBit.mjCAT_DECOR
+        scene.ngeom += 1
+
+
 def render_state(model: object, data: object, q: NDArray[np.float64] | None,
                  object_pos: NDArray[np.float64] | None, object_quat: NDArray[np.float64] | None,
-                 cameras: tuple[str, ...] = ("front", "top"), width: int = 480,
-                 height: int = 360) -> dict[str, NDArray[np.uint8]]:
+                 cameras: tuple[str, ...] = ("front", "top"), width: int = 640,
+                 height: int = 480, zoom: float = 0.95, object_axes: bool = True
+                 ) -> dict[str, NDArray[np.uint8]]:
     """Images (H, W, 3) of the hand at joint angles ``q`` with the object at the given pose.
 
     ``data`` is modified (qpos set, velocities zeroed, mj_forward). The object's free joint
     follows the hand joints in qpos (as :class:`~ipc_core.simulation.HandSimulation` builds it).
+    Cameras named in :data:`VIEWS` are free cameras framing the grasp (``zoom`` scales the
+    distance, in bounding-box diagonals); other names are the model's fixed cameras. With
+    ``object_axes`` the object's body frame is drawn as three rods (x red, y green, z blue).
     """
     ensure_offscreen_gl()
     import mujoco
@@ -46,7 +92,17 @@ def render_state(model: object, data: object, q: NDArray[np.float64] | None,
     try:
         images = {}
         for cam in cameras:
-            renderer.update_scene(data, camera=cam)
+            camera = _frame_camera(model, data, cam, zoom) if cam in VIEWS else cam
+            renderer.update_scene(data, camera=camera)
+            if object_axes and q is not None and object_pos is not None:
+                nq = len(q)
+                pos = np.array(data.qpos[nq:nq + 3], dtype=float)
+                rot = np.zeros(9)
+                mujoco.mju_quat2Mat(rot, np.array(data.qpos[nq + 3:nq + 7], dtype=float))
+                body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "object")
+                radius = float(np.max(model.geom_rbound[model.geom_bodyid == body]))
+                _add_axes(renderer.scene, pos, rot.reshape(3, 3), 1.7 * radius,
+                          0.04 * radius)
             images[cam] = renderer.render().copy()
     finally:
         renderer.close()

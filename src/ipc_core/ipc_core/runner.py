@@ -1,9 +1,11 @@
 """In-process closed loop: simulation + normal extractor + controller, no ROS.
 
 The loop order is the same as the ROS graph's in lockstep mode, so both give the same
-trajectory: at tick k the controller sees state k and the normals computed from the contacts
-of state k-1 (state 0 for the first tick), as a sensor pipeline with one step of latency
-would deliver them; then the simulator steps with the torques.
+trajectory: at tick k the controller sees state k and the normals extracted from the contacts
+published with state k-1 (MuJoCo's contacts of the step that produced state k-1; state 0's
+for ticks 0 and 1), i.e. a one-deep queue of normals: the surface-normal extractor runs one
+step behind, off the critical path, as a sensor pipeline with latency would deliver them;
+then the simulator steps with the torques.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from .controller_config import ControllerConfig
 from .dh_kinematics import hand_tips_and_jacobian
 from .grasp import GraspSpec, InitialGrasp
 from .hand_description import HandDescription, thesis_hand
+from .mjcf import ContactParams
 from .normals import NormalExtractor, NormalsConfig
 from .objects import ObjectSpec
 from .rotations import mat_to_quat
@@ -28,22 +31,40 @@ from .simulation import HandSimulation
 from .virtual_frame import virtual_frame
 
 
-def object_com_in_virtual_frame(hand: HandDescription, initial: InitialGrasp
-                                ) -> NDArray[np.float64]:
-    """The object's centre of mass in the initial virtual frame (for gravity compensation)."""
+def object_com_in_virtual_frame(hand: HandDescription, initial: InitialGrasp,
+                                contact_points: bool = False) -> NDArray[np.float64]:
+    """The object's centre of mass in the initial virtual frame (for gravity compensation).
+
+    Args:
+        hand: the hand.
+        initial: the initial grasp.
+        contact_points: build the frame from the contact points on the fingertip surfaces
+            (tip sites minus tip radius along the normals), as IPC-IF with contact-point
+            kinematics does, instead of from the tip sites.
+    """
     tips, _ = hand_tips_and_jacobian(hand.fingers, initial.q)
+    if contact_points:
+        tips = tips - np.asarray(hand.tip_radius)[:, None] * initial.contact_normals
     vf = virtual_frame(tips, hand.frame_pairs)
     return vf.rot.T @ (initial.object_pos - vf.pos)
 
 
 def controller_config_for(hand: HandDescription, obj: ObjectSpec, initial: InitialGrasp,
                           **overrides: Any) -> ControllerConfig:
-    """Controller defaults (section 4.2 gains) with the object's mass, inertia and COM."""
+    """Controller defaults (section 4.2 gains) with the object's mass, inertia and COM.
+
+    The COM lever arm is computed for the frame the chosen mode controls (tip sites for IPC,
+    contact points for IPC-IF with contact-point kinematics) unless given in ``overrides``.
+    """
+    probe = ControllerConfig(**{"n_fingers": hand.n_fingers,
+                                **{k: v for k, v in overrides.items()
+                                   if k in ("mode", "contact_point_kinematics")}})
+    on_contacts = probe.mode == "ipc_if" and probe.contact_point_kinematics
     base: dict[str, Any] = {
         "n_fingers": hand.n_fingers,
         "object_mass": obj.mass,
         "object_inertia": float(np.mean(obj.inertia_diag)),
-        "object_com_virtual": tuple(object_com_in_virtual_frame(hand, initial)),
+        "object_com_virtual": tuple(object_com_in_virtual_frame(hand, initial, on_contacts)),
         "gravity": hand.gravity,
         "torque_limit": hand.torque_limit,
         "rest_length": 0.15 * hand.length_unit,
@@ -84,15 +105,16 @@ class InProcessRunner:
         grasp: initial-grasp placement.
         normals: normal extractor settings (default: from contacts).
         record_energy: also record the kinetic energy (costs one mass-matrix product a step).
+        contact: contact model settings of the simulation (default: ContactParams()).
     """
 
     def __init__(self, hand: HandDescription | None = None, obj: ObjectSpec | None = None,
                  config_overrides: dict[str, Any] | None = None,
                  grasp: GraspSpec | None = None, normals: NormalsConfig | None = None,
-                 record_energy: bool = False) -> None:
+                 record_energy: bool = False, contact: ContactParams | None = None) -> None:
         self.hand = hand or thesis_hand()
         self.obj = obj or ObjectSpec()
-        self.sim = HandSimulation(self.hand, self.obj, grasp)
+        self.sim = HandSimulation(self.hand, self.obj, grasp, contact)
         self.config = controller_config_for(self.hand, self.obj, self.sim.initial,
                                             **(config_overrides or {}))
         self.controller = IpcController(self.hand, self.config)
@@ -125,6 +147,8 @@ class InProcessRunner:
         post = width - 2 * n  # contact_force, contact_count: filled in after the step
         buf = np.zeros((steps, width))
         normals, points, valid = self._normals()
+        # one-deep queue: tick k uses the normals of state max(k-1, 0); `latest` is state k's
+        latest = (normals, points, valid)
         pos0, rot0 = ctl.current_frame(sim.q.copy(), normals if valid.all() else None)
         geometry = self.extractor.config.source == "geometry"
         qpos = sim.data.qpos
@@ -183,11 +207,12 @@ class InProcessRunner:
                     force_sum[f] += fn
                     count[f] += 1.0
             buf[k, post:] = force_sum + count
+            normals, points, valid = latest  # the normals of state k for tick k+1
             if geometry:
-                normals, points, valid = self._normals()
+                latest = self._normals()
             else:
                 res = self.extractor.from_contacts(contacts, sim.time)
-                normals, points, valid = res.normals, res.points, res.valid
+                latest = (res.normals, res.points, res.valid)
             if progress is not None:
                 progress(k, steps)
         rec: dict[str, NDArray[np.float64]] = {}

@@ -198,14 +198,24 @@ class HandSimulation:
                 signs.append(-1.0)
                 fingers.append(gf[g1])
         k = len(sel)
-        sign = np.array(signs)
-        points = con.pos[:ncon][sel]
-        normals = con.frame[:ncon][sel, :3]
-        normals *= sign[:, None]
+        # Common case: every contact is object-hand with the object as geom1. Slices then
+        # replace the (slower) fancy indexing and the sign products (x * 1.0 == x exactly).
+        flipped = -1.0 in signs
+        if k == ncon:
+            points = con.pos[:ncon].copy()
+            normals = con.frame[:ncon, :3].copy()
+        else:
+            points = con.pos[:ncon][sel]
+            normals = con.frame[:ncon][sel, :3]
         forces = np.empty((k, 6))
         m = self.model
         for row, idx in enumerate(sel):
             mujoco.mj_contactForce(m, d, idx, forces[row])
+        if flipped:
+            sign = np.array(signs)
+            normals *= sign[:, None]
+            t1, t2 = forces[:, 1] * sign, forces[:, 2] * sign
+        else:
+            t1, t2 = forces[:, 1].copy(), forces[:, 2].copy()
         return Contacts(points=points, normals=normals, force_normal=forces[:, 0].copy(),
-                        force_t1=forces[:, 1] * sign, force_t2=forces[:, 2] * sign,
-                        finger=np.array(fingers, dtype=np.int64))
+                        force_t1=t1, force_t2=t2, finger=np.array(fingers, dtype=np.int64))

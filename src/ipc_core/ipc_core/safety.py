@@ -1,0 +1,203 @@
+"""Output limits and safety monitors of the controller (message-free, numpy only).
+
+* :func:`saturate_torques`: per-joint torque saturation with a report of which joints hit
+  the limit and by how much.
+* :func:`limit_tip_forces`: scale each finger's joint torques so that the Cartesian
+  fingertip force it commands, ``F_i = (J_i^T)^+ tau_i`` (the least-squares force whose
+  Jacobian-transpose map is tau_i), stays below ``tip_force_limit`` (DLR Hand II: 30 N).
+  The hand's own gravity torques (``bias``) are excluded from the force and kept unscaled.
+* :func:`friction_margin`: per finger, the friction-cone margin ``mu |f_n| - |f_t|`` of the
+  measured contact forces and the utilisation ratio ``|f_t| / (mu |f_n|)`` (>= 1: slipping).
+* :func:`hold_torque`: the fallback command that holds the joints (gravity + PD).
+* :func:`inertia_condition`: condition number of a symmetric inertia matrix.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .validation import fail
+
+__all__ = ["SafetyConfig", "SaturationReport", "TipForceReport", "FrictionMargin",
+           "saturate_torques", "limit_tip_forces", "friction_margin", "hold_torque",
+           "inertia_condition"]
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Thresholds of the safety monitors.
+
+    Attributes:
+        torque_limit: per-joint saturation [N m], > 0.
+        tip_force_limit: Cartesian fingertip force limit [N], > 0 (inf = off).
+        friction: Coulomb friction coefficient mu assumed for the margin, > 0.
+        slip_warn_ratio: warn when |f_t| / (mu |f_n|) exceeds this, in (0, 1].
+        min_conditioning: fall back (hold) when the virtual-frame conditioning is below, [0, 1).
+        max_inertia_condition: warn/fall back when cond(M) exceeds this, > 1.
+    """
+
+    torque_limit: float = 500.0
+    tip_force_limit: float = float("inf")
+    friction: float = 1.0
+    slip_warn_ratio: float = 0.8
+    min_conditioning: float = 1e-3
+    max_inertia_condition: float = 1e8
+
+    def __post_init__(self) -> None:
+        o = "SafetyConfig"
+        if not (np.isfinite(self.torque_limit) and self.torque_limit > 0):
+            raise fail(o, "torque_limit", self.torque_limit, "finite and > 0")
+        if not (self.tip_force_limit > 0):
+            raise fail(o, "tip_force_limit", self.tip_force_limit, "> 0 (inf = off)")
+        if not (np.isfinite(self.friction) and self.friction > 0):
+            raise fail(o, "friction", self.friction, "finite and > 0")
+        if not 0.0 < self.slip_warn_ratio <= 1.0:
+            raise fail(o, "slip_warn_ratio", self.slip_warn_ratio, "in (0, 1]")
+        if not 0.0 <= self.min_conditioning < 1.0:
+            raise fail(o, "min_conditioning", self.min_conditioning, "in [0, 1)")
+        if not (np.isfinite(self.max_inertia_condition) and self.max_inertia_condition > 1):
+            raise fail(o, "max_inertia_condition", self.max_inertia_condition, "finite, > 1")
+
+
+@dataclass(frozen=True)
+class SaturationReport:
+    """Result of :func:`saturate_torques`.
+
+    Attributes:
+        tau: saturated torques.
+        joints: indices of the joints that hit the limit.
+        peak: largest |tau| before saturation.
+    """
+
+    tau: NDArray[np.float64]
+    joints: tuple[int, ...]
+    peak: float
+
+    @property
+    def saturated(self) -> bool:
+        return bool(self.joints)
+
+
+def saturate_torques(tau: NDArray[np.float64], limit: float | NDArray[np.float64]
+                     ) -> SaturationReport:
+    """Clip each joint torque to [-limit, limit] (scalar or per joint)."""
+    t = np.asarray(tau, dtype=float)
+    lim = np.broadcast_to(np.asarray(limit, dtype=float), t.shape)
+    out = np.clip(t, -lim, lim)
+    joints = tuple(int(i) for i in np.flatnonzero(np.abs(t) > lim))
+    return SaturationReport(out, joints, float(np.max(np.abs(t))) if t.size else 0.0)
+
+
+@dataclass(frozen=True)
+class TipForceReport:
+    """Result of :func:`limit_tip_forces`.
+
+    Attributes:
+        tau: torques after scaling.
+        force: |F_i| per finger before scaling [N].
+        scale: factor applied to each finger's (tau_i - bias_i), in (0, 1].
+    """
+
+    tau: NDArray[np.float64]
+    force: NDArray[np.float64]
+    scale: NDArray[np.float64]
+
+    @property
+    def limited(self) -> tuple[int, ...]:
+        return tuple(int(i) for i in np.flatnonzero(self.scale < 1.0))
+
+
+def limit_tip_forces(tau: NDArray[np.float64], jac: NDArray[np.float64], n_fingers: int,
+                     limit: float, bias: NDArray[np.float64] | None = None) -> TipForceReport:
+    """Scale finger torques so that |(J_i^T)^+ (tau_i - bias_i)| <= limit.
+
+    Args:
+        tau: joint torques (4N,) in hand order (finger i owns joints 4i..4i+3).
+        jac: fingertip position Jacobian (3N, 4N), block-diagonal per finger.
+        n_fingers: N.
+        limit: fingertip force limit [N] (inf = report only).
+        bias: torques excluded from the force and not scaled (the hand's gravity), (4N,).
+    """
+    t = np.asarray(tau, dtype=float)
+    b = np.zeros_like(t) if bias is None else np.asarray(bias, dtype=float)
+    nj = t.size // n_fingers
+    active = (t - b).reshape(n_fingers, nj)
+    # the diagonal blocks J_i (N, 3, nj) of the block-diagonal Jacobian
+    idx = np.arange(n_fingers)
+    blocks = jac.reshape(n_fingers, 3, n_fingers, nj)[idx, :, idx]
+    # F = (J^T)^+ tau_i = (J J^T)^-1 J tau_i for a full-rank 3 x nj J (batched); lstsq when
+    # a finger is singular
+    try:
+        force = np.linalg.solve(blocks @ blocks.transpose(0, 2, 1),
+                                blocks @ active[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        force = np.stack([np.linalg.lstsq(blocks[i].T, active[i], rcond=1e-9)[0]
+                          for i in range(n_fingers)])
+    mag = np.sqrt((force * force).sum(axis=1))
+    scale = np.ones(n_fingers)
+    over = ~(mag <= limit)  # NaN (singular finger) counts as over: that finger is zeroed
+    if not over.any():
+        return TipForceReport(t, mag, scale)  # untouched (bit-exact)
+    scale[over] = np.where(np.isfinite(mag[over]), limit / mag[over], 0.0)
+    out = (b.reshape(n_fingers, nj) + active * scale[:, None]).reshape(-1)
+    return TipForceReport(out, mag, scale)
+
+
+@dataclass(frozen=True)
+class FrictionMargin:
+    """Per-finger friction-cone state from measured contact forces.
+
+    Attributes:
+        margin: mu |f_n| - |f_t| summed over the finger's contacts [N] (0 without contact).
+        ratio: |f_t| / (mu |f_n|) (0 without contact; >= 1 slipping or about to).
+        in_contact: whether the finger has a contact with a positive normal force.
+    """
+
+    margin: NDArray[np.float64]
+    ratio: NDArray[np.float64]
+    in_contact: NDArray[np.bool_]
+
+    def near_slip(self, warn_ratio: float) -> tuple[int, ...]:
+        return tuple(int(i) for i in np.flatnonzero(self.in_contact & (self.ratio > warn_ratio)))
+
+
+def friction_margin(force_normal: NDArray[np.float64], force_t1: NDArray[np.float64],
+                    force_t2: NDArray[np.float64], finger: NDArray[np.int64], n_fingers: int,
+                    mu: float) -> FrictionMargin:
+    """Friction-cone margin per finger (contacts of one finger are summed)."""
+    fn = np.abs(np.asarray(force_normal, dtype=float))
+    ft = np.hypot(np.asarray(force_t1, dtype=float), np.asarray(force_t2, dtype=float))
+    fg = np.asarray(finger, dtype=np.int64)
+    sel = (fg >= 0) & (fg < n_fingers)
+    sum_n = np.bincount(fg[sel], weights=fn[sel], minlength=n_fingers)[:n_fingers]
+    sum_t = np.bincount(fg[sel], weights=ft[sel], minlength=n_fingers)[:n_fingers]
+    in_contact = sum_n > 0.0
+    margin = mu * sum_n - sum_t
+    ratio = np.zeros(n_fingers)
+    ratio[in_contact] = sum_t[in_contact] / (mu * sum_n[in_contact])
+    margin[~in_contact] = 0.0
+    return FrictionMargin(margin, ratio, in_contact)
+
+
+def hold_torque(q: NDArray[np.float64], qd: NDArray[np.float64], q_hold: NDArray[np.float64],
+                gravity: NDArray[np.float64], kp: float, kd: float,
+                limit: float) -> NDArray[np.float64]:
+    """tau = g(q) + kp (q_hold - q) - kd qd, clipped to the torque limit."""
+    tau = np.asarray(gravity, float) + kp * (np.asarray(q_hold) - q) - kd * np.asarray(qd)
+    tau = np.where(np.isfinite(tau), tau, 0.0)
+    return np.clip(tau, -limit, limit)
+
+
+def inertia_condition(mass: NDArray[np.float64]) -> float:
+    """cond(M) = lambda_max / lambda_min of a symmetric matrix (inf if not positive definite
+    or not finite)."""
+    m = np.asarray(mass, dtype=float)
+    if not np.all(np.isfinite(m)):
+        return float("inf")
+    ev = np.linalg.eigvalsh(0.5 * (m + m.T))
+    if ev[0] <= 0.0:
+        return float("inf")
+    return float(ev[-1] / ev[0])

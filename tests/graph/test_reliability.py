@@ -1,0 +1,742 @@
+"""Reliability of the node graph (issue 5): malformed inputs, restarts, drops, signals, gains.
+
+Every test starts its own node processes (unique ROS_DOMAIN_ID, loopback discovery, see
+conftest.py), bounds every wait in wall time and ends its processes by their own PID.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import subprocess
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.graph
+REPO = Path(__file__).resolve().parents[2]
+N_FUZZ = 1000
+
+
+# -- helpers ------------------------------------------------------------------------------------
+def _cmds(**kw: Any) -> dict[str, list[str]]:
+    import launch
+
+    return launch.node_commands(launch.GraphOptions(**kw))
+
+
+def _start(cmd: list[str], env: dict[str, str], log: Path) -> subprocess.Popen[bytes]:
+    fh = open(log, "ab")  # noqa: SIM115 - closed with the process
+    # cwd: MuJoCo writes MUJOCO_LOG.TXT into the working directory on a warning
+    return subprocess.Popen(cmd, env=env, stdout=fh, stderr=subprocess.STDOUT, cwd=log.parent)
+
+
+def _stop(proc: subprocess.Popen[bytes], sig: int = signal.SIGINT) -> None:
+    if proc.poll() is None:
+        proc.send_signal(sig)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+class Probe:
+    """The test's own node: publishers, recorders of commands, states and /diagnostics."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import PoseStamped
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray
+
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node("reliability_probe", context=self.ctx)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
+                              reliability=ReliabilityPolicy.RELIABLE)
+        self.diag: dict[str, dict[str, str]] = {}
+        self.commands: list[tuple[float, np.ndarray]] = []  # the controller's (tagged)
+        self.foreign_commands = 0
+        self.states: list[tuple[int, np.ndarray, np.ndarray]] = []
+        self.poses: list[tuple[int, np.ndarray]] = []
+        self.frames: list[tuple[int, np.ndarray]] = []
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 100)
+        self.node.create_subscription(Float64MultiArray, "/effort_controller/commands",
+                                      self._on_cmd, self.qos)
+        self.node.create_subscription(JointState, "/joint_states", self._on_js, self.qos)
+        self.node.create_subscription(PoseStamped, "/hand_sim/object_pose",
+                                      lambda m: self.poses.append(self._pose(m)), self.qos)
+        self.node.create_subscription(PoseStamped, "/ipc_controller/virtual_frame",
+                                      lambda m: self.frames.append(self._pose(m)), self.qos)
+
+    @staticmethod
+    def _pose(m: Any) -> tuple[int, np.ndarray]:
+        p, o = m.pose.position, m.pose.orientation
+        ns = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+        return ns, np.array([p.x, p.y, p.z, o.w, o.x, o.y, o.z])
+
+    def _on_diag(self, msg: Any) -> None:
+        for st in msg.status:
+            self.diag[st.name] = {kv.key: kv.value for kv in st.values} | {
+                "_level": str(st.level[0] if isinstance(st.level, bytes) else st.level),
+                "_message": st.message}
+
+    def _on_cmd(self, msg: Any) -> None:
+        label = msg.layout.dim[0].label if msg.layout.dim else ""
+        if label.startswith("joints@") and label[7:].isdigit():
+            self.commands.append((time.monotonic(), np.array(msg.data, dtype=float)))
+        else:
+            self.foreign_commands += 1  # e.g. the fuzz's own malformed commands
+
+    def _on_js(self, msg: Any) -> None:
+        if msg.header.frame_id == "fuzz":
+            return  # our own malformed messages
+        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self.states.append((ns, np.array(msg.position, dtype=float),
+                            np.array(msg.velocity, dtype=float)))
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.ex.spin_once(timeout_sec=0.01)
+
+    def spin_until(self, cond: Callable[[], bool], timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.ex.spin_once(timeout_sec=0.02)
+            if cond():
+                return True
+        return False
+
+    def counter(self, node: str, key: str) -> int:
+        return int(self.diag.get(node, {}).get(key, "0"))
+
+    def close(self) -> None:
+        import rclpy
+
+        self.ex.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.ctx)
+
+
+@pytest.fixture()
+def probe(ros_env):  # noqa: ANN001, ANN201
+    pr = Probe()
+    yield pr
+    pr.close()
+
+
+def _unpause(pr: Probe) -> None:
+    from std_srvs.srv import SetBool
+
+    cli = pr.node.create_client(SetBool, "/hand_sim/set_pause")
+    assert pr.spin_until(cli.service_is_ready, 60), "hand_sim did not come up"
+    fut = cli.call_async(SetBool.Request(data=False))
+    assert pr.spin_until(fut.done, 20)
+
+
+def _wait_connected(pr: Probe, timeout: float = 60.0) -> None:
+    """Controller, normals and simulator matched (the probe's own endpoints counted too)."""
+    n = pr.node
+    ok = pr.spin_until(lambda: n.count_subscribers("/joint_states") >= 2
+                       and n.count_publishers("/effort_controller/commands") >= 1
+                       and n.count_subscribers("/effort_controller/commands") >= 2
+                       and n.count_publishers("/surface_normals") >= 1, timeout)
+    assert ok, "graph did not connect"
+    pr.spin_for(0.3)
+
+
+# -- 1. fuzz --------------------------------------------------------------------------------------
+def _fuzz_specs(strategy: Any, n: int) -> list[Any]:
+    """n examples of a hypothesis strategy, derandomized (the same list on every run)."""
+    from hypothesis import HealthCheck, Phase, given, settings
+
+    out: list[Any] = []
+
+    @settings(max_examples=n, derandomize=True, database=None, deadline=None,
+              suppress_health_check=list(HealthCheck), phases=[Phase.generate])
+    @given(strategy)
+    def collect(x: Any) -> None:
+        out.append(x)
+
+    collect()
+    return out
+
+
+def _bad_value(kind: str, x: float) -> float:
+    return {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}.get(kind, 1e9 * (1.0 + x))
+
+
+def test_fuzz_malformed_inputs_rejected_counted_no_nan(ros_env, probe, tmp_path) -> None:  # noqa: ANN001
+    from geometry_msgs.msg import PoseStamped, WrenchStamped
+    from hypothesis import strategies as st
+    from sensor_msgs.msg import JointState, PointCloud2, PointField
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    from ipc_core.cloud_layout import CONTACT_FIELDS, NORMAL_FIELDS
+    from ipc_core.hand_description import thesis_hand
+
+    hand = thesis_hand()
+    names = list(hand.joint_names)
+    nj, nf = hand.n_joints, hand.n_fingers
+    pr = probe
+    rel = pr.qos
+    pubs = {
+        "/joint_states": pr.node.create_publisher(JointState, "/joint_states", rel),
+        "/surface_normals": pr.node.create_publisher(PointCloud2, "/surface_normals", rel),
+        "desired_pose": pr.node.create_publisher(PoseStamped, "/ipc_controller/desired_pose",
+                                                 rel),
+        "/effort_controller/commands": pr.node.create_publisher(
+            Float64MultiArray, "/effort_controller/commands", rel),
+        "/hand_sim/external_wrench": pr.node.create_publisher(
+            WrenchStamped, "/hand_sim/external_wrench", rel),
+        "/hand_sim/contacts": pr.node.create_publisher(PointCloud2, "/hand_sim/contacts", rel),
+    }
+    node_of = {"/joint_states": "ipc_controller", "/surface_normals": "ipc_controller",
+               "desired_pose": "ipc_controller", "/effort_controller/commands": "hand_sim",
+               "/hand_sim/external_wrench": "hand_sim", "/hand_sim/contacts": "surface_normals"}
+    seed = st.integers(0, 2**31 - 1)
+    unit = st.floats(0.0, 1.0)
+    num = st.sampled_from(["nan", "inf", "-inf", "absurd"])
+
+    # -- message builders: every message has at least one defect --------------------------
+    def joint_state(spec: tuple) -> JointState:
+        kind, bad, s, x = spec
+        rng = np.random.default_rng(s)
+        q, qd, nm = rng.uniform(-1, 1, nj), rng.uniform(-1, 1, nj), list(names)
+        i = int(rng.integers(nj))
+        if kind == "position":
+            q[i] = _bad_value(bad, x)
+        elif kind == "velocity":
+            qd[i] = _bad_value(bad, x) * 1e2
+        elif kind == "length":
+            q = q[: int(rng.integers(0, nj))]
+        elif kind == "unknown":
+            nm[i] = f"bogus_{i}"
+        elif kind == "duplicate":
+            nm[i] = nm[(i + 1) % nj]
+        elif kind == "missing":
+            del nm[i]
+            q, qd = np.delete(q, i), np.delete(qd, i)
+        msg = JointState(name=nm, position=q.tolist(), velocity=qd.tolist())
+        msg.header.frame_id = "fuzz"
+        msg.header.stamp.sec = int(rng.integers(0, 1000))
+        return msg
+
+    def cloud(fields: tuple[str, ...], arr: np.ndarray, rename: bool) -> PointCloud2:
+        fl = [PointField(name=("bogus" if rename and k == 3 else n), offset=8 * k,
+                         datatype=8, count=1) for k, n in enumerate(fields)]
+        return PointCloud2(height=1, width=arr.shape[0], fields=fl, is_bigendian=False,
+                           point_step=8 * len(fields), row_step=8 * len(fields) * arr.shape[0],
+                           data=arr.astype("<f8").tobytes(), is_dense=True)
+
+    def normals(spec: tuple) -> PointCloud2:
+        kind, bad, s, x = spec
+        rng = np.random.default_rng(s)
+        arr = np.zeros((nf, 7))
+        arr[:, :3] = rng.uniform(-0.5, 0.5, (nf, 3))
+        nr = rng.standard_normal((nf, 3))
+        arr[:, 3:6] = nr / np.linalg.norm(nr, axis=1)[:, None]
+        arr[:, 6] = 1.0
+        i = int(rng.integers(nf))
+        rename = False
+        if kind == "value":
+            arr[i, int(rng.integers(6))] = _bad_value(bad, x)
+        elif kind == "not_unit":
+            arr[i, 3:6] *= 1.5 + x
+        elif kind == "width":
+            arr = arr[: int(rng.integers(0, nf))]
+        elif kind == "fields":
+            rename = True
+        msg = cloud(NORMAL_FIELDS, arr, rename)
+        if kind == "bytes":
+            msg.data = msg.data[: -8 * (1 + int(rng.integers(6)))]
+        msg.header.stamp.sec = int(rng.integers(0, 1000))
+        return msg
+
+    def desired(spec: tuple) -> PoseStamped:
+        kind, bad, s, x = spec
+        rng = np.random.default_rng(s)
+        msg = PoseStamped()
+        p, o = msg.pose.position, msg.pose.orientation
+        p.x, p.y, p.z = (float(v) for v in rng.uniform(-0.1, 0.1, 3))
+        o.w = 1.0
+        if kind == "position":
+            setattr(p, "xyz"[int(rng.integers(3))], _bad_value(bad, x))
+        elif kind == "quaternion":
+            o.w, o.x = 1.0, 0.5 + x
+        elif kind == "quat_value":
+            o.y = _bad_value(bad, x)
+        elif kind == "frame":
+            msg.header.frame_id = f"frame_{int(rng.integers(100))}"
+        elif kind == "far":
+            p.x = 5.0 + 10.0 * x  # within 'absurd' bounds but beyond max_desired_offset
+        return msg
+
+    def command(spec: tuple) -> Float64MultiArray:
+        kind, bad, s, x = spec
+        rng = np.random.default_rng(s)
+        data = rng.uniform(-1, 1, nj)
+        msg = Float64MultiArray()
+        if kind == "value":
+            data[int(rng.integers(nj))] = _bad_value(bad, x)
+        elif kind == "length":
+            data = np.append(data, np.ones(int(rng.integers(1, 5)))) if x > 0.5 \
+                else data[: int(rng.integers(0, nj))]
+        elif kind == "tag":
+            data = np.zeros(nj)
+            msg.layout.dim = [MultiArrayDimension(label=f"joints@x{int(rng.integers(99))}",
+                                                  size=nj, stride=nj)]
+        msg.data = data.tolist()
+        return msg
+
+    def wrench(spec: tuple) -> WrenchStamped:
+        kind, bad, s, x = spec
+        rng = np.random.default_rng(s)
+        msg = WrenchStamped()
+        vals = np.zeros(6)
+        if kind == "value":
+            vals[int(rng.integers(6))] = _bad_value(bad, x)
+        elif kind == "frame":
+            msg.header.frame_id = f"not_a_frame_{int(rng.integers(100))}"
+        f, m = msg.wrench.force, msg.wrench.torque
+        f.x, f.y, f.z, m.x, m.y, m.z = (float(v) for v in vals)
+        return msg
+
+    def contacts(spec: tuple) -> PointCloud2:
+        kind, bad, s, x = spec
+        rng = np.random.default_rng(s)
+        k = int(rng.integers(1, 8))
+        arr = np.zeros((k, 10))
+        arr[:, :3] = rng.uniform(-0.5, 0.5, (k, 3))
+        nr = rng.standard_normal((k, 3))
+        arr[:, 3:6] = nr / np.linalg.norm(nr, axis=1)[:, None]
+        arr[:, 6] = rng.uniform(0, 10, k)
+        arr[:, 9] = rng.integers(-1, nf, k)
+        i = int(rng.integers(k))
+        rename = False
+        if kind == "value":
+            arr[i, int(rng.integers(9))] = _bad_value(bad, x)
+        elif kind == "not_unit":
+            arr[i, 3:6] *= 2.0 + x
+        elif kind == "finger":
+            arr[i, 9] = nf + int(10 * x) if x > 0.5 else 0.5
+        elif kind == "negative_force":
+            arr[i, 6] = -1.0 - x
+        elif kind == "fields":
+            rename = True
+        msg = cloud(CONTACT_FIELDS, arr, rename)
+        if kind == "bytes":
+            msg.data = msg.data[: -8 * (1 + int(rng.integers(9)))]
+        msg.header.stamp.sec = int(rng.integers(0, 1000))
+        return msg
+
+    builders = {
+        "/joint_states": (joint_state, ["position", "velocity", "length", "unknown",
+                                        "duplicate", "missing"]),
+        "/surface_normals": (normals, ["value", "not_unit", "width", "fields", "bytes"]),
+        "desired_pose": (desired, ["position", "quaternion", "quat_value", "frame", "far"]),
+        "/effort_controller/commands": (command, ["value", "length", "tag"]),
+        "/hand_sim/external_wrench": (wrench, ["value", "frame"]),
+        "/hand_sim/contacts": (contacts, ["value", "not_unit", "finger", "negative_force",
+                                          "fields", "bytes"]),
+    }
+    msgs = {}
+    for topic, (build, kinds) in builders.items():
+        specs = _fuzz_specs(st.tuples(st.sampled_from(kinds), num, seed, unit), N_FUZZ)
+        assert len(specs) >= N_FUZZ
+        msgs[topic] = [build(s) for s in specs[:N_FUZZ]]
+    cmds = _cmds(scenario="hold", sim_mode="realtime", speed_factor=0.1, duration=1e6,
+                 nodes=("hand_sim", "surface_normals", "ipc_controller"))
+    procs = {n: _start(c, ros_env, tmp_path / f"{n}.log") for n, c in cmds.items()}
+    try:
+        _wait_connected(pr)
+        _unpause(pr)
+        # the graph is running: the controller answers hand_sim's states
+        assert pr.spin_until(lambda: len(pr.commands) > 20 and all(
+            n in pr.diag for n in ("hand_sim", "surface_normals", "ipc_controller")), 90), \
+            "graph did not start"
+        pr.spin_until(lambda: all(p.get_subscription_count() > 0 for p in pubs.values()), 30)
+        # warm-up: a malformed message per input until every node has counted one (the
+        # reader side of a fresh DDS match may lag the writer side), then the exact baseline
+        end = time.monotonic() + 60
+        while time.monotonic() < end and not all(
+                pr.counter(node_of[t], f"rejected:{t}") > 0 for t in pubs):
+            for topic, pub in pubs.items():
+                pub.publish(msgs[topic][0])
+            pr.spin_for(0.5)
+        pr.spin_for(2.5)  # two diagnostics periods: the baseline includes every warm-up
+        base = {t: pr.counter(node_of[t], f"rejected:{t}") for t in pubs}
+        assert all(v > 0 for v in base.values()), base
+        t0 = time.monotonic()
+        k_start = len(pr.poses)
+        for k in range(N_FUZZ):
+            for topic, pub in pubs.items():
+                pub.publish(msgs[topic][k])
+            if k % 5 == 4:  # ~80 msg/s per input: a node may stall ~1 s (queue depth 100)
+                pr.spin_for(0.06)
+            if k % 200 == 199:  # let every node catch up (bounded) before the next chunk
+                pr.spin_until(lambda k=k: all(
+                    pr.counter(node_of[t], f"rejected:{t}") - base[t] >= k + 1
+                    for t in pubs), 10)
+        print(f"published {N_FUZZ} malformed messages on each of {len(pubs)} inputs in "
+              f"{time.monotonic() - t0:.1f}s")
+
+        def counted() -> bool:
+            return all(pr.counter(node_of[t], f"rejected:{t}") - base[t] >= N_FUZZ
+                       for t in pubs)
+
+        pr.spin_until(counted, 60)
+        got = {t: pr.counter(node_of[t], f"rejected:{t}") - base[t] for t in pubs}
+        print("rejections counted (from /diagnostics):", got)
+        for name, proc in procs.items():
+            assert proc.poll() is None, f"{name} died (exit {proc.returncode})"
+        assert got == {t: N_FUZZ for t in pubs}, got
+        # nothing non-finite reached the commands or the simulator state
+        ctl_cmds = [c for _, c in pr.commands]
+        assert len(ctl_cmds) > 100
+        assert all(c.size == nj and np.all(np.isfinite(c)) and np.abs(c).max() <= 500.0
+                   for c in ctl_cmds)
+        print(f"{len(ctl_cmds)} controller commands, all finite and within the torque limit")
+        assert pr.states and all(np.all(np.isfinite(q)) and np.all(np.isfinite(qd))
+                                 for _, q, qd in pr.states)
+        assert pr.poses and all(np.all(np.isfinite(p)) for _, p in pr.poses[-50:])
+        # the grasp survived the storm (the object is still near its initial pose)
+        p0, p1 = pr.poses[k_start - 1][1], pr.poses[-1][1]
+        print(f"object moved {np.linalg.norm(p1[:3] - p0[:3]):.2e} during the fuzz "
+              f"({np.linalg.norm(p0[:3] - pr.poses[0][1][:3]):.2e} before it)")
+        assert np.linalg.norm(p1[:3] - p0[:3]) < 0.1
+    finally:
+        for p in procs.values():
+            _stop(p)
+
+
+# -- 2. controller killed mid-grasp -------------------------------------------------------------
+def _desired_msg(pose: np.ndarray) -> Any:
+    from geometry_msgs.msg import PoseStamped
+
+    msg = PoseStamped()
+    msg.header.frame_id = "world"
+    p, o = msg.pose.position, msg.pose.orientation
+    p.x, p.y, p.z = (float(v) for v in pose[:3])
+    o.w, o.x, o.y, o.z = (float(v) for v in pose[3:])
+    return msg
+
+
+# real-time runs: slow enough for the Python nodes to answer every state on this shared
+# 2-core machine (at 0.3 the controller fell behind under load: watchdog trips, lost grasp)
+SPEED = 0.1
+DROP_SPEED = 0.1  # 10 s sim in ~100 s wall (at 0.15 the loaded machine lost the loop)
+
+
+def test_controller_killed_mid_grasp_watchdog_holds_and_recovers(ros_env, probe,
+                                                                 tmp_path) -> None:  # noqa: ANN001
+    pr = probe
+    cmds = _cmds(scenario="hold", sim_mode="realtime", speed_factor=SPEED, duration=1e6,
+                 nodes=("hand_sim", "surface_normals", "ipc_controller"))
+    cmds["ipc_controller"] += ["-p", "gravity_compensation:=true", "-p", "normals_timeout:=0.01"]
+    procs = {n: _start(c, ros_env, tmp_path / f"{n}.log") for n, c in cmds.items()}
+    try:
+        from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+        from rcl_interfaces.srv import SetParameters
+
+        _wait_connected(pr)
+        _unpause(pr)
+        assert pr.spin_until(lambda: len(pr.frames) > 50, 60)
+        desired = pr.frames[0][1].copy()  # the initial virtual frame: the held set-point
+        # object gravity on once the controller is in charge (in real time the sim runs
+        # before the first command arrives; switchable at run time)
+        setc = pr.node.create_client(SetParameters, "/hand_sim/set_parameters")
+        assert pr.spin_until(setc.service_is_ready, 20)
+        fut = setc.call_async(SetParameters.Request(parameters=[Parameter(
+            name="object_gravity", value=ParameterValue(type=ParameterType.PARAMETER_BOOL,
+                                                        bool_value=True))]))
+        assert pr.spin_until(fut.done, 20) and fut.result().results[0].successful
+        pr.spin_for(3.0)  # grasp under gravity (sim ~0.3 s)
+        pose_before = pr.poses[-1][1].copy()
+        t_sim_kill = pr.poses[-1][0] * 1e-9
+        _stop(procs["ipc_controller"], signal.SIGKILL)
+        t_kill = time.monotonic()
+        pr.spin_for(1.0)
+        procs["ipc_controller"] = _start(cmds["ipc_controller"], ros_env,
+                                         tmp_path / "ipc_controller_2.log")
+        n_frames = len(pr.frames)
+        assert pr.spin_until(lambda: len(pr.frames) > n_frames, 60), "no restart"
+        t_back = time.monotonic()
+        pose_back = pr.poses[-1][1].copy()
+        t_sim_back = pr.poses[-1][0] * 1e-9
+        trips = pr.counter("hand_sim", "watchdog_trips")
+        held = float(np.linalg.norm(pose_back[:3] - pose_before[:3]))
+        print(f"controller down {t_back - t_kill:.1f}s wall ({t_sim_back - t_sim_kill:.3f}s "
+              f"sim); object moved {held:.2e} meanwhile; watchdog trips {trips}")
+        assert held < 0.02, "the watchdog did not hold the object"
+        pub = pr.node.create_publisher(type(_desired_msg(desired)),
+                                       "/ipc_controller/desired_pose", pr.qos)
+        pr.spin_until(lambda: pub.get_subscription_count() > 0, 10)
+        pub.publish(_desired_msg(desired))
+        t0_ns = pr.frames[-1][0]
+        reached: list[float] = []
+
+        def settled() -> bool:
+            ns, f = pr.frames[-1]
+            err = float(np.linalg.norm(f[:3] - desired[:3]))
+            if err < 1e-3 and not reached:
+                reached.append((ns - t0_ns) * 1e-9)
+            return bool(reached) and (ns - t0_ns) * 1e-9 > reached[0] + 0.3
+        pr.spin_until(settled, 2.0 / SPEED + 20)
+        err_end = float(np.linalg.norm(pr.frames[-1][1][:3] - desired[:3]))
+        print(f"after the restart: error below 1e-3 after {reached} s sim; final error "
+              f"{err_end:.2e}")
+        assert reached and reached[0] <= 2.0, f"not back within 2 s sim: error {err_end:.3g}"
+        assert err_end < 1e-3
+        assert pr.diag["hand_sim"]["active_fallbacks"] == "0" or pr.spin_until(
+            lambda: pr.diag["hand_sim"]["active_fallbacks"] == "0", 5)
+        for name, proc in procs.items():
+            assert proc.poll() is None, f"{name} died"
+    finally:
+        for p in procs.values():
+            _stop(p)
+
+
+# -- 3. simulator restarted under a running controller ------------------------------------------
+def test_simulator_restart_controller_regrasps_without_spike(ros_env, probe,
+                                                             tmp_path) -> None:  # noqa: ANN001
+    pr = probe
+    cmds = _cmds(scenario="hold", duration=1e6, nodes=("hand_sim", "surface_normals",
+                                                       "ipc_controller", "disturbance"))
+    sim_cmd = [*cmds.pop("hand_sim"), "-p", "start_paused:=false"]
+    procs = {n: _start(c, ros_env, tmp_path / f"{n}.log") for n, c in cmds.items()}
+    try:
+        assert pr.spin_until(lambda: pr.node.count_subscribers("/joint_states") >= 2
+                             and pr.node.count_publishers("/surface_normals") >= 1, 60)
+        procs["hand_sim"] = _start(sim_cmd, ros_env, tmp_path / "hand_sim_1.log")
+        assert pr.spin_until(lambda: len(pr.commands) > 200 and len(pr.poses) > 0, 90)
+        first = np.array([c for _, c in pr.commands])
+        peak_first = float(np.abs(first).max())
+        pose0 = pr.poses[0][1]
+        _stop(procs["hand_sim"])
+        n_cmd = len(pr.commands)
+        procs["hand_sim"] = _start(sim_cmd, ros_env, tmp_path / "hand_sim_2.log")
+        assert pr.spin_until(lambda: len(pr.commands) > n_cmd + 400, 90), "no regrasp"
+        after = np.array([c for _, c in pr.commands[n_cmd:]])
+        peak_after = float(np.abs(after).max())
+        pr.spin_until(lambda: pr.counter("ipc_controller", "event:sim_reset_detected") >= 1, 5)
+        resets = pr.counter("ipc_controller", "event:sim_reset_detected")
+        moved = float(np.linalg.norm(pr.poses[-1][1][:3] - pose0[:3]))
+        print(f"torque peak first run {peak_first:.1f}, after the simulator restart "
+              f"{peak_after:.1f} (limit 500); resets detected {resets}; object moved "
+              f"{moved:.2e} from the initial grasp after {len(after)} ticks")
+        assert resets == 1
+        assert peak_after <= 500.0 and peak_after <= 1.05 * peak_first
+        assert moved < 0.02
+        assert pr.spin_until(lambda: all(n in pr.diag for n in (
+            "hand_sim", "surface_normals", "ipc_controller", "disturbance")), 5), pr.diag.keys()
+        for name, proc in procs.items():
+            assert proc.poll() is None, f"{name} died"
+    finally:
+        for p in procs.values():
+            _stop(p)
+
+
+# -- 4. 20 % of the joint states dropped, real time ----------------------------------------------
+def test_grasp_holds_with_20_percent_joint_states_dropped(ros_env, probe,
+                                                         tmp_path) -> None:  # noqa: ANN001
+    from sensor_msgs.msg import JointState
+
+    pr = probe
+    sim_seconds = 10.0
+    cmds = _cmds(scenario="hold", sim_mode="realtime", speed_factor=1.0, duration=1e6,
+                 nodes=("hand_sim", "surface_normals", "ipc_controller"))
+    cmds["hand_sim"] += ["-p", f"speed_factor:={DROP_SPEED}",
+                         "-r", "/joint_states:=/hand_sim/joint_states_raw"]
+    cmds["ipc_controller"] += ["-p", "normals_timeout:=0.01"]
+    rng = np.random.default_rng(20)
+    relay = pr.node.create_publisher(JointState, "/joint_states", pr.qos)
+    stats = {"in": 0, "out": 0}
+
+    def on_raw(msg: JointState) -> None:
+        stats["in"] += 1
+        if rng.random() >= 0.2:  # drop 20 %, seeded
+            stats["out"] += 1
+            relay.publish(msg)
+    pr.node.create_subscription(JointState, "/hand_sim/joint_states_raw", on_raw, pr.qos)
+    procs = {n: _start(c, ros_env, tmp_path / f"{n}.log") for n, c in cmds.items()}
+    try:
+        _wait_connected(pr)
+        assert pr.spin_until(lambda: pr.node.count_publishers(
+            "/hand_sim/joint_states_raw") >= 1, 30)
+        _unpause(pr)
+        assert pr.spin_until(lambda: len(pr.poses) > 0, 30)
+        pose0 = pr.poses[0][1]
+        ok = pr.spin_until(lambda: pr.poses[-1][0] * 1e-9 >= sim_seconds,
+                           sim_seconds / DROP_SPEED + 40)
+        assert ok, "the run did not reach 10 s sim"
+        moved = max(float(np.linalg.norm(p[:3] - pose0[:3])) for _, p in pr.poses)
+        dropped = 1 - stats["out"] / max(stats["in"], 1)
+        print(f"{stats['in']} states, {100 * dropped:.1f}% dropped; object moved at most "
+              f"{moved:.2e} in {pr.poses[-1][0] * 1e-9:.2f}s sim; watchdog trips "
+              f"{pr.counter('hand_sim', 'watchdog_trips')}")
+        assert 0.15 < dropped < 0.25
+        assert moved < 0.02
+        for name, proc in procs.items():
+            assert proc.poll() is None, f"{name} died"
+    finally:
+        for p in procs.values():
+            _stop(p)
+
+
+# -- 5. bag complete on SIGTERM ------------------------------------------------------------
+def test_bag_stopped_by_sigterm_is_complete(ros_env, tmp_path) -> None:  # noqa: ANN001
+    import sys
+
+    from test_bag import _read_bag
+
+    bag = tmp_path / "bag"
+    proc = subprocess.Popen([sys.executable, str(REPO / "scripts" / "launch.py"),
+                             "--scenario", "hold", "--duration", "100", "--record", str(bag),
+                             "--quiet"], env=ros_env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not (bag / "bag.mcap").exists():
+            time.sleep(0.2)
+        time.sleep(5.0)  # let it record for a while (start-up is slow on a loaded machine)
+        proc.send_signal(signal.SIGTERM)
+        out, _ = proc.communicate(timeout=40)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, out
+    assert "status: interrupted" in out
+    counts, _ = _read_bag(bag)  # every message deserializes, metadata counts match
+    print("SIGTERM bag:", counts)
+    assert counts["/joint_states"] > 10, counts
+    # complete up to the last message: every state recorded was answered (lockstep)
+    assert abs(counts["/effort_controller/commands"] - counts["/joint_states"]) <= 2
+
+
+# -- 6. gains refused with a reason ---------------------------------------------------------
+BAD_GAINS: dict[str, list[Any]] = {
+    "mode": ["foo"],
+    "stiffness_translational": [[-5.0, 700.0, 700.0], [math.nan, 1.0, 1.0],
+                                [1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 1.0], [1.0, 2.0]],
+    "stiffness_rotational": [[0.0, 200.0, 200.0], [200.0, 200.0, -1.0]],
+    "damping_ratio": [[1.5, 0.9, 0.9], [-0.1, 0.9, 0.9], [0.9, 0.9]],
+    "connection_stiffness": [[0.0], [-800.0], [800.0, 800.0], []],
+    "rest_length": [[-0.1], [math.inf]],
+    "internal_force": [[-1.0], [math.nan]],
+    "null_stiffness": [-1.0, math.nan],
+    "null_damping": [-1.0],
+    "coupling": [1.5, -0.5],
+    "gravity_compensation": ["yes"],
+    "object_mass": [0.0, -1.0, math.inf],
+    "object_inertia": [-1.0],
+    "torque_limit": [0.0, -5.0, math.nan],
+    "tip_force_limit": [0.0, -1.0],
+    "grasp_rank_tol": [0.5, 0.0],
+    "fingertip_force_limit": [0.0, -30.0],
+}
+
+
+def test_every_gain_refuses_bad_values_with_a_reason(ros_env, probe) -> None:  # noqa: ANN001
+    import sys
+
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import GetParameters, SetParameters
+
+    from ipc_controller_pkg.ipc_controller_node import GAINS
+
+    assert set(GAINS) <= set(BAD_GAINS), set(GAINS) - set(BAD_GAINS)
+    pr = probe
+    cmd = [sys.executable, "-m", "ipc_controller_pkg.ipc_controller_node", "--ros-args",
+           "--params-file", str(REPO / "ipc_controller_pkg/config/ipc_controller.yaml"),
+           "-p", "use_sim_time:=false"]
+    proc = subprocess.Popen(cmd, env=ros_env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        setc = pr.node.create_client(SetParameters, "/ipc_controller/set_parameters")
+        getc = pr.node.create_client(GetParameters, "/ipc_controller/get_parameters")
+        assert pr.spin_until(lambda: setc.service_is_ready() and getc.service_is_ready(), 30)
+
+        def call(cli: Any, req: Any) -> Any:
+            fut = cli.call_async(req)
+            assert pr.spin_until(fut.done, 10)
+            return fut.result()
+
+        def value(v: Any) -> Any:
+            if isinstance(v, str):
+                return ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=v)
+            if isinstance(v, list):
+                return ParameterValue(type=ParameterType.PARAMETER_DOUBLE_ARRAY,
+                                      double_array_value=v)
+            return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=v)
+
+        names = list(BAD_GAINS)
+        before = call(getc, GetParameters.Request(names=names)).values
+        refused = 0
+        for name, bads in BAD_GAINS.items():
+            for bad in bads:
+                res = call(setc, SetParameters.Request(
+                    parameters=[Parameter(name=name, value=value(bad))])).results[0]
+                assert not res.successful, f"{name} = {bad!r} was accepted"
+                assert res.reason, f"{name} = {bad!r}: refused without a reason"
+                assert name in res.reason or "type" in res.reason.lower() \
+                    or "range" in res.reason.lower(), f"{name}: {res.reason}"
+                refused += 1
+        after = call(getc, GetParameters.Request(names=names)).values
+        assert [str(v) for v in before] == [str(v) for v in after]  # nothing changed
+        print(f"{refused} bad values refused for {len(BAD_GAINS)} parameters")
+        assert proc.poll() is None
+    finally:
+        _stop(proc)
+
+
+# -- 7. a diverging simulator restores its last good state ----------------------------------
+def test_diverging_simulator_restores_last_good_state(ros_env, probe, tmp_path) -> None:  # noqa: ANN001
+    from geometry_msgs.msg import WrenchStamped
+    from std_msgs.msg import Float64MultiArray
+
+    pr = probe
+    cmd = _cmds(scenario="hold", duration=1e6, nodes=("hand_sim",))["hand_sim"]
+    cmd += ["-p", "start_paused:=false", "-p", "max_wrench_abs:=1e300",
+            "-p", "checkpoint_every:=50"]
+    proc = _start(cmd, ros_env, tmp_path / "hand_sim.log")
+    try:
+        pub = pr.node.create_publisher(Float64MultiArray, "/effort_controller/commands", pr.qos)
+        wpub = pr.node.create_publisher(WrenchStamped, "/hand_sim/external_wrench", pr.qos)
+        assert pr.spin_until(lambda: pub.get_subscription_count() > 0
+                             and wpub.get_subscription_count() > 0 and pr.states, 60)
+        zero = Float64MultiArray(data=[0.0] * 16)  # untagged: answers the latest state
+
+        def step(n: int) -> None:
+            for _ in range(n):
+                k = len(pr.states)
+                pub.publish(zero)
+                pr.spin_until(lambda k=k: len(pr.states) > k, 2.0)
+        step(120)
+        w = WrenchStamped()
+        w.header.stamp.sec, w.header.stamp.nanosec = divmod(pr.states[-1][0], 1_000_000_000)
+        w.wrench.force.x = 1e300  # accepted by the raised bound: MuJoCo's qacc overflows
+        wpub.publish(w)
+        pr.spin_for(0.2)
+        step(30)
+        assert pr.spin_until(lambda: pr.counter("hand_sim", "event:divergence") >= 1, 5)
+        stamps = [s for s, _, _ in pr.states]
+        assert all(np.all(np.isfinite(q)) and np.all(np.isfinite(qd)) for _, q, qd in pr.states)
+        assert all(b >= a for a, b in zip(stamps, stamps[1:], strict=False)), "time went back"
+        assert proc.poll() is None
+        print(f"divergences {pr.counter('hand_sim', 'event:divergence')}; {len(stamps)} "
+              "states, all finite, stamps monotonic")
+    finally:
+        _stop(proc)
