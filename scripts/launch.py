@@ -454,6 +454,7 @@ def read_bag_arrays(bag: str | Path, scenario: Any, timestep: float,
     from rosbags.typesys import Stores, get_typestore
 
     sys.path.insert(0, str(REPO / "src/ipc_core"))
+    from ipc_core.cloud_layout import unpack_normals
     from ipc_core.rotations import mat_to_quat, quat_to_mat
     from ipc_core.scenario import desired_pose
 
@@ -471,10 +472,11 @@ def read_bag_arrays(bag: str | Path, scenario: Any, timestep: float,
     internal: list[Any] = []
     ext: dict[int, list[float]] = {}
     contacts: dict[int, tuple[Any, Any]] = {}
+    normals_at: dict[int, tuple[Any, Any, Any]] = {}
     want = {"/joint_states", "/hand_sim/object_pose", "/effort_controller/commands",
             "/ipc_controller/virtual_frame", "/ipc_controller/object_wrench",
             "/ipc_controller/internal_forces", "/hand_sim/external_wrench",
-            "/hand_sim/contacts"}
+            "/hand_sim/contacts", "/surface_normals"}
     with Reader(Path(bag)) as reader:
         conns = [c for c in reader.connections if c.topic in want]
         for conn, _t, raw in reader.messages(connections=conns):
@@ -506,6 +508,9 @@ def read_bag_arrays(bag: str | Path, scenario: Any, timestep: float,
                 npts = msg.width * msg.height
                 arr = np.frombuffer(bytes(msg.data), dtype="<f8").reshape(npts, -1)
                 contacts.setdefault(ns_of(msg.header.stamp), (arr[:, 9], arr[:, 6]))
+            elif topic == "/surface_normals":
+                normals_at.setdefault(ns_of(msg.header.stamp), unpack_normals(
+                    bytes(msg.data), msg.width * msg.height))
     stamps = sorted(js)
     if len(stamps) < steps + 1:
         raise RuntimeError(f"bag {bag}: {len(stamps)} joint states, need {steps + 1}")
@@ -528,6 +533,12 @@ def read_bag_arrays(bag: str | Path, scenario: Any, timestep: float,
     rec["force"], rec["torque"] = w[:, :3], w[:, 3:]
     rec["internal"] = np.array([internal_at[ns] for ns in stamps])
     rec["tau"] = np.array([cmd[ns] for ns in stamps])
+    # the normals the controller used at state k: those stamped t_(k-1) (t_0 at k = 0)
+    if all(ns in normals_at for ns in stamps[:-1]):
+        used = [normals_at[stamps[max(k - 1, 0)]] for k in range(len(stamps))]
+        rec["points"] = np.array([u[0] for u in used])
+        rec["normals"] = np.array([u[1] for u in used])
+        rec["normals_valid"] = np.array([float(u[2].all()) for u in used])
     # the desired pose: offsets from the initial virtual frame, as the controller plays them
     pos0, rot0 = rec["frame_pos"][0], quat_to_mat(rec["frame_quat"][0])
     des_p, des_q, cache = [], [], {}

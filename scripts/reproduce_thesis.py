@@ -102,7 +102,9 @@ def run_scenario_inprocess(scenario: Scenario, mode: str,
     rec = runner.run(scenario, progress=progress)
     arrays = dict(rec.arrays)
     steps = arrays["t"].size
-    used = seen[:steps]
+    # seen[k] was extracted from the contacts published with state k; the controller at
+    # tick k used those of state k-1 (state 0 at the first tick), see runner.py
+    used = [seen[max(k - 1, 0)] for k in range(steps)]
     arrays["normals"] = np.array([u[0] for u in used])
     arrays["points"] = np.array([u[1] for u in used])
     arrays["normals_valid"] = np.array([u[2] for u in used], dtype=float)
