@@ -164,6 +164,7 @@ class HandSimNode(Node):
         self.speed = float(g("speed_factor").value)
         self.timeout = float(g("command_timeout").value)
         self.handshake = float(g("handshake_period").value)
+        self.handshake_republished = 0  # lockstep states re-published before any command
         self.kp = float(g("watchdog_kp").value)
         self.kd = float(g("watchdog_kd").value)
         self.gravity_on_at = float(g("gravity_on_at").value)
@@ -476,6 +477,7 @@ class HandSimNode(Node):
         if not self.ever_commanded:
             if waited >= self.handshake:
                 self._publish_state()  # handshake: somebody may have subscribed late
+                self.handshake_republished += 1
             return
         if waited >= self.timeout:
             self._trip(f"no command for state t={self.state_ns * 1e-9:.6f}s within "
@@ -573,7 +575,8 @@ class HandSimNode(Node):
                 "late_steps": self.late_steps, "watchdog_trips": self.watchdog_trips,
                 "mode": self.mode, "speed_factor": self.speed, "timestep": self.hand.timestep,
                 "published": dict(self.published), "rejected_messages": self.bad_msgs,
-                "divergences": self.health.events.get("divergence", 0)}
+                "divergences": self.health.events.get("divergence", 0),
+                "handshake_republished": self.handshake_republished}
 
     def _finish(self) -> None:
         self.finished = True

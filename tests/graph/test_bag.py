@@ -54,11 +54,15 @@ def test_recorded_bag_is_complete(ros_env: dict[str, str], tmp_path: Path) -> No
     for topic, published in st["published"].items():
         assert counts[topic] == published, f"{topic}: bag {counts[topic]} != published {published}"
     states = st["published"]["/joint_states"]
-    assert states == st["steps"] + 1  # states 0..steps, the final one too
-    # one command per state (the final one is answered too), one normals cloud per contacts
-    assert counts["/effort_controller/commands"] == states
+    # states 0..steps, the final one too, plus state 0 again for every lockstep handshake
+    # period that passed before the first command (a slow start on a loaded machine)
+    assert states == st["steps"] + 1 + st["handshake_republished"]
+    # one command per state (the final one is answered too; a re-published state 0 that
+    # reached the controller is answered again with the same command), one tick's
+    # diagnostics per distinct state, one normals cloud per contacts cloud
+    assert st["steps"] + 1 <= counts["/effort_controller/commands"] <= states
     assert counts["/surface_normals"] == counts["/hand_sim/contacts"]
-    assert counts["/ipc_controller/virtual_frame"] == states
+    assert counts["/ipc_controller/virtual_frame"] == st["steps"] + 1
     assert counts["/hand_sim/external_wrench"] == 1  # kind none: one zero wrench
     assert counts == res["recorded"]
 
