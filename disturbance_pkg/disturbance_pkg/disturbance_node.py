@@ -13,13 +13,11 @@ from __future__ import annotations
 import sys
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -30,6 +28,7 @@ from ipc_core.hand_description import hand_by_name
 from ipc_core.health import Health
 from ipc_core.input_checks import CheckResult, check_vector
 from ipc_core.scenario import scenario_by_name
+from ipc_ros_common.node_runtime import run_node
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                  reliability=ReliabilityPolicy.RELIABLE)
@@ -133,38 +132,8 @@ class DisturbanceNode(Node):
         self.pub.publish(m)
 
 
-def spin(executor: Any, future: Any = None) -> None:
-    """Spin until ``future`` is done or the context shuts down (SIGINT/SIGTERM).
-
-    This build's EventsExecutor busy-waits and misses the shutdown when spun without a
-    timeout, so it is spun in 0.5 s slices.
-    """
-    from rclpy.task import Future
-    future = future if future is not None else Future()
-    while rclpy.ok() and not future.done():
-        executor.spin_until_future_complete(future, timeout_sec=0.5)
-
-
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args if args is not None else sys.argv)
-    node = None
-    code = 0
-    try:
-        from rclpy.experimental import EventsExecutor
-        node = DisturbanceNode()
-        ex = EventsExecutor()
-        ex.add_node(node)
-        spin(ex)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except IpcError as exc:
-        print(f"[disturbance] configuration error: {exc}", file=sys.stderr, flush=True)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node("disturbance", DisturbanceNode, args)
 
 
 if __name__ == "__main__":

@@ -39,13 +39,11 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rcl_interfaces.msg import (
-    FloatingPointRange,
     ParameterDescriptor,
     SetParametersResult,
 )
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
@@ -70,6 +68,7 @@ from ipc_core.objects import ObjectSpec
 from ipc_core.rotations import quat_to_mat
 from ipc_core.scenario import scenario_by_name
 from ipc_core.simulation import HandSimulation
+from ipc_ros_common.node_runtime import descriptor, run_node, spin
 
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                        reliability=ReliabilityPolicy.RELIABLE)
@@ -85,69 +84,61 @@ def set_stamp(stamp: Any, ns: int) -> None:
     stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
 
 
-def _desc(text: str, *, read_only: bool = False, lo: float | None = None,
-          hi: float | None = None) -> ParameterDescriptor:
-    d = ParameterDescriptor(description=text, read_only=read_only)
-    if lo is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
-    return d
-
-
 class HandSimNode(Node):
     """The simulator node; see the module docstring for the protocol."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("hand_sim", **kwargs)
         p = self.declare_parameter
-        p("hand", "thesis", _desc("hand model: thesis, thesis3, dlr_hand2", read_only=True))
-        p("object_shape", "sphere", _desc("sphere, cylinder or box", read_only=True))
-        p("object_size", [0.27], _desc("sphere (r,), cylinder (r, half_h), box (hx, hy, hz)",
+        p("hand", "thesis", descriptor("hand model: thesis, thesis3, dlr_hand2", read_only=True))
+        p("object_shape", "sphere", descriptor("sphere, cylinder or box", read_only=True))
+        p("object_size", [0.27], descriptor("sphere (r,), cylinder (r, half_h), box (hx, hy, hz)",
                                        read_only=True))
-        p("object_mass", 0.8, _desc("object mass", read_only=True, lo=1e-9, hi=1e9))
-        p("object_friction", 1.0, _desc("sliding friction", read_only=True, lo=1e-9, hi=1e3))
-        p("timestep", 0.0, _desc("physics step [s]; 0 = the hand's (656.25 us)",
+        p("object_mass", 0.8, descriptor("object mass", read_only=True, lo=1e-9, hi=1e9))
+        p("object_friction", 1.0, descriptor("sliding friction", read_only=True, lo=1e-9, hi=1e3))
+        p("timestep", 0.0, descriptor("physics step [s]; 0 = the hand's (656.25 us)",
                                  read_only=True, lo=0.0, hi=0.1))
-        p("mode", "lockstep", _desc("lockstep or realtime", read_only=True))
-        p("speed_factor", 1.0, _desc("real-time mode: sim seconds per wall second",
+        p("mode", "lockstep", descriptor("lockstep or realtime", read_only=True))
+        p("speed_factor", 1.0, descriptor("real-time mode: sim seconds per wall second",
                                      lo=1e-3, hi=1e3))
-        p("command_timeout", 0.5, _desc("watchdog timeout [s] (wall in lockstep)",
+        p("command_timeout", 0.5, descriptor("watchdog timeout [s] (wall in lockstep)",
                                         lo=1e-4, hi=1e3))
-        p("handshake_period", 0.2, _desc("lockstep: re-publish state 0 until a command [s]",
+        p("handshake_period", 0.2, descriptor("lockstep: re-publish state 0 until a command [s]",
                                          lo=1e-3, hi=1e3))
-        p("watchdog_kp", 1000.0, _desc("watchdog hold stiffness [N m/rad]", lo=0.0, hi=1e6))
-        p("watchdog_kd", 20.0, _desc("watchdog hold damping [N m s/rad]", lo=0.0, hi=1e6))
-        p("object_gravity", False, _desc("gravity on the object (switchable at run time)"))
-        p("scenario", "", _desc("scenario whose gravity_on_at event this node applies",
+        p("watchdog_kp", 1000.0, descriptor("watchdog hold stiffness [N m/rad]", lo=0.0, hi=1e6))
+        p("watchdog_kd", 20.0, descriptor("watchdog hold damping [N m s/rad]", lo=0.0, hi=1e6))
+        p("object_gravity", False, descriptor("gravity on the object (switchable at run time)"))
+        p("scenario", "", descriptor("scenario whose gravity_on_at event this node applies",
                                 read_only=True))
-        p("gravity_on_at", -1.0, _desc("sim time object gravity switches on [s], <0 never",
+        p("gravity_on_at", -1.0, descriptor("sim time object gravity switches on [s], <0 never",
                                        read_only=True))
-        p("wrench_lockstep", False, _desc("lockstep: also wait for the wrench stamped t_k",
+        p("wrench_lockstep", False, descriptor("lockstep: also wait for the wrench stamped t_k",
                                           read_only=True))
-        p("max_sim_time", 0.0, _desc("stop and exit after this sim time [s], 0 = run forever",
+        p("max_sim_time", 0.0, descriptor("stop and exit after this sim time [s], 0 = run forever",
                                      read_only=True, lo=0.0, hi=1e9))
-        p("start_paused", False, _desc("start paused (unpause with ~/set_pause)",
+        p("start_paused", False, descriptor("start paused (unpause with ~/set_pause)",
                                        read_only=True))
-        p("trajectory_file", "", _desc("write the state trajectory (npz) here at exit",
+        p("trajectory_file", "", descriptor("write the state trajectory (npz) here at exit",
                                        read_only=True))
-        p("stats_file", "", _desc("write run statistics (json) here at exit", read_only=True))
+        p("stats_file", "", descriptor("write run statistics (json) here at exit", read_only=True))
         p("clock_every", 1, ParameterDescriptor(
             description="lockstep: publish /clock with every N-th state (and the first and "
                         "last); 1 = every state. Forced to 1 with wrench_lockstep (the "
                         "disturbance node answers each /clock)", read_only=True))
-        p("max_command_abs", 1.0e5, _desc("reject commands with |tau| above this [N m] "
+        p("max_command_abs", 1.0e5, descriptor("reject commands with |tau| above this [N m] "
                                           "(absurd, not saturated)", read_only=True,
                                           lo=1e-9, hi=1e300))
-        p("max_wrench_abs", 1.0e6, _desc("reject wrenches with a component above this",
+        p("max_wrench_abs", 1.0e6, descriptor("reject wrenches with a component above this",
                                          read_only=True, lo=1e-9, hi=1e300))
-        p("wrench_max_age", 1.0, _desc("reject a wrench stamped more than this before the "
+        p("wrench_max_age", 1.0, descriptor("reject a wrench stamped more than this before the "
                                        "state [s]", read_only=True, lo=0.0, hi=1e9))
         p("checkpoint_every", 200, ParameterDescriptor(
             description="steps between checkpoints the divergence fallback restores",
             read_only=True))
-        p("watchdog_hold_command", True, _desc("watchdog: keep the last command's grasp "
+        p("watchdog_hold_command", True, descriptor("watchdog: keep the last command's grasp "
                                                "forces (last tau - bias) as a feed-forward",
                                                read_only=True))
-        p("diagnostics_period", 1.0, _desc("/diagnostics period [wall s]", read_only=True,
+        p("diagnostics_period", 1.0, descriptor("/diagnostics period [wall s]", read_only=True,
                                            lo=0.01, hi=3600.0))
         g = self.get_parameter
         hand = hand_by_name(g("hand").value)
@@ -606,44 +597,23 @@ def make_executor() -> Any:
         return SingleThreadedExecutor()
 
 
-def spin(executor: Any, future: Any = None) -> None:
-    """Spin until ``future`` is done or the context shuts down (SIGINT/SIGTERM).
+def _run(node: HandSimNode, executor: Any) -> None:
+    spin(executor, node.done)
+    # let the last publications go out before the participant disappears
+    if rclpy.ok():
+        linger = Future()
+        node.create_timer(0.3, lambda: linger.set_result(True))
+        spin(executor, linger)
 
-    This build's EventsExecutor busy-waits and misses the shutdown when spun without a
-    timeout, so it is spun in 0.5 s slices.
-    """
-    from rclpy.task import Future
-    future = future if future is not None else Future()
-    while rclpy.ok() and not future.done():
-        executor.spin_until_future_complete(future, timeout_sec=0.5)
+
+def _interrupted(node: HandSimNode) -> None:
+    if not node.finished:
+        node.write_outputs()
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args if args is not None else sys.argv)
-    node: HandSimNode | None = None
-    code = 0
-    try:
-        node = HandSimNode()
-        executor = make_executor()
-        executor.add_node(node)
-        spin(executor, node.done)
-        # let the last publications go out before the participant disappears
-        if rclpy.ok():
-            linger = Future()
-            node.create_timer(0.3, lambda: linger.set_result(True))
-            spin(executor, linger)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        if node is not None and not node.finished:
-            node.write_outputs()
-    except IpcError as exc:
-        print(f"[hand_sim] configuration error: {exc}", file=sys.stderr, flush=True)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.try_shutdown()
-    return code
+    return run_node("hand_sim", HandSimNode, args, make_executor=make_executor, run=_run,
+                    on_interrupt=_interrupted)
 
 
 if __name__ == "__main__":

@@ -29,13 +29,11 @@ from typing import Any
 
 import mujoco
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PoseStamped, WrenchStamped
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, PointCloud2
@@ -68,6 +66,7 @@ from ipc_core.safety import (
     saturate_torques,
 )
 from ipc_core.scenario import PoseStep, Scenario, desired_pose, scenario_by_name
+from ipc_ros_common.node_runtime import run_node
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                  reliability=ReliabilityPolicy.RELIABLE)
@@ -711,41 +710,14 @@ class IpcControllerNode(Node):
         return arr
 
 
-def spin(executor: Any, future: Any = None) -> None:
-    """Spin until ``future`` is done or the context shuts down (SIGINT/SIGTERM).
-
-    This build's EventsExecutor busy-waits and misses the shutdown when spun without a
-    timeout, so it is spun in 0.5 s slices.
-    """
-    from rclpy.task import Future
-    future = future if future is not None else Future()
-    while rclpy.ok() and not future.done():
-        executor.spin_until_future_complete(future, timeout_sec=0.5)
+def _report_ticks(node: IpcControllerNode) -> None:
+    if node.ticks:
+        print(f"[ipc_controller] {node.ticks} ticks, mean compute+publish "
+              f"{1e6 * node.tick_time / node.ticks:.0f} us", flush=True)
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args if args is not None else sys.argv)
-    node = None
-    code = 0
-    try:
-        from rclpy.experimental import EventsExecutor
-        node = IpcControllerNode()
-        ex = EventsExecutor()
-        ex.add_node(node)
-        spin(ex)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except IpcError as exc:
-        print(f"[ipc_controller] configuration error: {exc}", file=sys.stderr, flush=True)
-        code = 2
-    finally:
-        if node is not None:
-            if node.ticks:
-                print(f"[ipc_controller] {node.ticks} ticks, mean compute+publish "
-                      f"{1e6 * node.tick_time / node.ticks:.0f} us", flush=True)
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node("ipc_controller", IpcControllerNode, args, on_exit=_report_ticks)
 
 
 if __name__ == "__main__":

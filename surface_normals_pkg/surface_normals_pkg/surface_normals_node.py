@@ -16,13 +16,11 @@ import sys
 from typing import Any
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, PointCloud2, PointField
@@ -39,7 +37,6 @@ from ipc_core.cloud_layout import (
     unpack_contacts,
 )
 from ipc_core.dh_kinematics import hand_tips_and_jacobian
-from ipc_core.errors import IpcError
 from ipc_core.hand_description import hand_by_name
 from ipc_core.health import Health
 from ipc_core.input_checks import (
@@ -52,6 +49,7 @@ from ipc_core.input_checks import (
 from ipc_core.normals import NormalExtractor, NormalsConfig
 from ipc_core.objects import ObjectSpec
 from ipc_core.safety import friction_margin
+from ipc_ros_common.node_runtime import descriptor, run_node
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                  reliability=ReliabilityPolicy.RELIABLE)
@@ -61,31 +59,23 @@ def _ns(stamp: Any) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-def _desc(text: str, *, read_only: bool = False, lo: float | None = None,
-          hi: float | None = None) -> ParameterDescriptor:
-    d = ParameterDescriptor(description=text, read_only=read_only)
-    if lo is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
-    return d
-
-
 class SurfaceNormalsNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("surface_normals", **kwargs)
         p = self.declare_parameter
-        p("hand", "thesis", _desc("hand model", read_only=True))
-        p("source", "contacts", _desc("contacts or geometry", read_only=True))
-        p("object_shape", "sphere", _desc("object shape (geometry source)", read_only=True))
-        p("object_size", [0.27], _desc("object size (geometry source)", read_only=True))
-        p("hold_time", 0.05, _desc("hold a vanished finger's normal for [s]", read_only=True,
+        p("hand", "thesis", descriptor("hand model", read_only=True))
+        p("source", "contacts", descriptor("contacts or geometry", read_only=True))
+        p("object_shape", "sphere", descriptor("object shape (geometry source)", read_only=True))
+        p("object_size", [0.27], descriptor("object size (geometry source)", read_only=True))
+        p("hold_time", 0.05, descriptor("hold a vanished finger's normal for [s]", read_only=True,
                                    lo=0.0, hi=10.0))
-        p("noise_std", 0.0, _desc("angular noise std [rad]", read_only=True, lo=0.0, hi=1.0))
+        p("noise_std", 0.0, descriptor("angular noise std [rad]", read_only=True, lo=0.0, hi=1.0))
         p("seed", 0, ParameterDescriptor(description="noise seed", read_only=True))
-        p("friction", 1.0, _desc("friction coefficient mu of the friction-cone margin",
+        p("friction", 1.0, descriptor("friction coefficient mu of the friction-cone margin",
                                  read_only=True, lo=1e-6, hi=1e3))
-        p("slip_warn_ratio", 0.8, _desc("warn when |f_t| / (mu f_n) of a finger exceeds this",
+        p("slip_warn_ratio", 0.8, descriptor("warn when |f_t| / (mu f_n) of a finger exceeds this",
                                         read_only=True, lo=1e-6, hi=1.0))
-        p("diagnostics_period", 1.0, _desc("/diagnostics period [wall s]", read_only=True,
+        p("diagnostics_period", 1.0, descriptor("/diagnostics period [wall s]", read_only=True,
                                            lo=0.01, hi=3600.0))
         g = self.get_parameter
         self.hand = hand_by_name(g("hand").value)
@@ -245,38 +235,8 @@ class SurfaceNormalsNode(Node):
         self._publish(ns, res.points, res.normals, res.valid)
 
 
-def spin(executor: Any, future: Any = None) -> None:
-    """Spin until ``future`` is done or the context shuts down (SIGINT/SIGTERM).
-
-    This build's EventsExecutor busy-waits and misses the shutdown when spun without a
-    timeout, so it is spun in 0.5 s slices.
-    """
-    from rclpy.task import Future
-    future = future if future is not None else Future()
-    while rclpy.ok() and not future.done():
-        executor.spin_until_future_complete(future, timeout_sec=0.5)
-
-
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args if args is not None else sys.argv)
-    node = None
-    code = 0
-    try:
-        from rclpy.experimental import EventsExecutor
-        node = SurfaceNormalsNode()
-        ex = EventsExecutor()
-        ex.add_node(node)
-        spin(ex)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except IpcError as exc:
-        print(f"[surface_normals] configuration error: {exc}", file=sys.stderr, flush=True)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node("surface_normals", SurfaceNormalsNode, args)
 
 
 if __name__ == "__main__":

@@ -87,7 +87,7 @@ def test_exactly_the_project_packages_are_built(colcon_build: dict[str, Path]) -
     """colcon must not crawl into .venv (it holds ROS package.xml files), out/ or tests/."""
     install = colcon_build["install"]
     built = sorted(p.name for p in install.iterdir() if p.is_dir())
-    assert built == sorted([CORE_PACKAGE, *NODE_PACKAGES])
+    assert built == sorted([CORE_PACKAGE, "ipc_ros_common", *NODE_PACKAGES])
     finished = [
         line.split()[2]
         for line in colcon_build["stdout"].read_text().splitlines()

@@ -1,0 +1,1 @@
+"""What the project's four ROS 2 nodes share (kept out of ipc_core, which never imports rclpy)."""

@@ -1,0 +1,84 @@
+"""The process entry point, the spin loop and parameter descriptors of the IPC nodes."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.task import Future
+
+from ipc_core.errors import IpcError
+
+
+def descriptor(text: str, *, read_only: bool = False, lo: float | None = None,
+               hi: float | None = None) -> ParameterDescriptor:
+    """A parameter descriptor, with a floating-point range when ``lo`` is given."""
+    d = ParameterDescriptor(description=text, read_only=read_only)
+    if lo is not None:
+        d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+    return d
+
+
+def spin(executor: Any, future: Any = None) -> None:
+    """Spin until ``future`` is done or the context shuts down (SIGINT/SIGTERM).
+
+    This build's EventsExecutor busy-waits and misses the shutdown when spun without a
+    timeout, so it is spun in 0.5 s slices.
+    """
+    future = future if future is not None else Future()
+    while rclpy.ok() and not future.done():
+        executor.spin_until_future_complete(future, timeout_sec=0.5)
+
+
+def default_executor() -> Any:
+    from rclpy.experimental import EventsExecutor
+    return EventsExecutor()
+
+
+def run_node(name: str, make_node: Callable[[], Any], args: list[str] | None = None, *,
+             make_executor: Callable[[], Any] = default_executor,
+             run: Callable[[Any, Any], None] | None = None,
+             on_interrupt: Callable[[Any], None] | None = None,
+             on_exit: Callable[[Any], None] | None = None) -> int:
+    """Init rclpy, build the node, spin it, and shut down cleanly.
+
+    Args:
+        name: the node's name, for the configuration-error message.
+        make_node: builds the node (may raise IpcError: bad configuration, exit code 2).
+        args: command line (default sys.argv).
+        make_executor: builds the executor.
+        run: spins (node, executor) itself; default: spin until shutdown.
+        on_interrupt: called with the node on Ctrl-C / external shutdown.
+        on_exit: called with the node before it is destroyed.
+
+    Returns:
+        The process exit code: 0, or 2 on a configuration error.
+    """
+    rclpy.init(args=args if args is not None else sys.argv)
+    node = None
+    code = 0
+    try:
+        node = make_node()
+        executor = make_executor()
+        executor.add_node(node)
+        if run is None:
+            spin(executor)
+        else:
+            run(node, executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        if node is not None and on_interrupt is not None:
+            on_interrupt(node)
+    except IpcError as exc:
+        print(f"[{name}] configuration error: {exc}", file=sys.stderr, flush=True)
+        code = 2
+    finally:
+        if node is not None:
+            if on_exit is not None:
+                on_exit(node)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
