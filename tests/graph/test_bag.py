@@ -67,7 +67,10 @@ def test_recorded_bag_is_complete(ros_env: dict[str, str], tmp_path: Path) -> No
     assert counts == res["recorded"]
 
 
-def test_bag_stopped_by_sigint_is_readable(ros_env: dict[str, str], tmp_path: Path) -> None:
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_bag_stopped_by_signal_is_complete(ros_env: dict[str, str], tmp_path: Path,
+                                           sig: signal.Signals) -> None:
+    """A bag being recorded when the launcher gets SIGINT or SIGTERM is closed properly."""
     bag = tmp_path / "bag"
     proc = subprocess.Popen([sys.executable, str(REPO / "scripts" / "launch.py"),
                              "--scenario", "hold", "--duration", "100", "--record", str(bag),
@@ -77,8 +80,8 @@ def test_bag_stopped_by_sigint_is_readable(ros_env: dict[str, str], tmp_path: Pa
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and not (bag / "bag.mcap").exists():
             time.sleep(0.2)
-        time.sleep(4.0)  # let it record for a while
-        proc.send_signal(signal.SIGINT)
+        time.sleep(5.0)  # let it record for a while (start-up is slow on a loaded machine)
+        proc.send_signal(sig)
         out, _ = proc.communicate(timeout=40)
     finally:
         if proc.poll() is None:
@@ -86,6 +89,7 @@ def test_bag_stopped_by_sigint_is_readable(ros_env: dict[str, str], tmp_path: Pa
             proc.wait()
     assert proc.returncode == 0, out
     assert "status: interrupted" in out
-    counts, _ = _read_bag(bag)
+    counts, _ = _read_bag(bag)  # every message deserializes, metadata counts match
     assert counts["/joint_states"] > 10, counts
+    # complete up to the last message: every state recorded was answered (lockstep)
     assert abs(counts["/effort_controller/commands"] - counts["/joint_states"]) <= 2

@@ -595,35 +595,7 @@ def test_grasp_holds_with_20_percent_joint_states_dropped(ros_env, probe,
             _stop(p)
 
 
-# -- 5. bag complete on SIGTERM ------------------------------------------------------------
-def test_bag_stopped_by_sigterm_is_complete(ros_env, tmp_path) -> None:  # noqa: ANN001
-    import sys
-
-    from test_bag import _read_bag
-
-    bag = tmp_path / "bag"
-    proc = subprocess.Popen([sys.executable, str(REPO / "scripts" / "launch.py"),
-                             "--scenario", "hold", "--duration", "100", "--record", str(bag),
-                             "--quiet"], env=ros_env, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
-    try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and not (bag / "bag.mcap").exists():
-            time.sleep(0.2)
-        time.sleep(5.0)  # let it record for a while (start-up is slow on a loaded machine)
-        proc.send_signal(signal.SIGTERM)
-        out, _ = proc.communicate(timeout=40)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    assert proc.returncode == 0, out
-    assert "status: interrupted" in out
-    counts, _ = _read_bag(bag)  # every message deserializes, metadata counts match
-    print("SIGTERM bag:", counts)
-    assert counts["/joint_states"] > 10, counts
-    # complete up to the last message: every state recorded was answered (lockstep)
-    assert abs(counts["/effort_controller/commands"] - counts["/joint_states"]) <= 2
+# -- 5. bag complete on SIGTERM: tests/graph/test_bag.py::test_bag_stopped_by_signal_is_complete
 
 
 # -- 6. gains refused with a reason ---------------------------------------------------------
