@@ -281,7 +281,9 @@ def _on_signal(_sig: int, _frm: Any) -> None:
     _STOP["flag"] = True
 
 
-def _stop_all(procs: dict[str, subprocess.Popen[bytes]], grace: float = 5.0) -> None:
+def _stop_all(procs: dict[str, subprocess.Popen[bytes]], grace: float = 15.0) -> None:
+    # A node can still be importing rclpy/numpy when a short run ends (first run of a fresh
+    # checkout, loaded machine); 5 s was seen to be too short for that once in CI-like runs.
     for p in procs.values():
         if p.poll() is None:
             p.send_signal(signal.SIGINT)
