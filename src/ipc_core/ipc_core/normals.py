@@ -8,6 +8,7 @@ angular noise to emulate a sensor.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,6 +66,23 @@ class FingerNormals:
     stamp: float
 
 
+def _load_kernel():  # type: ignore[no-untyped-def]
+    """ipc_core.loop_kernel if numba imports and IPC_CORE_NO_JIT is not set, else None."""
+    if os.environ.get("IPC_CORE_NO_JIT", "") not in ("", "0"):
+        return None
+    try:
+        from . import loop_kernel
+    except ImportError:
+        return None
+    return loop_kernel
+
+
+def _plain(x: object, shape: tuple[int, ...], dtype: type) -> bool:
+    """x is a C-contiguous ndarray of this shape and dtype (one compiled specialization)."""
+    return (type(x) is np.ndarray and x.shape == shape  # type: ignore[union-attr]
+            and x.dtype == dtype and x.flags.c_contiguous)  # type: ignore[union-attr]
+
+
 class NormalExtractor:
     """Stateful per-finger normal extraction (hold-last-normal, optional noise)."""
 
@@ -81,6 +99,8 @@ class NormalExtractor:
         self._points = np.zeros((n, 3))
         self._normals = np.zeros((n, 3))
         self._seen = np.full(n, -np.inf)
+        # the compiled extraction (None: the reference path); see loop_kernel.py
+        self._kernel = _load_kernel()
 
     def reset(self) -> None:
         self._seen[:] = -np.inf
@@ -97,6 +117,26 @@ class NormalExtractor:
 
     def from_contacts(self, contacts: Contacts, stamp: float) -> FingerNormals:
         """Force-weighted mean normal and point of each finger's fingertip contacts."""
+        kern = self._kernel
+        if kern is not None and self.config.noise_std <= 0.0:
+            # the compiled equivalent of from_contacts_reference (bit-identical), for the
+            # arrays HandSimulation.contacts makes; anything else takes the reference path
+            finger, f_n = contacts.finger, contacts.force_normal
+            nrm, pts = contacts.normals, contacts.points
+            k = f_n.shape[0] if type(f_n) is np.ndarray else -1
+            if (k >= 0 and _plain(finger, (k,), np.int64) and _plain(f_n, (k,), np.float64)
+                    and _plain(nrm, (k, 3), np.float64) and _plain(pts, (k, 3), np.float64)
+                    and type(stamp) is float):
+                ok, p_out, n_out, valid = kern.finger_normals(
+                    finger, f_n, nrm, pts, stamp, float(self.config.hold_time),
+                    self._normals, self._points, self._seen)
+                if ok:
+                    return FingerNormals(p_out, n_out, valid, stamp)
+        return self.from_contacts_reference(contacts, stamp)
+
+    def from_contacts_reference(self, contacts: Contacts, stamp: float) -> FingerNormals:
+        """:meth:`from_contacts` in Python floats (any input types, noise, and the errors
+        of degenerate input; the reference the compiled path is tested against)."""
         n = self.config.n_fingers
         # per-finger sums in contact order (the same additions np.bincount makes)
         sums: dict[int, list[float]] = {}

@@ -8,6 +8,7 @@ layout of ``/hand_sim/contacts``.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import mujoco
@@ -49,6 +50,20 @@ class Contacts:
 
     def __len__(self) -> int:
         return int(self.force_normal.size)
+
+
+_ELLIPTIC = int(mujoco.mjtCone.mjCONE_ELLIPTIC)
+
+
+def _load_kernel():  # type: ignore[no-untyped-def]
+    """ipc_core.loop_kernel if numba imports and IPC_CORE_NO_JIT is not set, else None."""
+    if os.environ.get("IPC_CORE_NO_JIT", "") not in ("", "0"):
+        return None
+    try:
+        from . import loop_kernel
+    except ImportError:
+        return None
+    return loop_kernel
 
 
 class HandSimulation:
@@ -97,6 +112,8 @@ class HandSimulation:
         self._qvel_all = self.data.qvel
         self._ctrl = self.data.ctrl
         self._xfrc = self.data.xfrc_applied
+        # the compiled contact extraction (None: the reference path); see loop_kernel.py
+        self._kernel = _load_kernel()
         self.reset()
 
     # -- state ------------------------------------------------------------------------------
@@ -176,6 +193,24 @@ class HandSimulation:
     # -- contacts ---------------------------------------------------------------------------
     def contacts(self) -> Contacts:
         """Contacts between the object and the hand at the current state."""
+        d = self.data
+        ncon = d.ncon
+        if ncon == 0:
+            return Contacts.empty()
+        kern = self._kernel
+        if kern is not None and self.model.opt.cone == _ELLIPTIC:
+            # the compiled equivalent of contacts_reference (bit-identical, loop_kernel.py)
+            con = d.contact
+            points, normals, f_n, f_t1, f_t2, finger = kern.contacts_elliptic(
+                con.geom, con.pos, con.frame, con.efc_address, con.dim, d.efc_force,
+                self.object_geom, self._hand_geoms, self._geom_finger)
+            return Contacts(points=points, normals=normals, force_normal=f_n, force_t1=f_t1,
+                            force_t2=f_t2, finger=finger)
+        return self.contacts_reference()
+
+    def contacts_reference(self) -> Contacts:
+        """:meth:`contacts` by one ``mj_contactForce`` per contact (any friction cone; the
+        reference the compiled path is tested against)."""
         d = self.data
         ncon = d.ncon
         if ncon == 0:
