@@ -111,6 +111,11 @@ class IpcController:
         self._kernel = None if os.environ.get("IPC_CORE_NO_JIT", "") not in ("", "0") \
             else _load_kernel()
         self._lay = None if self._kernel is None else self._kernel.out_layout(n, nv)
+        # the one-call tick (MuJoCo's C API from numba), None: the two-kernel path above
+        self._fused = None if self._kernel is None else _load_fused()
+        self._no_points = np.zeros((0, 3))  # "no normals / points given" for tick_full
+        self._offsets = np.zeros((n, 3))  # tick_full's contact-point offsets (scratch)
+        self._site_body = np.asarray(self.model._site_body, dtype=np.int32)
 
     @property
     def tick_path(self) -> str:
@@ -214,7 +219,6 @@ class IpcController:
         cfg = self.config
         prep = self._prep if self._prep_cfg is cfg else self._prepare(cfg)
         fallback = ""
-        offsets = None
         if prep.if_mode:
             if normals_out is not None:
                 self._last_normals = np.asarray(normals_out, dtype=float)
@@ -222,19 +226,65 @@ class IpcController:
                                      else np.asarray(contact_points, dtype=float))
             if self._last_normals is None:
                 fallback = "ipc"
-            elif prep.contact_points:
-                offsets = self._last_normals * prep.neg_tip_radius
-        self.model.update(q, offsets=offsets)
-        if self._kernel is not None:
-            out = self._compute_compiled(prep, q, qd, fallback)
+        status = 3
+        if self._fused is not None:
+            # hand model + both kernels + mj_solveM in one compiled call (tick_fused.py)
+            out, status = self._compute_fused(prep, q, qd, fallback)
             if out is not None:
                 return out
+        if status == 3:  # tick_full did not run: the hand model through the bindings
+            offsets = None
+            if prep.if_mode and self._last_normals is not None and prep.contact_points:
+                offsets = self._last_normals * prep.neg_tip_radius
+            self.model.update(q, offsets=offsets)
+            if self._kernel is not None:
+                out = self._compute_compiled(prep, q, qd, fallback)
+                if out is not None:
+                    return out
+        # (status 1 or 2: tick_full updated the hand model and left the tick to Python)
         frame = self._stage_frame(prep)
         pot = self._stage_potentials(prep, frame)
         internal = self._stage_internal(prep, frame, pot)
         self._stage_damping(prep, frame, pot, qd)
         v_n = self._stage_nullspace(prep, q, qd)
         return self._stage_output(prep, frame, pot, internal, v_n, fallback)
+
+    def _compute_fused(self, prep: _Prepared, q: NDArray[np.float64],
+                       qd: NDArray[np.float64], fallback: str
+                       ) -> tuple[ControlOutput | None, int]:
+        """The tick by tick_fused.tick_full: (output, 0), or (None, status) to finish it
+        on the Python reference path (1, 2: the hand model is updated) or to run the
+        Python-level sequence instead (3: nothing was done; the inputs are not the plain
+        float64 arrays of the expected shapes the kernels take, what _compute_compiled's
+        _plain checks: tick_full's explicit signatures refuse other array types, and it
+        checks the shapes itself)."""
+        hm = self.model
+        last_n, last_p = self._last_normals, self._last_points
+        use_if = prep.if_mode and last_n is not None
+        lay = self._lay
+        out = np.empty(lay["size"])
+        try:
+            status = self._fused.tick_full(
+                hm.model._address, hm.data._address, q, qd, prep.neg_tip_radius_flat,
+                use_if and prep.contact_points, hm._qpos, hm._qvel, hm._site_xpos,
+                hm._site_idx, self._site_body, hm.tips, hm.jac, hm.jac_rot, hm.gravity,
+                self.pos_des, self.rot_des, last_n if use_if else self._no_points,
+                last_p if (use_if and last_p is not None) else self._no_points, use_if,
+                use_if and last_p is not None, prep.jit_ip, prep.jit_fp, self._rows,
+                self._minv, self._z, self._tau0, out, self._offsets)
+        except TypeError:  # no compiled signature for these argument types
+            return None, 3
+        if status:
+            return None, status
+        nv, n = hm.nv, self.n
+        o_t, o_s = lay["tau"], lay["scalars"]
+        _, _, cond, potential, sat = out[o_s:o_s + 5].tolist()
+        return ControlOutput(
+            tau=out[o_t + nv:o_t + 2 * nv], tau_unsaturated=out[o_t:o_t + nv],
+            saturated=sat != 0.0, frame_pos=out[0:3], frame_rot=out[3:12].reshape(3, 3),
+            force=out[12:15], torque=out[15:18], internal=out[22:22 + n],
+            quat_error=out[19:22], potential=potential, fallback=fallback,
+            conditioning=cond), 0
 
     def _compute_compiled(self, prep: _Prepared, q: NDArray[np.float64],
                           qd: NDArray[np.float64], fallback: str) -> ControlOutput | None:
@@ -458,6 +508,15 @@ def _load_kernel():  # type: ignore[no-untyped-def]
     return tick_kernel
 
 
+def _load_fused():  # type: ignore[no-untyped-def]
+    """ipc_core.tick_fused if it imports (numba and MuJoCo's shared library), else None."""
+    try:
+        from . import tick_fused
+    except (ImportError, OSError):
+        return None
+    return tick_fused
+
+
 def _plain(x: object, shape: tuple[int, ...]) -> bool:
     """x is a writeable C-contiguous float64 ndarray of this shape (what the kernels take)."""
     if type(x) is not np.ndarray or x.shape != shape or x.dtype != np.float64:
@@ -510,6 +569,7 @@ class _Prepared:
         self.if_mode = cfg.mode == "ipc_if"
         self.contact_points = bool(cfg.contact_point_kinematics)
         self.neg_tip_radius = -np.asarray(tip_radius, dtype=float)[:, None]
+        self.neg_tip_radius_flat = np.ascontiguousarray(self.neg_tip_radius[:, 0])
         self.kt = np.asarray(cfg.k_trans, dtype=float).ravel().tolist()
         self.kr = np.asarray(cfg.k_rot, dtype=float).ravel().tolist()
         self.kt_diag = _is_diagonal(self.kt)
