@@ -46,13 +46,14 @@ from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState, PointCloud2, PointField
+from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from ipc_core.cloud_layout import CONTACT_FIELDS, FLOAT64_DATATYPE, pack_contacts, point_step
+from ipc_core.cloud_layout import CONTACT_FIELDS, pack_contacts
 from ipc_core.errors import IpcError
 from ipc_core.hand_description import hand_by_name
 from ipc_core.health import Health
@@ -68,6 +69,13 @@ from ipc_core.objects import ObjectSpec
 from ipc_core.rotations import quat_to_mat
 from ipc_core.scenario import scenario_by_name
 from ipc_core.simulation import HandSimulation
+from ipc_ros_common.cdr import (
+    CloudCodec,
+    JointStateCodec,
+    StampedDoublesCodec,
+    decode_float64_array,
+    encode_clock,
+)
 from ipc_ros_common.node_runtime import descriptor, run_node, spin
 
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -183,29 +191,20 @@ class HandSimNode(Node):
         self.pub_clock = self.create_publisher(Clock, "/clock", STATE_QOS)
         self.pub_pose = self.create_publisher(PoseStamped, "/hand_sim/object_pose", STATE_QOS)
         self.pub_contacts = self.create_publisher(PointCloud2, "/hand_sim/contacts", STATE_QOS)
+        # raw: the command is decoded by ipc_ros_common.cdr (the lockstep critical path)
         self.create_subscription(Float64MultiArray, "/effort_controller/commands",
-                                 self._on_command, STATE_QOS)
+                                 self._on_command_raw, STATE_QOS, raw=True)
         self.create_subscription(WrenchStamped, "/hand_sim/external_wrench", self._on_wrench,
                                  STATE_QOS)
         self.create_service(Trigger, "~/reset", self._srv_reset)
         self.create_service(SetBool, "~/set_pause", self._srv_pause)
 
-        # preallocated messages
-        self.msg_js = JointState()
-        self.msg_js.name = self.joint_names
-        self.msg_clock = Clock()
-        self.msg_pose = PoseStamped()
-        self.msg_pose.header.frame_id = "world"
-        self.msg_cloud = PointCloud2()
-        self.msg_cloud.header.frame_id = "world"
-        self.msg_cloud.height = 1
-        self.msg_cloud.fields = [PointField(name=n, offset=o, datatype=FLOAT64_DATATYPE, count=1)
-                                 for n, o in zip(CONTACT_FIELDS,
-                                                 range(0, 8 * len(CONTACT_FIELDS), 8),
-                                                 strict=True)]
-        self.msg_cloud.is_bigendian = False
-        self.msg_cloud.point_step = point_step(CONTACT_FIELDS)
-        self.msg_cloud.is_dense = True
+        # the state is published pre-serialized (ipc_ros_common.cdr: a Python message
+        # object costs several times the CPU); same messages, same layout as before
+        self.enc_js = JointStateCodec(self.joint_names)
+        self.enc_pose = StampedDoublesCodec(7, "world")
+        self.enc_cloud = CloudCodec(CONTACT_FIELDS, "world")
+        self._pose_buf = np.empty(7)
 
         self.wrench = np.zeros(6)
         self.wrench_stamp_ns = -1
@@ -361,14 +360,31 @@ class HandSimNode(Node):
         if self.wrench_lockstep and self.pending_tau is not None:
             self._try_step()
 
+    def _on_command_raw(self, raw: bytes) -> None:
+        decoded = decode_float64_array(raw)
+        if decoded is None:
+            try:
+                msg = deserialize_message(raw, Float64MultiArray)
+            except Exception as exc:  # noqa: BLE001 - whatever the middleware's reason
+                self._reject("/effort_controller/commands", CheckResult.bad(
+                    "message", f"{len(raw)} bytes", f"does not deserialize ({exc})"))
+                return
+            self._on_command(msg)
+            return
+        labels, _, data = decoded
+        self._command(data, labels[0] if labels else "")
+
     def _on_command(self, msg: Float64MultiArray) -> None:
         data = np.frombuffer(msg.data, dtype=np.float64) if isinstance(msg.data, array.array) \
             else np.asarray(msg.data, dtype=np.float64)
+        self._command(data, msg.layout.dim[0].label if msg.layout.dim else "")
+
+    def _command(self, data: np.ndarray, tag: str) -> None:
+        """A command's data and its first dimension label (the lockstep tag)."""
         res = check_command(data, self.nj, self.bounds)
         if not res.ok:
             self._reject("/effort_controller/commands", res)
             return
-        tag = msg.layout.dim[0].label if msg.layout.dim else ""
         if tag.startswith(TAG_PREFIX):
             try:
                 ns = int(tag[len(TAG_PREFIX):])
@@ -518,30 +534,18 @@ class HandSimNode(Node):
         self.state_ns = ns
         # the joint state first: it is the controller's critical-path input (its normals come
         # from the previous state's contacts), then the clock (the disturbance answers it)
-        js = self.msg_js
-        set_stamp(js.header.stamp, ns)
-        js.position = array.array("d", sim.q.tobytes())
-        js.velocity = array.array("d", sim.qd.tobytes())
-        js.effort = array.array("d", sim.applied_torque[: self.nj].tobytes())
-        self.pub_js.publish(js)
+        self.pub_js.publish(self.enc_js.encode(ns, sim.q, sim.qd,
+                                               sim.applied_torque[: self.nj]))
         clock = self.clock_every == 1 or self.steps % self.clock_every == 0 or self.finished
         if clock:
-            self.msg_clock.clock.sec, self.msg_clock.clock.nanosec = divmod(ns, 1_000_000_000)
-            self.pub_clock.publish(self.msg_clock)
-        contacts = sim.contacts()
-        cl = self.msg_cloud
-        set_stamp(cl.header.stamp, ns)
-        cl.width = len(contacts)
-        cl.row_step = cl.point_step * cl.width
-        cl.data = array.array("B", pack_contacts(contacts))
-        self.pub_contacts.publish(cl)
-        ps = self.msg_pose
-        set_stamp(ps.header.stamp, ns)
+            self.pub_clock.publish(encode_clock(ns))
+        self.pub_contacts.publish(self.enc_cloud.encode(ns, pack_contacts(sim.contacts())))
         pos, quat = sim.object_pos, sim.object_quat
-        ps.pose.position.x, ps.pose.position.y, ps.pose.position.z = (float(v) for v in pos)
-        o = ps.pose.orientation
-        o.w, o.x, o.y, o.z = (float(v) for v in quat)
-        self.pub_pose.publish(ps)
+        pb = self._pose_buf
+        pb[:3] = pos
+        pb[3:6] = quat[1:]  # geometry_msgs order x, y, z, w
+        pb[6] = quat[0]
+        self.pub_pose.publish(self.enc_pose.encode(ns, pb))
         for k in self.published:
             if clock or k != "/clock":
                 self.published[k] += 1

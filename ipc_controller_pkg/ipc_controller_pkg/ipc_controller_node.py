@@ -36,8 +36,9 @@ from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState, PointCloud2
-from std_msgs.msg import ColorRGBA, Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import ColorRGBA, Float64MultiArray
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ipc_core.cloud_layout import NORMAL_FIELDS, CloudLayoutError, check_fields, unpack_normals
@@ -66,6 +67,12 @@ from ipc_core.safety import (
     saturate_torques,
 )
 from ipc_core.scenario import PoseStep, Scenario, desired_pose, scenario_by_name
+from ipc_ros_common.cdr import (
+    CloudCodec,
+    JointStateCodec,
+    StampedDoublesCodec,
+    encode_float64_array,
+)
 from ipc_ros_common.node_runtime import run_node
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -168,7 +175,7 @@ class IpcControllerNode(Node):
         p("diagnostics_every", 1, ParameterDescriptor(
             description="publish virtual_frame/object_wrench/internal_forces every N ticks"))
         p("markers_every", 50, ParameterDescriptor(
-            description="publish RViz markers every N ticks (0 = never)"))
+            description="publish RViz markers every N ticks while subscribed (0 = never)"))
         ro_float = {"read_only": True}
         p("fingertip_force_limit", 30.0 if hand.name == "dlr_hand2" else 1000.0,
           ParameterDescriptor(description="limit of the commanded Cartesian fingertip force "
@@ -260,22 +267,26 @@ class IpcControllerNode(Node):
         self.pub_wrench = self.create_publisher(WrenchStamped, "~/object_wrench", QOS)
         self.pub_internal = self.create_publisher(Float64MultiArray, "~/internal_forces", QOS)
         self.pub_markers = self.create_publisher(MarkerArray, "~/markers", QOS)
-        self.create_subscription(JointState, "/joint_states", self._on_joints, QOS)
-        self.create_subscription(PointCloud2, "/surface_normals", self._on_normals, QOS)
+        # raw: state and normals are decoded by ipc_ros_common.cdr (the lockstep critical
+        # path); anything but the expected layout goes through rclpy and the general path
+        self.joint_names = tuple(hand.joint_names)
+        self.dec_js = JointStateCodec(self.joint_names)
+        self.dec_normals = CloudCodec(NORMAL_FIELDS)
+        self.create_subscription(JointState, "/joint_states", self._on_joints_raw, QOS,
+                                 raw=True)
+        self.create_subscription(PointCloud2, "/surface_normals", self._on_normals_raw, QOS,
+                                 raw=True)
         self.create_subscription(PoseStamped, "~/desired_pose", self._on_desired, QOS)
         # wall-clock timer: in lockstep the sim clock does not advance while we wait
         self.wait_timer = self.create_timer(self.normals_timeout or 1e-3, self._on_wait_timeout,
                                             clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self.wait_timer.cancel()
 
-        self.cmd = Float64MultiArray()
-        self.cmd.layout.dim = [MultiArrayDimension(label="joints", size=hand.n_joints,
-                                                   stride=hand.n_joints)]
-        self.msg_vf = PoseStamped()
-        self.msg_vf.header.frame_id = "world"
-        self.msg_w = WrenchStamped()
-        self.msg_w.header.frame_id = "world"
-        self.msg_int = Float64MultiArray()
+        # the command and the per-tick diagnostics go out pre-serialized (ipc_ros_common.cdr)
+        self.cmd = encode_float64_array(np.zeros(hand.n_joints), "joints")
+        self.enc_vf = StampedDoublesCodec(7, "world")
+        self.enc_w = StampedDoublesCodec(6, "world")
+        self._diag_buf = np.empty(7)
         self.pending: tuple[int, np.ndarray, np.ndarray] | None = None
         self.normals: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self.last_answered = -1
@@ -284,6 +295,8 @@ class IpcControllerNode(Node):
         self.ticks = 0
         self._reset_run()
         self._pub_check_t = -math.inf
+        self._markers_check_t = -math.inf
+        self._markers_subs = False
         self._has_normals_pub = False
         self.tick_time = 0.0
         self.get_logger().info(f"ipc_controller ready: mode={self.config.mode} "
@@ -414,6 +427,33 @@ class IpcControllerNode(Node):
         self.ctl.set_desired(pos, quat)
         self.topic_desired = True
 
+    def _on_normals_raw(self, raw: bytes) -> None:
+        fast = self.dec_normals.decode(raw)
+        if fast is None:
+            msg = self._deserialize(raw, PointCloud2, "/surface_normals")
+            if msg is not None:
+                self._on_normals(msg)
+            return
+        ns, data = fast
+        n = self.hand.n_fingers
+        try:
+            if len(data) != n * self.dec_normals.point_step:
+                raise CloudLayoutError(f"/surface_normals.width = "
+                                       f"{len(data) // self.dec_normals.point_step}: must be {n}")
+            normals = unpack_normals(data, n)
+        except CloudLayoutError as exc:
+            self._reject("/surface_normals", CheckResult.bad("cloud", "layout/data", str(exc)))
+            return
+        self._normals_in(ns, *normals)
+
+    def _deserialize(self, raw: bytes, msg_type: Any, topic: str) -> Any:
+        try:
+            return deserialize_message(raw, msg_type)
+        except Exception as exc:  # noqa: BLE001 - whatever the middleware's reason
+            self._reject(topic, CheckResult.bad("message", f"{len(raw)} bytes",
+                                                f"does not deserialize ({exc})"))
+            return None
+
     def _on_normals(self, msg: PointCloud2) -> None:
         n = self.hand.n_fingers
         try:
@@ -425,26 +465,41 @@ class IpcControllerNode(Node):
         except CloudLayoutError as exc:
             self._reject("/surface_normals", CheckResult.bad("cloud", "layout/data", str(exc)))
             return
+        self._normals_in(_ns(msg.header.stamp), pts, nrm, valid)
+
+    def _normals_in(self, ns: int, pts: np.ndarray, nrm: np.ndarray, valid: np.ndarray
+                    ) -> None:
         res = check_normals(pts, nrm, valid, self.bounds)
         if not res.ok:
             self._reject("/surface_normals", res)
             return
-        ns = _ns(msg.header.stamp)
         self.normals[ns] = (pts, nrm, valid)
         if len(self.normals) > 8:
             del self.normals[min(self.normals)]
         if self.pending is not None and self.need_ns == ns:
             self._compute()
 
+    def _on_joints_raw(self, raw: bytes) -> None:
+        fast = self.dec_js.decode(raw)
+        if fast is None:  # other names or order (a real driver), or malformed
+            msg = self._deserialize(raw, JointState, "/joint_states")
+            if msg is not None:
+                self._on_joints(msg)
+            return
+        ns, q, qd = fast
+        self._joints_in(ns, self.joint_names, q, qd)
+
     def _on_joints(self, msg: JointState) -> None:
-        nj = self.hand.n_joints
         pos, vel = msg.position, msg.velocity
         q = np.frombuffer(pos, dtype=np.float64) if isinstance(pos, array.array) \
             else np.asarray(pos, dtype=float)
         qd = np.frombuffer(vel, dtype=np.float64) if isinstance(vel, array.array) \
             else np.asarray(vel, dtype=float)
-        res, q, qd = check_joint_state(msg.name, q, qd, self.hand.joint_names, self.bounds)
-        ns = _ns(msg.header.stamp)
+        self._joints_in(_ns(msg.header.stamp), msg.name, q, qd)
+
+    def _joints_in(self, ns: int, names: Any, q: np.ndarray, qd: np.ndarray) -> None:
+        nj = self.hand.n_joints
+        res, q, qd = check_joint_state(names, q, qd, self.joint_names, self.bounds)
         if res.ok and ns > self.last_answered:  # backwards = simulator reset, handled below
             res = check_stamp_age("header.stamp", ns, self._sim_now_ns(), self.max_state_age)
         if not res.ok or nj != q.size:
@@ -530,9 +585,7 @@ class IpcControllerNode(Node):
         except (FloatingPointError, np.linalg.LinAlgError, IpcError, ValueError) as exc:
             why = f"control law undefined ({type(exc).__name__}: {exc})"
         tau_hand = self._safe_torque(q, qd, out, why)
-        tau = tau_hand[self.cmd_perm]
-        self.cmd.data = array.array("d", tau.tobytes())
-        self.cmd.layout.dim[0].label = f"{TAG_PREFIX}{ns}"
+        self.cmd = encode_float64_array(tau_hand[self.cmd_perm], f"{TAG_PREFIX}{ns}")
         self.pub_cmd.publish(self.cmd)
         self.last_answered = ns
         self.ticks += 1
@@ -631,25 +684,29 @@ class IpcControllerNode(Node):
         return tau
 
     def _publish_diagnostics(self, ns: int, out: Any, nrm: Any) -> None:
-        sec, nsec = divmod(ns, 1_000_000_000)
-        vf = self.msg_vf
-        vf.header.stamp.sec, vf.header.stamp.nanosec = sec, nsec
-        x = out.frame_pos
-        vf.pose.position.x, vf.pose.position.y, vf.pose.position.z = (float(v) for v in x)
+        b = self._diag_buf
+        b[:3] = out.frame_pos
         qv = mat_to_quat(out.frame_rot)
-        o = vf.pose.orientation
-        o.w, o.x, o.y, o.z = (float(v) for v in qv)
-        self.pub_vf.publish(vf)
-        w = self.msg_w
-        w.header.stamp.sec, w.header.stamp.nanosec = sec, nsec
-        f, m = w.wrench.force, w.wrench.torque
-        f.x, f.y, f.z = (float(v) for v in out.force)
-        m.x, m.y, m.z = (float(v) for v in out.torque)
-        self.pub_wrench.publish(w)
-        self.msg_int.data = array.array("d", np.asarray(out.internal, dtype=float).tobytes())
-        self.pub_internal.publish(self.msg_int)
-        if self.markers_every > 0 and self.ticks % self.markers_every == 0:
+        b[3:6] = qv[1:]  # geometry_msgs order x, y, z, w
+        b[6] = qv[0]
+        self.pub_vf.publish(self.enc_vf.encode(ns, b))
+        b[:3] = out.force
+        b[3:6] = out.torque
+        self.pub_wrench.publish(self.enc_w.encode(ns, b[:6]))
+        self.pub_internal.publish(encode_float64_array(np.asarray(out.internal, dtype=float)))
+        if self.markers_every > 0 and self.ticks % self.markers_every == 0 \
+                and self._markers_watched():
             self.pub_markers.publish(self._markers(ns, out, nrm))
+
+    def _markers_watched(self) -> bool:
+        """Whether anybody (RViz, a recorder) subscribes to the markers, checked once a
+        wall second: building a MarkerArray costs milliseconds of Python, a lockstep tick
+        ~0.6 ms, and the markers are for looking at only."""
+        now = time.monotonic()
+        if now - self._markers_check_t > 1.0:
+            self._markers_check_t = now
+            self._markers_subs = self.pub_markers.get_subscription_count() > 0
+        return self._markers_subs
 
     def _markers(self, ns: int, out: Any, nrm: Any) -> MarkerArray:
         """Virtual frame axes, springs / normal forces, contact normals, friction cones."""

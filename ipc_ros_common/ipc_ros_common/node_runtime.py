@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
 import sys
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import rclpy
@@ -39,6 +42,29 @@ def default_executor() -> Any:
     return EventsExecutor()
 
 
+@contextlib.contextmanager
+def _profiled(name: str) -> Iterator[None]:
+    """With IPC_PROFILE_DIR set, cProfile the spin and write ``<dir>/<name>.prof``.
+
+    For finding where a node's time goes inside the running graph (``python -m pstats``).
+    """
+    out = os.environ.get("IPC_PROFILE_DIR")
+    if not out:
+        yield
+        return
+    import cProfile
+    # thread CPU time, not wall time: waiting for a message or the CPU is not cost
+    prof = cProfile.Profile(time.thread_time) if os.environ.get("IPC_PROFILE_CPU") \
+        else cProfile.Profile()
+    prof.enable()
+    try:
+        yield
+    finally:
+        prof.disable()
+        os.makedirs(out, exist_ok=True)
+        prof.dump_stats(os.path.join(out, f"{name}.prof"))
+
+
 def run_node(name: str, make_node: Callable[[], Any], args: list[str] | None = None, *,
              make_executor: Callable[[], Any] = default_executor,
              run: Callable[[Any, Any], None] | None = None,
@@ -65,10 +91,11 @@ def run_node(name: str, make_node: Callable[[], Any], args: list[str] | None = N
         node = make_node()
         executor = make_executor()
         executor.add_node(node)
-        if run is None:
-            spin(executor)
-        else:
-            run(node, executor)
+        with _profiled(name):
+            if run is None:
+                spin(executor)
+            else:
+                run(node, executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         if node is not None and on_interrupt is not None:
             on_interrupt(node)

@@ -11,7 +11,6 @@ twice), and a stamp going backwards (simulator reset) resets the extractor.
 
 from __future__ import annotations
 
-import array
 import sys
 from typing import Any
 
@@ -23,17 +22,16 @@ from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import JointState, PointCloud2, PointField
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
 
 from ipc_core.cloud_layout import (
     CONTACT_FIELDS,
-    FLOAT64_DATATYPE,
     NORMAL_FIELDS,
     CloudLayoutError,
     check_fields,
     pack_normals,
-    point_step,
     unpack_contacts,
 )
 from ipc_core.dh_kinematics import hand_tips_and_jacobian
@@ -49,6 +47,7 @@ from ipc_core.input_checks import (
 from ipc_core.normals import NormalExtractor, NormalsConfig
 from ipc_core.objects import ObjectSpec
 from ipc_core.safety import friction_margin
+from ipc_ros_common.cdr import CloudCodec, encode_float64_array
 from ipc_ros_common.node_runtime import descriptor, run_node
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -87,29 +86,24 @@ class SurfaceNormalsNode(Node):
         self.extractor = NormalExtractor(self.config, obj, self.hand.tip_radius)
         self.pub = self.create_publisher(PointCloud2, "/surface_normals", QOS)
         if self.config.source == "contacts":
-            self.create_subscription(PointCloud2, "/hand_sim/contacts", self._on_contacts, QOS)
+            # raw: decoded by ipc_ros_common.cdr; other layouts go through rclpy
+            self.dec_contacts = CloudCodec(CONTACT_FIELDS)
+            self.create_subscription(PointCloud2, "/hand_sim/contacts", self._on_contacts_raw,
+                                     QOS, raw=True)
         else:
             self.create_subscription(PoseStamped, "/hand_sim/object_pose", self._on_pose, QOS)
             self.create_subscription(JointState, "/joint_states", self._on_joints, QOS)
         self._pose: tuple[int, np.ndarray, np.ndarray] | None = None
         self._joints: tuple[int, np.ndarray] | None = None
         self.last_ns = -1
-        self.out = PointCloud2()
-        self.out.header.frame_id = "world"
-        self.out.height = 1
-        self.out.width = self.hand.n_fingers
-        self.out.fields = [PointField(name=n, offset=8 * k, datatype=FLOAT64_DATATYPE, count=1)
-                           for k, n in enumerate(NORMAL_FIELDS)]
-        self.out.is_bigendian = False
-        self.out.point_step = point_step(NORMAL_FIELDS)
-        self.out.row_step = self.out.point_step * self.out.width
-        self.out.is_dense = True
+        # published pre-serialized (ipc_ros_common.cdr); self.out is the last cloud, bytes
+        self.enc_out = CloudCodec(NORMAL_FIELDS, "world")
+        self.out = b""
         self._checked_layout: tuple[Any, ...] | None = None
         self.health = Health("surface_normals")
         self.bounds = InputBounds()
         self.mu = float(g("friction").value)
         self.slip_warn_ratio = float(g("slip_warn_ratio").value)
-        self.margin_msg = Float64MultiArray()
         self.min_ratio_margin = float("inf")
         self.max_ratio = 0.0
         self.pub_margin = self.create_publisher(Float64MultiArray, "~/friction_margin", QOS)
@@ -144,8 +138,7 @@ class SurfaceNormalsNode(Node):
         n = self.hand.n_fingers
         fm = friction_margin(contacts.force_normal, contacts.force_t1, contacts.force_t2,
                              contacts.finger, n, self.mu)
-        self.margin_msg.data = array.array("d", np.concatenate([fm.margin, fm.ratio]).tobytes())
-        self.pub_margin.publish(self.margin_msg)
+        self.pub_margin.publish(encode_float64_array(np.concatenate([fm.margin, fm.ratio])))
         self.max_ratio = max(self.max_ratio, float(fm.ratio.max()))
         near = fm.near_slip(self.slip_warn_ratio)
         self.health.set_fallback("near_slip", bool(near), f"fingers {list(near)}")
@@ -170,9 +163,27 @@ class SurfaceNormalsNode(Node):
     def _publish(self, ns: int, points: np.ndarray, normals: np.ndarray,
                  valid: np.ndarray) -> None:
         self.last_ns = ns
-        self.out.header.stamp.sec, self.out.header.stamp.nanosec = divmod(ns, 1_000_000_000)
-        self.out.data = array.array("B", pack_normals(points, normals, valid))
+        self.out = self.enc_out.encode(ns, pack_normals(points, normals, valid))
         self.pub.publish(self.out)
+
+    def _on_contacts_raw(self, raw: bytes) -> None:
+        fast = self.dec_contacts.decode(raw)
+        if fast is None:  # another layout (or malformed): rclpy and the general checks
+            try:
+                msg = deserialize_message(raw, PointCloud2)
+            except Exception as exc:  # noqa: BLE001 - whatever the middleware's reason
+                self._reject("/hand_sim/contacts", CheckResult.bad(
+                    "message", f"{len(raw)} bytes", f"does not deserialize ({exc})"))
+                return
+            self._on_contacts(msg)
+            return
+        ns, data = fast
+        try:
+            contacts = unpack_contacts(data, len(data) // self.dec_contacts.point_step)
+        except CloudLayoutError as exc:
+            self._reject("/hand_sim/contacts", CheckResult.bad("cloud", "layout/data", str(exc)))
+            return
+        self._contacts_in(ns, contacts, data)
 
     def _on_contacts(self, msg: PointCloud2) -> None:
         ns = _ns(msg.header.stamp)
@@ -189,8 +200,11 @@ class SurfaceNormalsNode(Node):
         except CloudLayoutError as exc:
             self._reject("/hand_sim/contacts", CheckResult.bad("cloud", "layout/data", str(exc)))
             return
-        raw_finger = np.frombuffer(msg.data, dtype="<f8")[len(CONTACT_FIELDS) - 1::
-                                                          len(CONTACT_FIELDS)]  # before int()
+        self._contacts_in(ns, contacts, bytes(msg.data))
+
+    def _contacts_in(self, ns: int, contacts: Any, data: bytes) -> None:
+        raw_finger = np.frombuffer(data, dtype="<f8")[len(CONTACT_FIELDS) - 1::
+                                                      len(CONTACT_FIELDS)]  # before int()
         chk = check_contacts(contacts.points, contacts.normals, contacts.force_normal,
                              np.concatenate([contacts.force_t1, contacts.force_t2]),
                              raw_finger, self.hand.n_fingers, self.bounds)
