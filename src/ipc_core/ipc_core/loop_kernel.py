@@ -158,3 +158,31 @@ def finger_normals(finger, force_normal, normals, points, stamp, hold_time, nrm_
     for f in range(n):
         valid[f] = (stamp - seen[f]) <= hold_time
     return True, pts_state.copy(), nrm_state.copy(), valid
+
+
+@numba.njit(**_JIT)
+def finger_totals(finger, force_normal, out):
+    """Per finger f in [0, n): the sum of its contacts' normal forces (in contact order,
+    from 0.0) into out[f] and its contact count into out[n + f]; n = out.shape[0] // 2."""
+    n = out.shape[0] // 2
+    for f in range(2 * n):
+        out[f] = 0.0
+    for c in range(finger.shape[0]):
+        f = finger[c]
+        if 0 <= f < n:
+            out[f] += force_normal[c]
+            out[n + f] += 1.0
+
+
+@numba.njit(**_JIT)
+def contacts_to_normals(geom, pos, frame, efc_address, dim, efc_force, obj, hand, finger_of,
+                        stamp, hold_time, nrm_state, pts_state, seen, totals):
+    """What the in-process runner does with each step's contacts, in one call:
+    contacts_elliptic, then finger_totals into ``totals`` and finger_normals (the same
+    functions, so the same values as HandSimulation.contacts + NormalExtractor.from_contacts
+    + the runner's per-finger sums). Returns finger_normals' result."""
+    points, normals, f_n, _, _, finger = contacts_elliptic(
+        geom, pos, frame, efc_address, dim, efc_force, obj, hand, finger_of)
+    finger_totals(finger, f_n, totals)
+    return finger_normals(finger, f_n, normals, points, stamp, hold_time, nrm_state,
+                          pts_state, seen)

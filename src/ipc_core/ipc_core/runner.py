@@ -11,6 +11,7 @@ then the simulator steps with the torques.
 from __future__ import annotations
 
 import bisect
+import os
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -27,7 +28,7 @@ from .normals import NormalExtractor, NormalsConfig
 from .objects import ObjectSpec
 from .rotations import mat_to_quat
 from .scenario import Scenario, desired_pose
-from .simulation import HandSimulation
+from .simulation import _ELLIPTIC, HandSimulation
 from .virtual_frame import virtual_frame
 
 
@@ -95,6 +96,18 @@ RECORDED = {
 }
 
 
+def _load_kernels():  # type: ignore[no-untyped-def]
+    """(runner_kernel, loop_kernel) if numba imports and IPC_CORE_NO_JIT is not set, else
+    (None, None): the run's recording then takes the Python path."""
+    if os.environ.get("IPC_CORE_NO_JIT", "") not in ("", "0"):
+        return None, None
+    try:
+        from . import loop_kernel, runner_kernel
+    except (ImportError, OSError):
+        return None, None
+    return runner_kernel, loop_kernel
+
+
 class InProcessRunner:
     """Runs a :class:`Scenario` on a hand/object pair with IPC or IPC-IF.
 
@@ -160,7 +173,21 @@ class InProcessRunner:
         last_offset: tuple[float, ...] | None = None
         desired_rot: Any = None
         desired_quat: list[float] = []
+        desired_quat_arr = np.zeros(4)
         compensation = False
+        # compiled recording (None: the Python lists below); bit-identical rows, tested
+        row_kernel, loop_kern = _load_kernels()
+        gravity_f = float(sim.object_gravity)
+        applied: bytes | None = None  # the wrench in xfrc_applied (bytes: exact, -0.0 too)
+        ext = self.extractor
+        data = sim.data
+        hold_time = float(ext.config.hold_time)
+        # the one-call contact path needs both compiled paths and no customization of them
+        one_call = (loop_kern is not None and not geometry and sim._kernel is not None
+                    and ext._kernel is not None and ext.config.noise_std <= 0.0
+                    and sim.model.opt.cone == _ELLIPTIC
+                    and type(sim).contacts is HandSimulation.contacts
+                    and type(ext).from_contacts is NormalExtractor.from_contacts)
         for k in range(steps):
             t = sim.time
             index = bisect.bisect_right(step_times, t) if fast_pose else -1
@@ -175,46 +202,79 @@ class InProcessRunner:
             if scenario.gravity_on_at is not None and t >= scenario.gravity_on_at - 1e-12:
                 if not sim.object_gravity:
                     sim.set_object_gravity(True)
+                    gravity_f = float(sim.object_gravity)
             if (scenario.compensation_on_at is not None and not compensation
                     and t >= scenario.compensation_on_at - 1e-12):
                 compensation = True
                 ctl.set_config(ctl.config.with_changes(gravity_compensation=True))
-            wrench = scenario.wrench(t)
-            sim.set_external_wrench(wrench[:3], wrench[3:])
-            all_valid = bool(valid.all())
+            wrench = np.asarray(scenario.wrench(t), dtype=float)
+            wrench_bytes = wrench.tobytes()
+            if wrench_bytes != applied:  # mostly constant: set only when it changes
+                sim.set_external_wrench(wrench[:3], wrench[3:])
+                applied = wrench_bytes
+            all_valid = False not in valid.tolist()  # valid.all(), without a numpy call
             out = ctl.compute(sim.q, sim.qd, normals if all_valid else None,
                               points if all_valid else None)
             # record the state the controller saw and what it commanded
             if ctl.rot_des is not desired_rot:
                 desired_rot = ctl.rot_des
-                desired_quat = mat_to_quat(desired_rot).tolist()
-            ql = qpos.tolist()
-            buf[k, :post] = (
-                [t] + ql[obj:obj + 7] + out.frame_pos.tolist()
-                + mat_to_quat(out.frame_rot).tolist() + ctl.pos_des.tolist() + desired_quat
-                + out.force.tolist() + out.torque.tolist() + out.quat_error.tolist()
-                + [out.potential, sim.kinetic_energy() if self.record_energy else 0.0]
-                + np.asarray(wrench, dtype=float).tolist()
-                + [float(sim.object_gravity), float(compensation), float(out.saturated)]
-                + out.internal.tolist() + out.tau.tolist() + ql[:nj])
+                desired_quat_arr = mat_to_quat(desired_rot)
+                desired_quat = desired_quat_arr.tolist()
+            kinetic = sim.kinetic_energy() if self.record_energy else 0.0
+            row = buf[k, :post]
+            if row_kernel is None or row_kernel.record_row(
+                    row, t, qpos, obj, nj, out.frame_pos, out.frame_rot, ctl.pos_des,
+                    desired_quat_arr, out.force, out.torque, out.quat_error, out.potential,
+                    kinetic, wrench, gravity_f, float(compensation), float(out.saturated),
+                    out.internal, out.tau) != post:
+                ql = qpos.tolist()
+                row[:] = (
+                    [t] + ql[obj:obj + 7] + out.frame_pos.tolist()
+                    + mat_to_quat(out.frame_rot).tolist() + ctl.pos_des.tolist()
+                    + desired_quat + out.force.tolist() + out.torque.tolist()
+                    + out.quat_error.tolist() + [out.potential, kinetic] + wrench.tolist()
+                    + [gravity_f, float(compensation), float(out.saturated)]
+                    + out.internal.tolist() + out.tau.tolist() + ql[:nj])
             sim.step(out.tau)
-            contacts = sim.contacts()
-            force_sum = [0.0] * n
-            count = [0.0] * n
-            for f, fn in zip(contacts.finger.tolist(), contacts.force_normal.tolist(),
-                             strict=True):
-                if 0 <= f < n:
-                    force_sum[f] += fn
-                    count[f] += 1.0
-            buf[k, post:] = force_sum + count
             normals, points, valid = latest  # the normals of state k for tick k+1
-            if geometry:
-                latest = self._normals()
-            else:
-                res = self.extractor.from_contacts(contacts, sim.time)
-                latest = (res.normals, res.points, res.valid)
+            fresh = None
+            if one_call and data.ncon:
+                # contacts -> per-finger sums and normals in one compiled call: the same
+                # kernels sim.contacts() and extractor.from_contacts() run, so the same
+                # values and extractor state (no Contacts object in between)
+                con = data.contact
+                ok, p_new, n_new, v_new = loop_kern.contacts_to_normals(
+                    con.geom, con.pos, con.frame, con.efc_address, con.dim, data.efc_force,
+                    sim.object_geom, sim._hand_geoms, sim._geom_finger, sim.time, hold_time,
+                    ext._normals, ext._points, ext._seen, buf[k, post:])
+                if ok:  # else a zero normal sum: the paths below raise what they raise
+                    fresh = (n_new, p_new, v_new)
+            if fresh is None:
+                contacts = sim.contacts()
+                if loop_kern is not None:
+                    loop_kern.finger_totals(contacts.finger, contacts.force_normal,
+                                            buf[k, post:])
+                else:
+                    force_sum = [0.0] * n
+                    count = [0.0] * n
+                    for f, fn in zip(contacts.finger.tolist(),
+                                     contacts.force_normal.tolist(), strict=True):
+                        if 0 <= f < n:
+                            force_sum[f] += fn
+                            count[f] += 1.0
+                    buf[k, post:] = force_sum + count
+                if geometry:
+                    fresh = self._normals()
+                else:
+                    res = ext.from_contacts(contacts, sim.time)
+                    fresh = (res.normals, res.points, res.valid)
+            latest = fresh
             if progress is not None:
                 progress(k, steps)
+                # the callback may change the simulation: re-read what is cached above
+                gravity_f = float(sim.object_gravity)
+                applied = None
+                one_call = one_call and sim.model.opt.cone == _ELLIPTIC
         rec: dict[str, NDArray[np.float64]] = {}
         col = 0
         for key, w in layout:
