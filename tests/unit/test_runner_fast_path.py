@@ -35,7 +35,7 @@ def _assert_recordings_same(a: Recording, b: Recording) -> None:
 def _python_paths(runner: InProcessRunner, monkeypatch: pytest.MonkeyPatch) -> None:
     """The run's Python recording and contact paths (the controller keeps its path, so the
     two runs see the same torques)."""
-    monkeypatch.setattr(runner_mod, "_load_kernels", lambda: (None, None))
+    monkeypatch.setattr(runner_mod, "load_kernel", lambda name: None)
     runner.sim._kernel = None
     runner.extractor._kernel = None
 
@@ -152,3 +152,26 @@ def test_record_row_equals_the_python_row(hand: HandDescription) -> None:
         ctl.pos_des, mat_to_quat(ctl.rot_des), out.force, out.torque, out.quat_error,
         out.potential, 0.0, np.zeros(5), 0.0, 0.0, 0.0, out.internal, out.tau) == -1
     assert np.all(row == 7.0)
+
+
+def test_spied_methods_are_called(hand: HandDescription) -> None:
+    """A spy on sim.contacts / extractor.from_contacts (as scripts/reproduce_thesis.py sets
+    one) sees every step: the one-call path is only taken when they are the originals."""
+    r = InProcessRunner(hand, config_overrides={"mode": "ipc_if"})
+    calls = {"contacts": 0, "from_contacts": 0}
+    orig_c, orig_n = r.sim.contacts, r.extractor.from_contacts
+
+    def contacts() -> Any:
+        calls["contacts"] += 1
+        return orig_c()
+
+    def from_contacts(c: Any, stamp: float) -> Any:
+        calls["from_contacts"] += 1
+        return orig_n(c, stamp)
+
+    r.sim.contacts = contacts  # type: ignore[method-assign]
+    r.extractor.from_contacts = from_contacts  # type: ignore[method-assign]
+    rec = r.run(Scenario("s", 0.02))
+    steps = rec["t"].size
+    # one extraction before the loop, then one per step
+    assert calls == {"contacts": steps + 1, "from_contacts": steps + 1}

@@ -13,7 +13,10 @@ The staged Python code below (``_stage_frame`` ... ``_stage_output``) is the ref
 implementation. When numba imports, :meth:`IpcController.compute` runs the same arithmetic
 compiled (:mod:`ipc_core.tick_kernel`, equal to rounding, <= 1e-9 on the torques) and falls
 back to the reference for every degenerate case; ``IPC_CORE_NO_JIT=1`` in the environment
-(read when a controller is constructed) forces the reference path.
+(read when a controller is constructed) forces the reference path. The hand-model update and
+both kernels normally run as one compiled call (:mod:`ipc_core.tick_fused`, MuJoCo's C API
+called from numba: the same calls as through the bindings, bit-identical), which saves the
+per-call overhead of ~15 Python-level calls per tick.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from .controller_config import ControllerConfig
 from .errors import ConfigError
 from .hand_description import HandDescription
 from .hand_model import HandModel
+from .jit import load_kernel
 from .internal_forces import _grasp_flat, _project_f, null_projector
 from .potentials import _connection_f, _rotational_f, _translational_f
 from .rotations import mat_to_quat, quat_to_mat
@@ -112,7 +116,7 @@ class IpcController:
             else _load_kernel()
         self._lay = None if self._kernel is None else self._kernel.out_layout(n, nv)
         # the one-call tick (MuJoCo's C API from numba), None: the two-kernel path above
-        self._fused = None if self._kernel is None else _load_fused()
+        self._fused = None if self._kernel is None else load_kernel("tick_fused")
         self._no_points = np.zeros((0, 3))  # "no normals / points given" for tick_full
         self._offsets = np.zeros((n, 3))  # tick_full's contact-point offsets (scratch)
         self._site_body = np.asarray(self.model._site_body, dtype=np.int32)
@@ -506,15 +510,6 @@ def _load_kernel():  # type: ignore[no-untyped-def]
     except ImportError:
         return None
     return tick_kernel
-
-
-def _load_fused():  # type: ignore[no-untyped-def]
-    """ipc_core.tick_fused if it imports (numba and MuJoCo's shared library), else None."""
-    try:
-        from . import tick_fused
-    except (ImportError, OSError):
-        return None
-    return tick_fused
 
 
 def _plain(x: object, shape: tuple[int, ...]) -> bool:

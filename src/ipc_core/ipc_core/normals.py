@@ -8,12 +8,12 @@ angular noise to emulate a sensor.
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
+from .jit import load_kernel
 from .objects import ObjectSpec
 from .rotations import quat_to_mat
 from .simulation import Contacts
@@ -66,17 +66,6 @@ class FingerNormals:
     stamp: float
 
 
-def _load_kernel():  # type: ignore[no-untyped-def]
-    """ipc_core.loop_kernel if numba imports and IPC_CORE_NO_JIT is not set, else None."""
-    if os.environ.get("IPC_CORE_NO_JIT", "") not in ("", "0"):
-        return None
-    try:
-        from . import loop_kernel
-    except ImportError:
-        return None
-    return loop_kernel
-
-
 def _plain(x: object, shape: tuple[int, ...], dtype: type) -> bool:
     """x is a C-contiguous ndarray of this shape and dtype (one compiled specialization)."""
     return (type(x) is np.ndarray and x.shape == shape  # type: ignore[union-attr]
@@ -100,7 +89,7 @@ class NormalExtractor:
         self._normals = np.zeros((n, 3))
         self._seen = np.full(n, -np.inf)
         # the compiled extraction (None: the reference path); see loop_kernel.py
-        self._kernel = _load_kernel()
+        self._kernel = load_kernel("loop_kernel")
 
     def reset(self) -> None:
         self._seen[:] = -np.inf

@@ -11,7 +11,6 @@ then the simulator steps with the torques.
 from __future__ import annotations
 
 import bisect
-import os
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -23,6 +22,7 @@ from .controller_config import ControllerConfig
 from .dh_kinematics import hand_tips_and_jacobian
 from .grasp import GraspSpec, InitialGrasp
 from .hand_description import HandDescription, thesis_hand
+from .jit import load_kernel
 from .mjcf import ContactParams
 from .normals import NormalExtractor, NormalsConfig
 from .objects import ObjectSpec
@@ -96,16 +96,9 @@ RECORDED = {
 }
 
 
-def _load_kernels():  # type: ignore[no-untyped-def]
-    """(runner_kernel, loop_kernel) if numba imports and IPC_CORE_NO_JIT is not set, else
-    (None, None): the run's recording then takes the Python path."""
-    if os.environ.get("IPC_CORE_NO_JIT", "") not in ("", "0"):
-        return None, None
-    try:
-        from . import loop_kernel, runner_kernel
-    except (ImportError, OSError):
-        return None, None
-    return runner_kernel, loop_kernel
+def _is_method(bound: Any, function: Any) -> bool:
+    """``bound`` is ``function`` bound to an instance (not an override or a replacement)."""
+    return getattr(bound, "__func__", None) is function
 
 
 class InProcessRunner:
@@ -176,18 +169,19 @@ class InProcessRunner:
         desired_quat_arr = np.zeros(4)
         compensation = False
         # compiled recording (None: the Python lists below); bit-identical rows, tested
-        row_kernel, loop_kern = _load_kernels()
+        row_kernel, loop_kern = load_kernel("runner_kernel"), load_kernel("loop_kernel")
         gravity_f = float(sim.object_gravity)
         applied: bytes | None = None  # the wrench in xfrc_applied (bytes: exact, -0.0 too)
         ext = self.extractor
         data = sim.data
         hold_time = float(ext.config.hold_time)
-        # the one-call contact path needs both compiled paths and no customization of them
+        # the one-call contact path needs both compiled paths, and sim.contacts and
+        # ext.from_contacts not replaced (by a subclass, or on the instance, e.g. a spy)
         one_call = (loop_kern is not None and not geometry and sim._kernel is not None
                     and ext._kernel is not None and ext.config.noise_std <= 0.0
                     and sim.model.opt.cone == _ELLIPTIC
-                    and type(sim).contacts is HandSimulation.contacts
-                    and type(ext).from_contacts is NormalExtractor.from_contacts)
+                    and _is_method(sim.contacts, HandSimulation.contacts)
+                    and _is_method(ext.from_contacts, NormalExtractor.from_contacts))
         for k in range(steps):
             t = sim.time
             index = bisect.bisect_right(step_times, t) if fast_pose else -1

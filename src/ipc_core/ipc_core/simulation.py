@@ -8,7 +8,6 @@ layout of ``/hand_sim/contacts``.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 
 import mujoco
@@ -18,6 +17,7 @@ from numpy.typing import NDArray
 from .errors import ModelError
 from .grasp import GraspSpec, InitialGrasp, solve_initial_grasp
 from .hand_description import HandDescription
+from .jit import load_kernel
 from .mjcf import OBJECT_BODY, ContactParams, build_mjcf
 from .objects import ObjectSpec
 
@@ -53,17 +53,6 @@ class Contacts:
 
 
 _ELLIPTIC = int(mujoco.mjtCone.mjCONE_ELLIPTIC)
-
-
-def _load_kernel():  # type: ignore[no-untyped-def]
-    """ipc_core.loop_kernel if numba imports and IPC_CORE_NO_JIT is not set, else None."""
-    if os.environ.get("IPC_CORE_NO_JIT", "") not in ("", "0"):
-        return None
-    try:
-        from . import loop_kernel
-    except ImportError:
-        return None
-    return loop_kernel
 
 
 class HandSimulation:
@@ -113,7 +102,7 @@ class HandSimulation:
         self._ctrl = self.data.ctrl
         self._xfrc = self.data.xfrc_applied
         # the compiled contact extraction (None: the reference path); see loop_kernel.py
-        self._kernel = _load_kernel()
+        self._kernel = load_kernel("loop_kernel")
         self.reset()
 
     # -- state ------------------------------------------------------------------------------
