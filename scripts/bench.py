@@ -19,8 +19,10 @@ What is measured (time.perf_counter_ns, warm-up first, median and p99 over many 
   points as IPC-IF runs it, virtual frame, potentials, internal forces, damping, null space,
   output), each timed on its own on the same states;
 * ``sim_step_us``: HandSimulation.step with the grasp in contact (closed loop, IPC-IF);
-* ``loop_breakdown_us``: mean per-step cost of the closed-loop parts (sim step, contacts,
-  normals, controller, and the rest = scenario + recording, from the measured run);
+* ``loop_breakdown_us``: median per-step cost of the closed-loop parts (sim step, contacts,
+  normals, controller; ``contacts_normals_run``: the one compiled call from MuJoCo's
+  contact arrays to the normals that run() makes instead of contacts + normals when numba
+  is there; and the rest = scenario + recording, from the measured run);
 * ``inprocess_rtf``: simulated seconds per wall second of InProcessRunner.run.
 
 The machine is typically shared and noisy: compare medians, not single runs.
@@ -243,6 +245,20 @@ def bench_loop(steps: int, warmup_steps: int) -> dict[str, Any]:
     clock = time.perf_counter_ns
     parts: dict[str, list[int]] = {"sim_step": [], "contacts": [], "normals": [],
                                    "controller": []}
+    # what run() does instead of contacts() + from_contacts() when the kernels are there:
+    # one compiled call from MuJoCo's contact arrays to the normals (and per-finger sums),
+    # timed on a second extractor (same inputs, same results)
+    try:
+        from ipc_core import loop_kernel
+    except ImportError:
+        loop_kernel = None  # type: ignore[assignment]
+    one_call = (loop_kernel is not None and sim._kernel is not None
+                and ext._kernel is not None)
+    if one_call:
+        parts["contacts_normals_run"] = []
+        ext2 = type(ext)(ext.config, runner.obj, runner.hand.tip_radius)
+        totals = np.zeros(2 * runner.hand.n_fingers)
+        data = sim.data
     ncon = []
     for k in range(warmup_steps + steps):
         valid = bool(res.valid.all())
@@ -256,11 +272,20 @@ def bench_loop(steps: int, warmup_steps: int) -> dict[str, Any]:
         t3 = clock()
         res = ext.from_contacts(contacts, sim.time)
         t4 = clock()
+        if one_call and data.ncon:
+            con = data.contact
+            loop_kernel.contacts_to_normals(
+                con.geom, con.pos, con.frame, con.efc_address, con.dim, data.efc_force,
+                sim.object_geom, sim._hand_geoms, sim._geom_finger, sim.time,
+                float(ext2.config.hold_time), ext2._normals, ext2._points, ext2._seen, totals)
+        t5 = clock()
         if k >= warmup_steps:
             parts["controller"].append(t1 - t0)
             parts["sim_step"].append(t2 - t1)
             parts["contacts"].append(t3 - t2)
             parts["normals"].append(t4 - t3)
+            if one_call:
+                parts["contacts_normals_run"].append(t5 - t4)
             ncon.append(len(contacts))
     stats = {k: _stats(v) for k, v in parts.items()}
     return {"stats": stats, "mean_contacts": float(np.mean(ncon)) if ncon else 0.0}
@@ -411,10 +436,15 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     result["inprocess_rtf_by_mode"] = {m: v["rtf"] for m, v in rtf.items()}
     result["inprocess"] = rtf
     # medians (robust on a shared machine); the rest of a step (scenario, wrench, recording)
-    # is the median full step of run() minus the median parts
+    # is the median full step of run() minus the median parts run() runs: with the kernels
+    # it takes the one-call contacts_normals_run instead of contacts + normals
     parts = {k: v["median"] for k, v in loop["stats"].items()}
     step = rtf["ipc_if"]["step_us"]["median"]
-    parts["recording_and_scenario"] = round(max(step - sum(parts.values()), 0.0), 3)
+    in_run = ["sim_step", "controller"] + (["contacts_normals_run"]
+                                           if "contacts_normals_run" in parts
+                                           else ["contacts", "normals"])
+    parts["recording_and_scenario"] = round(max(step - sum(parts[k] for k in in_run), 0.0),
+                                            3)
     parts["total_step"] = step
     result["loop_breakdown_us"] = parts
     result["loop_breakdown_detail_us"] = loop["stats"]
