@@ -120,6 +120,7 @@ class IpcController:
         self._no_points = np.zeros((0, 3))  # "no normals / points given" for tick_full
         self._offsets = np.zeros((n, 3))  # tick_full's contact-point offsets (scratch)
         self._site_body = np.asarray(self.model._site_body, dtype=np.int32)
+        self._mj_addresses: tuple[object, object, int, int] = (None, None, 0, 0)
 
     @property
     def tick_path(self) -> str:
@@ -263,13 +264,19 @@ class IpcController:
         _plain checks: tick_full's explicit signatures refuse other array types, and it
         checks the shapes itself)."""
         hm = self.model
+        mj_model, mj_data, m_addr, d_addr = self._mj_addresses
+        if hm.model is not mj_model or hm.data is not mj_data:  # (the bindings' _address
+            # property costs ~1 us a call: read once per MjModel / MjData object)
+            mj_model, mj_data = hm.model, hm.data
+            m_addr, d_addr = mj_model._address, mj_data._address
+            self._mj_addresses = (mj_model, mj_data, m_addr, d_addr)
         last_n, last_p = self._last_normals, self._last_points
         use_if = prep.if_mode and last_n is not None
         lay = self._lay
         out = np.empty(lay["size"])
         try:
             status = self._fused.tick_full(
-                hm.model._address, hm.data._address, q, qd, prep.neg_tip_radius_flat,
+                m_addr, d_addr, q, qd, prep.neg_tip_radius_flat,
                 use_if and prep.contact_points, hm._qpos, hm._qvel, hm._site_xpos,
                 hm._site_idx, self._site_body, hm.tips, hm.jac, hm.jac_rot, hm.gravity,
                 self.pos_des, self.rot_des, last_n if use_if else self._no_points,

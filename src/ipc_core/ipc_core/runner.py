@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from .controller import IpcController
 from .controller_config import ControllerConfig
 from .dh_kinematics import hand_tips_and_jacobian
+from .disturbance import WrenchProfile
 from .grasp import GraspSpec, InitialGrasp
 from .hand_description import HandDescription, thesis_hand
 from .jit import load_kernel
@@ -172,6 +173,9 @@ class InProcessRunner:
         row_kernel, loop_kern = load_kernel("runner_kernel"), load_kernel("loop_kernel")
         gravity_f = float(sim.object_gravity)
         applied: bytes | None = None  # the wrench in xfrc_applied (bytes: exact, -0.0 too)
+        no_wrench = (np.asarray(scenario.wrench(0.0), dtype=float)
+                     if type(scenario.wrench) is WrenchProfile and scenario.wrench.kind == "none"
+                     else None)
         ext = self.extractor
         data = sim.data
         hold_time = float(ext.config.hold_time)
@@ -201,7 +205,9 @@ class InProcessRunner:
                     and t >= scenario.compensation_on_at - 1e-12):
                 compensation = True
                 ctl.set_config(ctl.config.with_changes(gravity_compensation=True))
-            wrench = np.asarray(scenario.wrench(t), dtype=float)
+            # a 'none' profile is zeros at every t (one array, only read below)
+            wrench = no_wrench if no_wrench is not None \
+                else np.asarray(scenario.wrench(t), dtype=float)
             wrench_bytes = wrench.tobytes()
             if wrench_bytes != applied:  # mostly constant: set only when it changes
                 sim.set_external_wrench(wrench[:3], wrench[3:])
