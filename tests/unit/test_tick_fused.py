@@ -1,4 +1,4 @@
-"""The one-call tick (ipc_core.tick_fused: MuJoCo's C API from numba) equals, bit for bit,
+"""The one-call tick (tick_kernel.tick_full: MuJoCo's C API from numba) equals, bit for bit,
 the Python-level sequence it replaces (HandModel.update through the mujoco bindings, then
 tick_kernel.tick_pre, mj_solveM, tick_post), and so does a whole closed-loop run."""
 

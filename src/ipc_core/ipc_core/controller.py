@@ -14,7 +14,7 @@ implementation. When numba imports, :meth:`IpcController.compute` runs the same 
 compiled (:mod:`ipc_core.tick_kernel`, equal to rounding, <= 1e-9 on the torques) and falls
 back to the reference for every degenerate case; ``IPC_CORE_NO_JIT=1`` in the environment
 (read when a controller is constructed) forces the reference path. The hand-model update and
-both kernels normally run as one compiled call (:mod:`ipc_core.tick_fused`, MuJoCo's C API
+both kernels normally run as one compiled call (``tick_kernel.tick_full``, MuJoCo's C API
 called from numba: the same calls as through the bindings, bit-identical), which saves the
 per-call overhead of ~15 Python-level calls per tick.
 """
@@ -33,7 +33,6 @@ from .controller_config import ControllerConfig
 from .errors import ConfigError
 from .hand_description import HandDescription
 from .hand_model import HandModel
-from .jit import load_kernel
 from .internal_forces import _grasp_flat, _project_f, null_projector
 from .potentials import _connection_f, _rotational_f, _translational_f
 from .rotations import mat_to_quat, quat_to_mat
@@ -116,7 +115,8 @@ class IpcController:
             else _load_kernel()
         self._lay = None if self._kernel is None else self._kernel.out_layout(n, nv)
         # the one-call tick (MuJoCo's C API from numba), None: the two-kernel path above
-        self._fused = None if self._kernel is None else load_kernel("tick_fused")
+        self._fused = (self._kernel if self._kernel is not None
+                       and self._kernel.tick_full is not None else None)
         self._no_points = np.zeros((0, 3))  # "no normals / points given" for tick_full
         self._offsets = np.zeros((n, 3))  # tick_full's contact-point offsets (scratch)
         self._site_body = np.asarray(self.model._site_body, dtype=np.int32)
@@ -233,7 +233,7 @@ class IpcController:
                 fallback = "ipc"
         status = 3
         if self._fused is not None:
-            # hand model + both kernels + mj_solveM in one compiled call (tick_fused.py)
+            # hand model + both kernels + mj_solveM in one compiled call (tick_full)
             out, status = self._compute_fused(prep, q, qd, fallback)
             if out is not None:
                 return out
@@ -257,7 +257,7 @@ class IpcController:
     def _compute_fused(self, prep: _Prepared, q: NDArray[np.float64],
                        qd: NDArray[np.float64], fallback: str
                        ) -> tuple[ControlOutput | None, int]:
-        """The tick by tick_fused.tick_full: (output, 0), or (None, status) to finish it
+        """The tick by tick_kernel.tick_full: (output, 0), or (None, status) to finish it
         on the Python reference path (1, 2: the hand model is updated) or to run the
         Python-level sequence instead (3: nothing was done; the inputs are not the plain
         float64 arrays of the expected shapes the kernels take, what _compute_compiled's
