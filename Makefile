@@ -95,6 +95,7 @@ jit: venv
 	@$(VPY) -c "from ipc_core.controller import IpcController; \
 	from ipc_core.controller_config import ControllerConfig; \
 	from ipc_core.hand_description import thesis_hand; \
+	from ipc_core import safety; safety.warm_up(); \
 	ctl = IpcController(thesis_hand(), ControllerConfig()); \
 	print(f'controller tick path: {ctl.tick_path}, warm-up {ctl.warm_up():.1f} s')"
 

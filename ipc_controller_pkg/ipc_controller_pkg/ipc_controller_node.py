@@ -66,6 +66,7 @@ from ipc_core.safety import (
     limit_tip_forces,
     saturate_torques,
 )
+from ipc_core.safety import warm_up as safety_warm_up
 from ipc_core.scenario import PoseStep, Scenario, desired_pose, scenario_by_name
 from ipc_ros_common.cdr import (
     CloudCodec,
@@ -218,8 +219,10 @@ class IpcControllerNode(Node):
         self.config: ControllerConfig = base.with_changes(**changes)
         self.ctl = IpcController(hand, self.config)
         # load (or compile, the first time on a machine) the compiled tick before any state
+        t_warm = time.perf_counter()
+        safety_warm_up()
         self.get_logger().info(f"controller tick path {self.ctl.tick_path}, warm-up "
-                               f"{self.ctl.warm_up():.2f} s")
+                               f"{self.ctl.warm_up() + time.perf_counter() - t_warm:.2f} s")
         self.base_config = self.config
         scen_name = self.get_parameter("scenario").value
         length = hand.length_unit
@@ -281,6 +284,7 @@ class IpcControllerNode(Node):
         self.wait_timer = self.create_timer(self.normals_timeout or 1e-3, self._on_wait_timeout,
                                             clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self.wait_timer.cancel()
+        self._waiting = False  # wait_timer armed (cancel() costs a lock and a C call)
 
         # the command and the per-tick diagnostics go out pre-serialized (ipc_ros_common.cdr)
         self.cmd = encode_float64_array(np.zeros(hand.n_joints), "joints")
@@ -524,6 +528,7 @@ class IpcControllerNode(Node):
         if self.need_ns in self.normals or not self._wait_for_normals():
             self._compute()
         else:
+            self._waiting = True
             self.wait_timer.reset()
 
     def _wait_for_normals(self) -> bool:
@@ -537,6 +542,7 @@ class IpcControllerNode(Node):
 
     def _on_wait_timeout(self) -> None:
         self.wait_timer.cancel()
+        self._waiting = False
         if self.pending is not None:
             self._warn(f"no /surface_normals for t={self.need_ns * 1e-9:.6f}s within "
                        f"{self.normals_timeout}s; using the latest earlier normals")
@@ -544,7 +550,9 @@ class IpcControllerNode(Node):
 
     # -- the tick ----------------------------------------------------------------------------
     def _compute(self) -> None:
-        self.wait_timer.cancel()
+        if self._waiting:
+            self.wait_timer.cancel()
+            self._waiting = False
         assert self.pending is not None
         t0 = time.perf_counter()
         ns, q, qd = self.pending
@@ -638,7 +646,7 @@ class IpcControllerNode(Node):
             if out.conditioning < sc.min_conditioning:
                 why = (f"virtual frame near-singular (conditioning {out.conditioning:.3g} < "
                        f"{sc.min_conditioning:g})")
-            elif not np.all(np.isfinite(out.tau_unsaturated)):
+            elif not np.isfinite(out.tau_unsaturated).all():
                 why = "control law output not finite"
             elif self.ticks % 10 == 0:
                 mujoco.mj_fullM(ctl.model.model, ctl.model.data, self.mass)
@@ -670,12 +678,12 @@ class IpcControllerNode(Node):
             self._warn_key("sat", f"torque saturated at {sc.torque_limit:g} on joints "
                            f"{[self.hand.joint_names[j] for j in rep.joints]} (peak "
                            f"{rep.peak:.4g})")
-        self.last_peak = float(np.max(np.abs(out.tau_unsaturated)))
+        self.last_peak = float(np.abs(out.tau_unsaturated).max())
         if math.isfinite(sc.tip_force_limit):
             rep = limit_tip_forces(tau, ctl.model.jac, self.hand.n_fingers, sc.tip_force_limit,
                                    ctl.model.gravity)
             self.last_tip_force = float(rep.force.max())
-            if rep.limited:
+            if rep.tau is not tau:  # limited (untouched returns the same array)
                 tau = rep.tau
                 self.health.event("tip_force_limited")
                 self._warn_key("tip", f"fingertip force limited to {sc.tip_force_limit:g} N "

@@ -194,3 +194,22 @@ def test_invalid_fingers_normals_are_not_checked() -> None:
     nrm = np.array([[0, 0, 1.0], [np.nan, 0, 0]])
     assert check_normals(pts, nrm, np.array([True, False]), B).ok
     assert not check_normals(pts, nrm, np.array([True, True]), B).ok
+
+
+def test_tip_force_kernel_equals_numpy_reference() -> None:
+    from ipc_core.safety import _tip_forces_kernel, _tip_forces_numpy
+    rng = np.random.default_rng(3)
+    for n, nj in ((4, 4), (3, 4), (2, 5)):
+        for _ in range(50):
+            jac = np.zeros((3 * n, n * nj))
+            for i in range(n):
+                jac[3 * i:3 * i + 3, nj * i:nj * i + nj] = rng.standard_normal((3, nj))
+            active = rng.standard_normal((n, nj)) * 10.0
+            np.testing.assert_allclose(_tip_forces_kernel(active, jac),
+                                       _tip_forces_numpy(active, jac), rtol=1e-9, atol=1e-12)
+    jac = np.zeros((6, 8))
+    jac[0:3, 0:4] = rng.standard_normal((3, 4))  # finger 1 has a zero (singular) block
+    forces = _tip_forces_kernel(rng.standard_normal((2, 4)), jac)
+    assert np.isfinite(forces[0]).all() and np.isnan(forces[1]).all()
+    rep = limit_tip_forces(rng.standard_normal(8), jac, 2, 30.0)  # numpy lstsq fallback
+    assert np.isfinite(rep.force).all()

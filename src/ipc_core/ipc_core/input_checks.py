@@ -160,7 +160,8 @@ def check_joint_state(names: Sequence[str], position: NDArray[np.float64],
     qd = np.asarray(velocity, dtype=float).reshape(-1)
     n = len(expected)
     if (q.size == n and qd.size == n and np.abs(q).max() <= bounds.position
-            and np.abs(qd).max() <= bounds.velocity and list(names) == list(expected)):
+            and np.abs(qd).max() <= bounds.velocity
+            and (names is expected or list(names) == list(expected))):
         return OK, q, qd  # fast path of the expected message
     if len(names) != q.size and len(names) != 0:
         return (CheckResult.bad("position", f"{q.size} values",

@@ -1,4 +1,4 @@
-"""Output limits and safety monitors of the controller (message-free, numpy only).
+"""Output limits and safety monitors of the controller (message-free; numpy, one numba kernel).
 
 * :func:`saturate_torques`: per-joint torque saturation with a report of which joints hit
   the limit and by how much.
@@ -14,15 +14,17 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from .validation import fail
 
 __all__ = ["SafetyConfig", "SaturationReport", "TipForceReport", "FrictionMargin",
-           "saturate_torques", "limit_tip_forces", "friction_margin", "hold_torque",
+           "saturate_torques", "limit_tip_forces", "warm_up", "friction_margin", "hold_torque",
            "inertia_condition"]
 
 
@@ -110,6 +112,94 @@ class TipForceReport:
         return tuple(int(i) for i in np.flatnonzero(self.scale < 1.0))
 
 
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _tip_forces_kernel(active: NDArray[np.float64], jac: NDArray[np.float64]
+                       ) -> NDArray[np.float64]:
+    """F_i = (J_i J_i^T)^-1 J_i active_i per finger (3x3 Cholesky); NaN row if singular.
+
+    The controller runs this every tick: the batched numpy solve costs ~40 us of Python
+    and dispatch for twelve numbers.
+    """
+    n, nj = active.shape
+    out = np.empty((n, 3))
+    a = np.empty((3, 3))
+    b = np.empty(3)
+    for i in range(n):
+        r0, c0 = 3 * i, nj * i
+        for r in range(3):
+            acc = 0.0
+            for k in range(nj):
+                acc += jac[r0 + r, c0 + k] * active[i, k]
+            b[r] = acc
+            for c in range(r + 1):
+                acc = 0.0
+                for k in range(nj):
+                    acc += jac[r0 + r, c0 + k] * jac[r0 + c, c0 + k]
+                a[r, c] = acc
+        # Cholesky of the SPD 3x3 J J^T; a non-positive pivot = singular finger
+        l00 = a[0, 0]
+        if not l00 > 0.0:
+            out[i, :] = np.nan
+            continue
+        l00 = np.sqrt(l00)
+        l10 = a[1, 0] / l00
+        l20 = a[2, 0] / l00
+        d1 = a[1, 1] - l10 * l10
+        if not d1 > 1e-300:
+            out[i, :] = np.nan
+            continue
+        l11 = np.sqrt(d1)
+        l21 = (a[2, 1] - l20 * l10) / l11
+        d2 = a[2, 2] - l20 * l20 - l21 * l21
+        if not d2 > 1e-300:
+            out[i, :] = np.nan
+            continue
+        l22 = np.sqrt(d2)
+        y0 = b[0] / l00
+        y1 = (b[1] - l10 * y0) / l11
+        y2 = (b[2] - l20 * y0 - l21 * y1) / l22
+        x2 = y2 / l22
+        x1 = (y1 - l21 * x2) / l11
+        x0 = (y0 - l10 * x1 - l20 * x2) / l00
+        out[i, 0], out[i, 1], out[i, 2] = x0, x1, x2
+    return out
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _tip_force_norms(active: NDArray[np.float64], jac: NDArray[np.float64]
+                     ) -> NDArray[np.float64]:
+    """|F_i| of :func:`_tip_forces_kernel` (NaN for a singular finger)."""
+    f = _tip_forces_kernel(active, jac)
+    out = np.empty(f.shape[0])
+    for i in range(f.shape[0]):
+        out[i] = np.sqrt(f[i, 0] * f[i, 0] + f[i, 1] * f[i, 1] + f[i, 2] * f[i, 2])
+    return out
+
+
+def _tip_forces_numpy(active: NDArray[np.float64], jac: NDArray[np.float64]
+                      ) -> NDArray[np.float64]:
+    """Reference of :func:`_tip_forces_kernel` (batched solve; lstsq for singular)."""
+    n_fingers, nj = active.shape
+    idx = np.arange(n_fingers)
+    blocks = jac.reshape(n_fingers, 3, n_fingers, nj)[idx, :, idx]
+    try:
+        return np.linalg.solve(blocks @ blocks.transpose(0, 2, 1),
+                               blocks @ active[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        return np.stack([np.linalg.lstsq(blocks[i].T, active[i], rcond=1e-9)[0]
+                         for i in range(n_fingers)])
+
+
+_USE_KERNEL = os.environ.get("IPC_CORE_NO_JIT", "") in ("", "0")
+
+
+def warm_up() -> None:
+    """Load (or compile, the first time on a machine) the tip-force kernel, so that the
+    first controller tick does not pay it inside hand_sim's command timeout."""
+    if _USE_KERNEL:
+        _tip_force_norms(np.ones((1, 3)), np.eye(3))
+
+
 def limit_tip_forces(tau: NDArray[np.float64], jac: NDArray[np.float64], n_fingers: int,
                      limit: float, bias: NDArray[np.float64] | None = None) -> TipForceReport:
     """Scale finger torques so that |(J_i^T)^+ (tau_i - bias_i)| <= limit.
@@ -125,18 +215,18 @@ def limit_tip_forces(tau: NDArray[np.float64], jac: NDArray[np.float64], n_finge
     b = np.zeros_like(t) if bias is None else np.asarray(bias, dtype=float)
     nj = t.size // n_fingers
     active = (t - b).reshape(n_fingers, nj)
-    # the diagonal blocks J_i (N, 3, nj) of the block-diagonal Jacobian
-    idx = np.arange(n_fingers)
-    blocks = jac.reshape(n_fingers, 3, n_fingers, nj)[idx, :, idx]
-    # F = (J^T)^+ tau_i = (J J^T)^-1 J tau_i for a full-rank 3 x nj J (batched); lstsq when
-    # a finger is singular
-    try:
-        force = np.linalg.solve(blocks @ blocks.transpose(0, 2, 1),
-                                blocks @ active[..., None])[..., 0]
-    except np.linalg.LinAlgError:
-        force = np.stack([np.linalg.lstsq(blocks[i].T, active[i], rcond=1e-9)[0]
-                          for i in range(n_fingers)])
-    mag = np.sqrt((force * force).sum(axis=1))
+    # F = (J^T)^+ tau_i = (J J^T)^-1 J tau_i for a full-rank 3 x nj J; lstsq when a finger
+    # is singular (the compiled kernel returns NaN there and hands over to the reference)
+    if _USE_KERNEL:
+        mag = _tip_force_norms(active, np.ascontiguousarray(jac, dtype=float))
+        if mag.max() <= limit:  # the usual case, in as few numpy calls as possible
+            return TipForceReport(t, mag, np.ones(n_fingers))  # untouched (bit-exact)
+        if np.isnan(mag).any():
+            force = _tip_forces_numpy(active, jac)
+            mag = np.sqrt((force * force).sum(axis=1))
+    else:
+        force = _tip_forces_numpy(active, jac)
+        mag = np.sqrt((force * force).sum(axis=1))
     scale = np.ones(n_fingers)
     over = ~(mag <= limit)  # NaN (singular finger) counts as over: that finger is zeroed
     if not over.any():
