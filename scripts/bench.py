@@ -252,8 +252,8 @@ def bench_loop(steps: int, warmup_steps: int) -> dict[str, Any]:
         from ipc_core import loop_kernel
     except ImportError:
         loop_kernel = None  # type: ignore[assignment]
-    one_call = (loop_kernel is not None and sim._kernel is not None
-                and ext._kernel is not None)
+    one_call = (loop_kernel is not None and getattr(sim, "_kernel", None) is not None
+                and getattr(ext, "_kernel", None) is not None)
     if one_call:
         parts["contacts_normals_run"] = []
         ext2 = type(ext)(ext.config, runner.obj, runner.hand.tip_radius)

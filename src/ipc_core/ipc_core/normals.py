@@ -89,7 +89,11 @@ class NormalExtractor:
         self._normals = np.zeros((n, 3))
         self._seen = np.full(n, -np.inf)
         # the compiled extraction (None: the reference path); see loop_kernel.py
-        self._kernel = load_kernel("loop_kernel")
+        self._kernel = load_kernel("loop_kernel") if config.source == "contacts" else None
+        if self._kernel is not None:
+            # load (or compile) it now rather than in the first from_contacts call; no
+            # contacts change no state
+            self.from_contacts(Contacts.empty(), 0.0)
 
     def reset(self) -> None:
         self._seen[:] = -np.inf

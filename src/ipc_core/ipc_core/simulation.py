@@ -104,6 +104,13 @@ class HandSimulation:
         # the compiled contact extraction (None: the reference path); see loop_kernel.py
         self._kernel = load_kernel("loop_kernel")
         self.reset()
+        if self._kernel is not None:
+            # load (or compile, ~1.5 s the first time on a checkout) the kernel now, not in
+            # the first contacts() call (e.g. inside the hand_sim node's lockstep start-up)
+            con = self.data.contact
+            self._kernel.contacts_elliptic(
+                con.geom, con.pos, con.frame, con.efc_address, con.dim, self.data.efc_force,
+                self.object_geom, self._hand_geoms, self._geom_finger)
 
     # -- state ------------------------------------------------------------------------------
     def reset(self) -> None:
