@@ -4,8 +4,9 @@ The run records ~80 numbers per step from a dozen arrays; in Python that is a do
 ``tolist`` calls, list concatenations and MuJoCo's ``mju_mat2Quat`` through the bindings
 (~15 us a step). :func:`record_row` copies the same values into the row, and computes the
 frame quaternion with the same ``mju_mat2Quat`` of the loaded MuJoCo library (made
-resolvable for compiled code by :mod:`ipc_core.tick_kernel`), with :func:`ipc_core.rotations.mat_to_quat`'s sign rule: the
-row is bit-identical to the Python one (tested), which the runner keeps as its fallback.
+resolvable for compiled code by :mod:`ipc_core.tick_kernel`), with
+:func:`ipc_core.rotations.mat_to_quat`'s sign rule: the row is bit-identical to the Python
+one (tested), which the runner keeps as its fallback.
 """
 
 from __future__ import annotations
