@@ -95,7 +95,7 @@ jit: venv
 	@$(VPY) -c "from ipc_core.controller import IpcController; \
 	from ipc_core.controller_config import ControllerConfig; \
 	from ipc_core.hand_description import thesis_hand; \
-	from ipc_core import safety; safety.warm_up(); \
+	from ipc_core import safety, contact_kernels; safety.warm_up(); contact_kernels.warm_up(); \
 	ctl = IpcController(thesis_hand(), ControllerConfig()); \
 	print(f'controller tick path: {ctl.tick_path}, warm-up {ctl.warm_up():.1f} s')"
 

@@ -44,9 +44,10 @@ from ipc_core.input_checks import (
     check_joint_state,
     check_pose,
 )
+from ipc_core.jit import load_kernel
 from ipc_core.normals import NormalExtractor, NormalsConfig
 from ipc_core.objects import ObjectSpec
-from ipc_core.safety import friction_margin
+from ipc_core.safety import friction_margin, margin_from_sums
 from ipc_ros_common.cdr import CloudCodec, encode_float64_array
 from ipc_ros_common.node_runtime import descriptor, run_node
 
@@ -85,6 +86,10 @@ class SurfaceNormalsNode(Node):
                                     seed=int(g("seed").value))
         self.extractor = NormalExtractor(self.config, obj, self.hand.tip_radius)
         self.pub = self.create_publisher(PointCloud2, "/surface_normals", QOS)
+        # compiled cloud check and force sums (None: the numpy reference functions)
+        self.kern = load_kernel("contact_kernels")
+        if self.kern is not None:
+            self.kern.warm_up()
         if self.config.source == "contacts":
             # raw: decoded by ipc_ros_common.cdr; other layouts go through rclpy
             self.dec_contacts = CloudCodec(CONTACT_FIELDS)
@@ -133,11 +138,14 @@ class SurfaceNormalsNode(Node):
                                        values=[KeyValue(key=k, value=v) for k, v in kv])]
         self.pub_diag.publish(arr)
 
-    def _friction(self, contacts: Any) -> None:
+    def _friction(self, contacts: Any, rows: np.ndarray) -> None:
         """Publish the friction-cone margin per finger; warn before a finger slips."""
         n = self.hand.n_fingers
-        fm = friction_margin(contacts.force_normal, contacts.force_t1, contacts.force_t2,
-                             contacts.finger, n, self.mu)
+        if self.kern is not None:
+            fm = margin_from_sums(*self.kern.finger_force_sums(rows, n), self.mu)
+        else:
+            fm = friction_margin(contacts.force_normal, contacts.force_t1, contacts.force_t2,
+                                 contacts.finger, n, self.mu)
         self.pub_margin.publish(encode_float64_array(np.concatenate([fm.margin, fm.ratio])))
         self.max_ratio = max(self.max_ratio, float(fm.ratio.max()))
         near = fm.near_slip(self.slip_warn_ratio)
@@ -203,19 +211,22 @@ class SurfaceNormalsNode(Node):
         self._contacts_in(ns, contacts, bytes(msg.data))
 
     def _contacts_in(self, ns: int, contacts: Any, data: bytes) -> None:
-        raw_finger = np.frombuffer(data, dtype="<f8")[len(CONTACT_FIELDS) - 1::
-                                                      len(CONTACT_FIELDS)]  # before int()
-        chk = check_contacts(contacts.points, contacts.normals, contacts.force_normal,
-                             np.concatenate([contacts.force_t1, contacts.force_t2]),
-                             raw_finger, self.hand.n_fingers, self.bounds)
-        if not chk.ok:
-            self._reject("/hand_sim/contacts", chk)
-            return
+        rows = np.frombuffer(data, dtype="<f8").reshape(-1, len(CONTACT_FIELDS))
+        b = self.bounds
+        if self.kern is None or not self.kern.cloud_fast_ok(
+                rows, self.hand.n_fingers, b.coordinate, b.unit_tol, b.force):
+            # the reference checks (and the field and reason when the cloud is bad)
+            chk = check_contacts(contacts.points, contacts.normals, contacts.force_normal,
+                                 np.concatenate([contacts.force_t1, contacts.force_t2]),
+                                 rows[:, -1], self.hand.n_fingers, b)  # finger before int()
+            if not chk.ok:
+                self._reject("/hand_sim/contacts", chk)
+                return
         if not self._stamp_ok(ns):  # only a valid message may re-publish or reset
             return
         res = self.extractor.from_contacts(contacts, ns * 1e-9)
         self._publish(ns, res.points, res.normals, res.valid)
-        self._friction(contacts)  # after the normals: off the controller's critical path
+        self._friction(contacts, rows)  # after the normals: off the controller's critical path
 
     def _on_pose(self, msg: PoseStamped) -> None:
         p, o = msg.pose.position, msg.pose.orientation

@@ -24,8 +24,8 @@ from numpy.typing import NDArray
 from .validation import fail
 
 __all__ = ["SafetyConfig", "SaturationReport", "TipForceReport", "FrictionMargin",
-           "saturate_torques", "limit_tip_forces", "warm_up", "friction_margin", "hold_torque",
-           "inertia_condition"]
+           "saturate_torques", "limit_tip_forces", "warm_up", "margin_from_sums",
+           "friction_margin", "hold_torque", "inertia_condition"]
 
 
 @dataclass(frozen=True)
@@ -264,6 +264,14 @@ def friction_margin(force_normal: NDArray[np.float64], force_t1: NDArray[np.floa
     sel = (fg >= 0) & (fg < n_fingers)
     sum_n = np.bincount(fg[sel], weights=fn[sel], minlength=n_fingers)[:n_fingers]
     sum_t = np.bincount(fg[sel], weights=ft[sel], minlength=n_fingers)[:n_fingers]
+    return margin_from_sums(sum_n, sum_t, mu)
+
+
+def margin_from_sums(sum_n: NDArray[np.float64], sum_t: NDArray[np.float64], mu: float
+                     ) -> FrictionMargin:
+    """:func:`friction_margin` from the per-finger sums of |f_n| and |f_t| (e.g. those of
+    ``contact_kernels.finger_force_sums``)."""
+    n_fingers = sum_n.shape[0]
     in_contact = sum_n > 0.0
     margin = mu * sum_n - sum_t
     ratio = np.zeros(n_fingers)
