@@ -400,29 +400,48 @@ def run_graph(opts: GraphOptions, env: dict[str, str] | None = None) -> dict[str
 
 
 def benchmark_lockstep(sim_seconds: float = 2.0, mode: str = "ipc_if",
-                       timestep: float = 0.0, env: dict[str, str] | None = None
-                       ) -> dict[str, float]:
-    """Run the whole graph in lockstep (scenario 'hold') for ``sim_seconds``.
+                       timestep: float = 0.0, env: dict[str, str] | None = None,
+                       repeats: int = 3) -> dict[str, Any]:
+    """Run the whole graph in lockstep (scenario 'hold') ``repeats`` times for
+    ``sim_seconds`` each; the figures are those of the median-RTF run.
 
-    Returns ``{"lockstep_rtf": ..., "lockstep_rate_hz": ..., "steps": ...,
-    "controller_tick_us": ...}``; the RTF counts from the first command (start-up excluded).
+    Returns ``{"lockstep_rtf", "lockstep_rate_hz", "steps", "timestep",
+    "controller_tick_us", "runs_rtf", "cycle_budget_us"}``; the RTF counts from the first
+    command (start-up excluded). ``cycle_budget_us`` splits one cycle into its four
+    segments (``ipc_ros_common.cycle_trace``, timestamps taken in hand_sim and the
+    controller).
     """
-    opts = GraphOptions(scenario="hold", mode=mode, duration=sim_seconds, timestep=timestep,
-                        quiet=True, timeout=60.0 + 200.0 * sim_seconds)
-    res = run_graph(opts, env)
-    if res["status"] != "done" or not res["stats"]:
-        raise RuntimeError(f"benchmark run failed: {res.get('error') or res['status']} "
-                           f"(node {res['failed_node']}, logs in {res['logs']})")
-    st = res["stats"]
-    tick_us = float("nan")
-    log = Path(res["logs"]) / "ipc_controller.log"
-    if log.exists():
-        for line in log.read_text(errors="replace").splitlines():
-            if "mean compute+publish" in line:
-                tick_us = float(line.split("mean compute+publish")[1].split()[0])
-    return {"lockstep_rtf": st["rtf"], "lockstep_rate_hz": st["rate_hz"],
-            "steps": st["steps"], "timestep": st["timestep"], "controller_tick_us": tick_us}
+    sys.path.insert(0, str(REPO / "ipc_ros_common"))
+    from ipc_ros_common.cycle_trace import cycle_budget
 
+    runs = []
+    for _ in range(max(1, repeats)):
+        with tempfile.TemporaryDirectory(prefix="ipc_trace_") as trace:
+            run_env = dict(os.environ if env is None else env)
+            run_env["IPC_TRACE_DIR"] = trace
+            opts = GraphOptions(scenario="hold", mode=mode, duration=sim_seconds,
+                                timestep=timestep, quiet=True,
+                                timeout=60.0 + 200.0 * sim_seconds)
+            res = run_graph(opts, run_env)
+            if res["status"] != "done" or not res["stats"]:
+                raise RuntimeError(f"benchmark run failed: {res.get('error') or res['status']}"
+                                   f" (node {res['failed_node']}, logs in {res['logs']})")
+            budget = cycle_budget(trace)
+        st = res["stats"]
+        tick_us = float("nan")
+        log = Path(res["logs"]) / "ipc_controller.log"
+        if log.exists():
+            for line in log.read_text(errors="replace").splitlines():
+                if "mean compute+publish" in line:
+                    tick_us = float(line.split("mean compute+publish")[1].split()[0])
+        runs.append({"lockstep_rtf": st["rtf"], "lockstep_rate_hz": st["rate_hz"],
+                     "steps": st["steps"], "timestep": st["timestep"],
+                     "controller_tick_us": tick_us, "cycle_budget_us": budget})
+    runs.sort(key=lambda r: r["lockstep_rtf"])
+    out = dict(runs[len(runs) // 2])
+    out["runs_rtf"] = [round(r["lockstep_rtf"], 4) for r in runs]
+    out["loadavg"] = [round(v, 2) for v in os.getloadavg()]
+    return out
 
 
 def _config_param(value: Any) -> Any:

@@ -76,6 +76,7 @@ from ipc_ros_common.cdr import (
     decode_float64_array,
     encode_clock,
 )
+from ipc_ros_common.cycle_trace import COMMAND_IN, STATE_OUT, CycleTrace
 from ipc_ros_common.node_runtime import descriptor, run_node, spin
 
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -205,6 +206,7 @@ class HandSimNode(Node):
         self.enc_pose = StampedDoublesCodec(7, "world")
         self.enc_cloud = CloudCodec(CONTACT_FIELDS, "world")
         self._pose_buf = np.empty(7)
+        self.trace = CycleTrace("hand_sim")  # IPC_TRACE_DIR: the cycle budget of bench.py
 
         self.wrench = np.zeros(6)
         self.wrench_stamp_ns = -1
@@ -361,6 +363,7 @@ class HandSimNode(Node):
             self._try_step()
 
     def _on_command_raw(self, raw: bytes) -> None:
+        self.trace.mark(COMMAND_IN)
         decoded = decode_float64_array(raw)
         if decoded is None:
             try:
@@ -536,6 +539,7 @@ class HandSimNode(Node):
         # from the previous state's contacts), then the clock (the disturbance answers it)
         self.pub_js.publish(self.enc_js.encode(ns, sim.q, sim.qd,
                                                sim.applied_torque[: self.nj]))
+        self.trace.mark(STATE_OUT)
         clock = self.clock_every == 1 or self.steps % self.clock_every == 0 or self.finished
         if clock:
             self.pub_clock.publish(encode_clock(ns))

@@ -74,6 +74,7 @@ from ipc_ros_common.cdr import (
     StampedDoublesCodec,
     encode_float64_array,
 )
+from ipc_ros_common.cycle_trace import COMMAND_OUT, STATE_IN, CycleTrace
 from ipc_ros_common.node_runtime import run_node
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -291,6 +292,7 @@ class IpcControllerNode(Node):
         self.enc_vf = StampedDoublesCodec(7, "world")
         self.enc_w = StampedDoublesCodec(6, "world")
         self._diag_buf = np.empty(7)
+        self.trace = CycleTrace("ipc_controller")  # IPC_TRACE_DIR: bench.py cycle budget
         self.pending: tuple[int, np.ndarray, np.ndarray] | None = None
         self.normals: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self.last_answered = -1
@@ -484,6 +486,7 @@ class IpcControllerNode(Node):
             self._compute()
 
     def _on_joints_raw(self, raw: bytes) -> None:
+        self.trace.mark(STATE_IN)
         fast = self.dec_js.decode(raw)
         if fast is None:  # other names or order (a real driver), or malformed
             msg = self._deserialize(raw, JointState, "/joint_states")
@@ -595,6 +598,7 @@ class IpcControllerNode(Node):
         tau_hand = self._safe_torque(q, qd, out, why)
         self.cmd = encode_float64_array(tau_hand[self.cmd_perm], f"{TAG_PREFIX}{ns}")
         self.pub_cmd.publish(self.cmd)
+        self.trace.mark(COMMAND_OUT)
         self.last_answered = ns
         self.ticks += 1
         self.tick_time += time.perf_counter() - t0
