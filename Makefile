@@ -89,15 +89,15 @@ deps:
 	$$sudo apt-get update -q; \
 	$$sudo apt-get install -y -q --no-install-recommends $$missing
 
-# Compile (or load from numba's on-disk cache) the controller's kernels once, so that no
-# test or node pays the first-time compilation (~20 s) inside its own time budget.
+# Compile (or load from numba's on-disk cache) the core's kernels once (controller tick,
+# contacts and normals, recording, safety checks), so that no test or node pays the
+# first-time compilation (~20 s) inside its own time budget.
 jit: venv
-	@$(VPY) -c "from ipc_core.controller import IpcController; \
-	from ipc_core.controller_config import ControllerConfig; \
-	from ipc_core.hand_description import thesis_hand; \
+	@$(VPY) -c "from ipc_core.runner import InProcessRunner; \
+	from ipc_core.scenario import Scenario; \
 	from ipc_core import safety, contact_kernels; safety.warm_up(); contact_kernels.warm_up(); \
-	ctl = IpcController(thesis_hand(), ControllerConfig()); \
-	print(f'controller tick path: {ctl.tick_path}, warm-up {ctl.warm_up():.1f} s')"
+	r = InProcessRunner(); r.controller.warm_up(); r.run(Scenario('jit', 0.01)); \
+	print(f'core kernels ready: controller tick path {r.controller.tick_path}')"
 
 test: deps venv jit
 	$(VPY) -m pytest -q tests --timeout=$(TEST_TIMEOUT) $(PYTEST_ARGS)

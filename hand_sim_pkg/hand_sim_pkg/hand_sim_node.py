@@ -555,6 +555,10 @@ class HandSimNode(Node):
                 self.published[k] += 1
         if self.traj_file and (not self.traj or self.traj[-1][0] != sim.time):
             self.traj.append(np.concatenate([[sim.time], pos, quat, sim.q, sim.qd]))
+        if self.mode == "lockstep" and not self.finished:
+            # the control-independent half of the next step, while the controller computes
+            # (bit-identical to a plain mj_step; after the contacts above were read)
+            sim.prepare_step()
         self.t_published = time.monotonic()
 
     def _report(self) -> None:

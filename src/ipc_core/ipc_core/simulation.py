@@ -101,6 +101,7 @@ class HandSimulation:
         self._qvel_all = self.data.qvel
         self._ctrl = self.data.ctrl
         self._xfrc = self.data.xfrc_applied
+        self._prepared = False  # mj_step1 of the next step already done (prepare_step)
         # the compiled contact extraction (None: the reference path); see loop_kernel.py
         self._kernel = load_kernel("loop_kernel")
         self.reset()
@@ -119,6 +120,7 @@ class HandSimulation:
         self.set_object_gravity(False)
         self.data.xfrc_applied[:] = 0.0
         mujoco.mj_forward(self.model, self.data)
+        self._prepared = False
 
     @property
     def time(self) -> float:
@@ -152,6 +154,7 @@ class HandSimulation:
     def set_object_gravity(self, on: bool) -> None:
         """Switch gravity on the object (the hand's links always feel gravity)."""
         self.model.body_gravcomp[self.object_body] = 0.0 if on else 1.0
+        self._prepared = False  # gravity compensation is a passive force: mj_step1's part
 
     def set_external_wrench(self, force: NDArray[np.float64], torque: NDArray[np.float64]
                             ) -> None:
@@ -169,16 +172,37 @@ class HandSimulation:
     def set_state(self, state: NDArray[np.float64]) -> None:
         mujoco.mj_setState(self.model, self.data, state, mujoco.mjtState.mjSTATE_PHYSICS)
         mujoco.mj_forward(self.model, self.data)
+        self._prepared = False
 
     def is_finite(self) -> bool:
         d = self.data
         return bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
 
     # -- stepping ---------------------------------------------------------------------------
+    def prepare_step(self) -> None:
+        """Run the part of the next step that does not depend on the controls now
+        (``mj_step1``: kinematics, collision, inertia, bias and passive forces), so that
+        :meth:`step` only runs ``mj_step2`` (actuation, constraint solver, integration).
+
+        hand_sim calls this after publishing a state, while the controller computes its
+        command, which takes half of the physics off the lockstep critical path. The
+        result is bit-identical to ``mj_step`` (``tests/unit/test_simulation_split.py``):
+        the controls and ``xfrc_applied`` are only read by ``mj_step2``; changing the object
+        gravity, the state or resetting drops the prepared part. Call it only after the
+        current step's contacts were read: ``mj_step1`` rebuilds ``data.contact`` and the
+        constraint arrays for the new positions.
+        """
+        mujoco.mj_step1(self.model, self.data)
+        self._prepared = True
+
     def step(self, tau: NDArray[np.float64]) -> None:
         """Apply joint torques ``tau`` (4N,) [N m] for one time step."""
         self._ctrl[:] = tau
-        mujoco.mj_step(self.model, self.data)
+        if self._prepared:
+            self._prepared = False
+            mujoco.mj_step2(self.model, self.data)
+        else:
+            mujoco.mj_step(self.model, self.data)
 
     def kinetic_energy(self) -> float:
         """Kinetic energy of hand and object."""
