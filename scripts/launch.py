@@ -406,10 +406,11 @@ def benchmark_lockstep(sim_seconds: float = 2.0, mode: str = "ipc_if",
     ``sim_seconds`` each; the figures are those of the median-RTF run.
 
     Returns ``{"lockstep_rtf", "lockstep_rate_hz", "steps", "timestep",
-    "controller_tick_us", "runs_rtf", "cycle_budget_us"}``; the RTF counts from the first
-    command (start-up excluded). ``cycle_budget_us`` splits one cycle into its four
-    segments (``ipc_ros_common.cycle_trace``, timestamps taken in hand_sim and the
-    controller).
+    "controller_tick_us", "runs_rtf", "cycle_budget_us", "dds_round_trip_us"}``; the RTF
+    counts from the first command (start-up excluded). ``cycle_budget_us`` splits one
+    cycle into its four segments (``ipc_ros_common.cycle_trace``, timestamps taken in
+    hand_sim and the controller); ``dds_round_trip_us`` is the same two hops with no work
+    (``scripts/dds_round_trip.py``), measured right after.
     """
     sys.path.insert(0, str(REPO / "ipc_ros_common"))
     from ipc_ros_common.cycle_trace import cycle_budget
@@ -440,6 +441,13 @@ def benchmark_lockstep(sim_seconds: float = 2.0, mode: str = "ipc_if",
     runs.sort(key=lambda r: r["lockstep_rtf"])
     out = dict(runs[len(runs) // 2])
     out["runs_rtf"] = [round(r["lockstep_rtf"], 4) for r in runs]
+    # the floor: the two hops of a cycle with no work (scripts/dds_round_trip.py)
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from dds_round_trip import round_trip
+    try:
+        out["dds_round_trip_us"] = round_trip(3000, graph_env(env))
+    except (RuntimeError, OSError, ValueError, subprocess.SubprocessError) as exc:
+        out["dds_round_trip_us"] = {"error": f"{type(exc).__name__}: {exc}"}
     out["loadavg"] = [round(v, 2) for v in os.getloadavg()]
     return out
 
