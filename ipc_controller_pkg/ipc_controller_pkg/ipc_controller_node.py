@@ -302,6 +302,9 @@ class IpcControllerNode(Node):
         self._reset_run()
         self._pub_check_t = -math.inf
         self._markers_check_t = -math.inf
+        self._now_read_at = -math.inf
+        self._now_ns = 0
+        self._pose_times = sorted(s.time for s in self.scenario.pose_steps)
         self._markers_subs = False
         self._has_normals_pub = False
         self.tick_time = 0.0
@@ -314,6 +317,7 @@ class IpcControllerNode(Node):
         self.ctl.reset()
         self.frame0: tuple[np.ndarray, np.ndarray] | None = None
         self.last_offset: tuple[float, ...] | None = None
+        self._pose_t, self._next_pose_t = math.inf, -math.inf  # pose offset valid on [a, b)
         self.topic_desired = False
         self.compensation = False
         self.normals.clear()
@@ -350,10 +354,19 @@ class IpcControllerNode(Node):
                     self.get_logger().info(msg)
 
     def _sim_now_ns(self) -> int:
-        """Sim time now with use_sim_time, else 0 (no stale-stamp checks on wall time)."""
+        """Sim time now with use_sim_time, else 0 (no stale-stamp checks on wall time).
+
+        Read from the node's clock at most every 5 ms of wall time (``Clock.now()`` costs
+        ~45 us of Python when the process wakes up cold, at 1.5 kHz): the stale-state
+        bound it serves is ``max_state_age`` (0.5 s), and a reading up to 5 ms old only
+        makes that check that much more lenient."""
         if not self._use_sim_time:
             return 0
-        return self.get_clock().now().nanoseconds
+        wall = time.monotonic()
+        if wall - self._now_read_at > 0.005:
+            self._now_read_at = wall
+            self._now_ns = self.get_clock().now().nanoseconds
+        return self._now_ns
 
     def _publish_health(self) -> None:
         level, message, kv = self.health.status({
@@ -570,8 +583,11 @@ class IpcControllerNode(Node):
         if self.frame0 is None:
             self.frame0 = ctl.current_frame(
                 q.copy(), nrm[1] if nrm is not None and nrm[2].all() else None)
-        if not self.topic_desired:
+        if not self.topic_desired and not (self._pose_t <= t < self._next_pose_t):
+            # the offset is constant between two pose steps: evaluate it only on crossing one
             translation, rotation = self.scenario.pose_offset(t)
+            self._pose_t = max((x for x in self._pose_times if x <= t), default=-math.inf)
+            self._next_pose_t = min((x for x in self._pose_times if x > t), default=math.inf)
             offset = (*translation, *rotation)
             if offset != self.last_offset:
                 pos_d, rot_d = desired_pose(self.frame0[0], self.frame0[1], translation,
@@ -606,6 +622,18 @@ class IpcControllerNode(Node):
             del self.normals[k]
         if self.ticks % self.diag_every == 0:
             self._publish_diagnostics(ns, out, nrm)
+        if out is not None and self.ticks % 10 == 0:
+            self._check_inertia()
+
+    def _check_inertia(self) -> None:
+        """cond(M) of the hand at the state just answered (every 10th tick, after the
+        command is out: an eigen-decomposition is ~60 us; the hold it may trigger applies
+        from the next tick)."""
+        sc = self.safety
+        mujoco.mj_fullM(self.ctl.model.model, self.ctl.model.data, self.mass)
+        cond = inertia_condition(self.mass)
+        self._fallback("inertia_ill_conditioned", cond > sc.max_inertia_condition,
+                       f"cond(M) = {cond:.3g} > {sc.max_inertia_condition:g}")
 
     def _normals_fallbacks(self, ns: int, nrm: Any, valid: bool, used: int, need: int
                            ) -> bool:
@@ -617,7 +645,7 @@ class IpcControllerNode(Node):
         to the control law."""
         if valid:
             self.normals_ok_ns = used
-            if self.health.active_fallbacks:
+            if self.health.any_active:
                 self._fallback("ipc_springs", False)
                 self._fallback("contact_lost", False)
                 if used == need:
@@ -652,11 +680,6 @@ class IpcControllerNode(Node):
                        f"{sc.min_conditioning:g})")
             elif not np.isfinite(out.tau_unsaturated).all():
                 why = "control law output not finite"
-            elif self.ticks % 10 == 0:
-                mujoco.mj_fullM(ctl.model.model, ctl.model.data, self.mass)
-                cond = inertia_condition(self.mass)
-                self._fallback("inertia_ill_conditioned", cond > sc.max_inertia_condition,
-                               f"cond(M) = {cond:.3g} > {sc.max_inertia_condition:g}")
         if self.health.fallbacks.get("inertia_ill_conditioned") is not None and \
                 self.health.fallbacks["inertia_ill_conditioned"].active and not why:
             why = "inertia matrix badly conditioned"

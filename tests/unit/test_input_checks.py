@@ -168,7 +168,9 @@ def test_health_counts_and_throttles() -> None:
     text = h.reject("/joint_states", res)
     assert text is not None and "1 similar suppressed" in text and "position[0]" in text
     assert h.rejected_total == 3
+    assert not h.any_active
     assert h.set_fallback("hold", True, "why") and not h.set_fallback("hold", True)
+    assert h.any_active
     h.event("reset")
     level, msg, kv = h.status({"x": 1})
     d = dict(kv)
@@ -176,7 +178,7 @@ def test_health_counts_and_throttles() -> None:
     assert d["rejected_total"] == "3" and d["rejected:/joint_states"] == "3"
     assert d["active_fallbacks"] == "1" and d["event:reset"] == "1" and d["x"] == "1"
     assert h.set_fallback("hold", False)
-    assert h.status()[0] == 0
+    assert h.status()[0] == 0 and not h.any_active
 
 
 def test_tip_force_limit_untouched_is_bit_exact() -> None:

@@ -48,6 +48,7 @@ class Health:
     last_rejection: str = ""
     _last_warn: dict[tuple[str, str], float] = field(default_factory=dict)
     _suppressed: dict[tuple[str, str], int] = field(default_factory=dict)
+    _n_active: int = 0
 
     @property
     def rejected_total(self) -> int:
@@ -56,6 +57,11 @@ class Health:
     @property
     def active_fallbacks(self) -> list[str]:
         return sorted(k for k, f in self.fallbacks.items() if f.active)
+
+    @property
+    def any_active(self) -> bool:
+        """Whether a fallback is active (cheap: the controller asks every tick)."""
+        return self._n_active > 0
 
     def reject(self, source: str, result: CheckResult) -> str | None:
         """Count a rejected message of ``source``; return the warning text if it is due."""
@@ -89,6 +95,7 @@ class Health:
                 fb.reason = reason
             return False
         fb.active = active
+        self._n_active += 1 if active else -1
         if active:
             fb.since = self.clock()
             fb.activations += 1
