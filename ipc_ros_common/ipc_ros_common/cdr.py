@@ -248,6 +248,9 @@ def encode_float64_array(data: NDArray[np.float64], label: str | None = None) ->
 
 def decode_float64_array(raw: bytes) -> tuple[list[str], int, NDArray[np.float64]] | None:
     """(dimension labels, data_offset, data) of a Float64MultiArray, or None if malformed."""
+    fast = _decode_one_dim(raw)
+    if fast is not None:
+        return fast
     try:
         r = _Reader(raw)
         labels = []
@@ -262,6 +265,29 @@ def decode_float64_array(raw: bytes) -> tuple[list[str], int, NDArray[np.float64
     except (ValueError, struct.error, UnicodeDecodeError):
         return None
     return labels, data_offset, data
+
+
+def _decode_one_dim(raw: bytes) -> tuple[list[str], int, NDArray[np.float64]] | None:
+    """The command's layout (one labelled dimension) in a few ``struct`` calls: the
+    general reader costs ~60 us of Python per command when hand_sim wakes up cold."""
+    if len(raw) < 32 or not raw.startswith(b"\x00\x01"):
+        return None
+    ndim, length = _DIM_HEAD.unpack_from(raw, 4)
+    end = 12 + length  # label bytes incl. NUL
+    if ndim != 1 or length == 0 or end + ((-end) % 4) + 16 > len(raw) or raw[end - 1] != 0:
+        return None
+    off = end + ((-(end - _HEAD)) % 4)
+    _, _, data_offset, n = _DIM_TAIL.unpack_from(raw, off)
+    off += 16
+    if n:
+        off += (-(off - _HEAD)) % 8
+    if off + 8 * n > len(raw):
+        return None
+    try:
+        label = raw[12:end - 1].decode()
+    except UnicodeDecodeError:
+        return None
+    return [label], int(data_offset), np.frombuffer(raw, dtype=_F64, count=n, offset=off)
 
 
 # -- sensor_msgs/PointCloud2 of float64 fields -------------------------------------------

@@ -175,8 +175,7 @@ class HandSimulation:
         self._prepared = False
 
     def is_finite(self) -> bool:
-        d = self.data
-        return bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
+        return bool(np.isfinite(self._qpos_all).all() and np.isfinite(self._qvel_all).all())
 
     # -- stepping ---------------------------------------------------------------------------
     def prepare_step(self) -> None:
