@@ -60,6 +60,9 @@ TOPICS: dict[str, str] = {
 }
 LOCKSTEP_NORMALS_TIMEOUT = 0.3  # [wall s] ipc_controller normals_timeout in lockstep runs
 LOCKSTEP_CLOCK_EVERY = 10  # hand_sim clock_every in lockstep runs (1 with a wrench)
+RT_PRIORITY = 0  # default GraphOptions.rt_priority (README "Real-time priority")
+RT_NODES = ("hand_sim", "ipc_controller")  # at rt_priority; surface_normals at half of it
+BENCH_RT_PRIORITY = 10  # the benchmark's real-time variant
 # topics that must have a publisher before the run starts when recording
 PUBLISHED = [t for t in TOPICS if t != "/ipc_controller/desired_pose"]
 
@@ -98,6 +101,10 @@ class GraphOptions:
     diagnostics_every: int | None = None  # controller diagnostics period [ticks]; None = yaml
     markers_every: int | None = None  # controller RViz markers period [ticks]; None = yaml
     scenario_obj: Any = None  # an ipc_core Scenario object instead of the built-in `scenario`
+    # SCHED_FIFO priority of hand_sim and ipc_controller (the critical path; surface_normals
+    # gets half of it) once they are up, where the OS permits it (else they warn and run
+    # normally); 0 = normal scheduling
+    rt_priority: int = RT_PRIORITY
 
 
 def _scenario(opts: GraphOptions) -> Any:
@@ -165,6 +172,12 @@ def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
         # each /clock wakes three processes on the critical CPUs, so publish it less often
         # (hand_sim forces 1 with wrench_lockstep: the disturbance answers every /clock)
         per["hand_sim"]["clock_every"] = LOCKSTEP_CLOCK_EVERY
+    if opts.rt_priority:
+        for name in RT_NODES:
+            per[name]["rt_priority"] = int(opts.rt_priority)
+        # the normals must be ready one cycle later: above everything else on the machine,
+        # below the two processes of the critical path
+        per["surface_normals"]["rt_priority"] = max(1, int(opts.rt_priority) // 2)
     if opts.diagnostics_every is not None:
         per["ipc_controller"]["diagnostics_every"] = int(opts.diagnostics_every)
     if opts.markers_every is not None:
@@ -399,19 +412,9 @@ def run_graph(opts: GraphOptions, env: dict[str, str] | None = None) -> dict[str
     return summary
 
 
-def benchmark_lockstep(sim_seconds: float = 2.0, mode: str = "ipc_if",
-                       timestep: float = 0.0, env: dict[str, str] | None = None,
-                       repeats: int = 3) -> dict[str, Any]:
-    """Run the whole graph in lockstep (scenario 'hold') ``repeats`` times for
-    ``sim_seconds`` each; the figures are those of the median-RTF run.
-
-    Returns ``{"lockstep_rtf", "lockstep_rate_hz", "steps", "timestep",
-    "controller_tick_us", "runs_rtf", "cycle_budget_us", "dds_round_trip_us"}``; the RTF
-    counts from the first command (start-up excluded). ``cycle_budget_us`` splits one
-    cycle into its four segments (``ipc_ros_common.cycle_trace``, timestamps taken in
-    hand_sim and the controller); ``dds_round_trip_us`` is the same two hops with no work
-    (``scripts/dds_round_trip.py``), measured right after.
-    """
+def _lockstep_runs(sim_seconds: float, mode: str, timestep: float,
+                   env: dict[str, str] | None, repeats: int, rt_priority: int
+                   ) -> dict[str, Any]:
     sys.path.insert(0, str(REPO / "ipc_ros_common"))
     from ipc_ros_common.cycle_trace import cycle_budget
 
@@ -421,7 +424,7 @@ def benchmark_lockstep(sim_seconds: float = 2.0, mode: str = "ipc_if",
             run_env = dict(os.environ if env is None else env)
             run_env["IPC_TRACE_DIR"] = trace
             opts = GraphOptions(scenario="hold", mode=mode, duration=sim_seconds,
-                                timestep=timestep, quiet=True,
+                                timestep=timestep, quiet=True, rt_priority=rt_priority,
                                 timeout=60.0 + 200.0 * sim_seconds)
             res = run_graph(opts, run_env)
             if res["status"] != "done" or not res["stats"]:
@@ -430,17 +433,47 @@ def benchmark_lockstep(sim_seconds: float = 2.0, mode: str = "ipc_if",
             budget = cycle_budget(trace)
         st = res["stats"]
         tick_us = float("nan")
-        log = Path(res["logs"]) / "ipc_controller.log"
-        if log.exists():
-            for line in log.read_text(errors="replace").splitlines():
+        scheduling: dict[str, str] = {}
+        for node in (*RT_NODES, "surface_normals"):
+            log = Path(res["logs"]) / f"{node}.log"
+            text = log.read_text(errors="replace") if log.exists() else ""
+            for line in text.splitlines():
                 if "mean compute+publish" in line:
                     tick_us = float(line.split("mean compute+publish")[1].split()[0])
+                if "SCHED_FIFO" in line or "normal scheduling" in line:
+                    scheduling[node] = line.split("]: ", 1)[-1].strip()
         runs.append({"lockstep_rtf": st["rtf"], "lockstep_rate_hz": st["rate_hz"],
                      "steps": st["steps"], "timestep": st["timestep"],
-                     "controller_tick_us": tick_us, "cycle_budget_us": budget})
+                     "controller_tick_us": tick_us, "scheduling": scheduling,
+                     "cycle_budget_us": budget})
     runs.sort(key=lambda r: r["lockstep_rtf"])
     out = dict(runs[len(runs) // 2])
     out["runs_rtf"] = [round(r["lockstep_rtf"], 4) for r in runs]
+    return out
+
+
+def benchmark_lockstep(sim_seconds: float = 2.0, mode: str = "ipc_if",
+                       timestep: float = 0.0, env: dict[str, str] | None = None,
+                       repeats: int = 3) -> dict[str, Any]:
+    """Run the whole graph in lockstep (scenario 'hold') ``repeats`` times for
+    ``sim_seconds`` each as the launcher runs it by default (normal scheduling), then again
+    with ``rt_priority=BENCH_RT_PRIORITY`` (SCHED_FIFO, where permitted); the figures of
+    each are those of its median-RTF run.
+
+    Returns ``{"lockstep_rtf", "lockstep_rate_hz", "steps", "timestep",
+    "controller_tick_us", "scheduling", "runs_rtf", "cycle_budget_us", "rt_priority",
+    "dds_round_trip_us", "loadavg"}``; the RTF counts from the first command (start-up
+    excluded). ``scheduling`` is what the nodes logged (whether SCHED_FIFO was granted);
+    ``rt_priority`` holds the same figures for the real-time variant;
+    ``cycle_budget_us`` splits one cycle into its four segments
+    (``ipc_ros_common.cycle_trace``, timestamps taken in hand_sim and the controller);
+    ``dds_round_trip_us`` is the same two hops with no work (``scripts/dds_round_trip.py``).
+    """
+    out = _lockstep_runs(sim_seconds, mode, timestep, env, repeats, RT_PRIORITY)
+    rt = _lockstep_runs(sim_seconds, mode, timestep, env, repeats, BENCH_RT_PRIORITY)
+    out["rt_priority"] = {"priority": BENCH_RT_PRIORITY,
+                          **{k: rt[k] for k in ("lockstep_rtf", "lockstep_rate_hz", "runs_rtf",
+                                                "scheduling", "cycle_budget_us")}}
     # the floor: the two hops of a cycle with no work (scripts/dds_round_trip.py)
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from dds_round_trip import round_trip
@@ -678,6 +711,10 @@ def main(argv: list[str] | None = None) -> int:
                          "ticks (1 for analysis runs; default: the yaml's)")
     ap.add_argument("--markers-every", type=int, default=None, metavar="N",
                     help="controller RViz markers every N ticks (0 = never)")
+    ap.add_argument("--rt-priority", type=int, default=RT_PRIORITY, metavar="N",
+                    help=f"SCHED_FIFO priority of {' and '.join(RT_NODES)} once started "
+                         "(surface_normals: half of it), where permitted (default "
+                         f"{RT_PRIORITY} = normal scheduling)")
     a = ap.parse_args(argv)
     params: dict[str, list[str]] = {}
     for item in a.param:
@@ -691,7 +728,8 @@ def main(argv: list[str] | None = None) -> int:
                         hand=a.hand, normals_source=a.normals_source, record=a.record,
                         params=params, params_files=files, trajectory_file=a.trajectory,
                         timeout=a.timeout, quiet=a.quiet,
-                        diagnostics_every=a.diagnostics_every, markers_every=a.markers_every)
+                        diagnostics_every=a.diagnostics_every, markers_every=a.markers_every,
+                        rt_priority=a.rt_priority)
     res = run_graph(opts)
     st = res.get("stats") or {}
     print("==== graph summary ====")

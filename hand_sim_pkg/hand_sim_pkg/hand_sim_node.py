@@ -77,7 +77,7 @@ from ipc_ros_common.cdr import (
     encode_clock,
 )
 from ipc_ros_common.cycle_trace import COMMAND_IN, STATE_OUT, CycleTrace
-from ipc_ros_common.node_runtime import descriptor, run_node, spin
+from ipc_ros_common.node_runtime import descriptor, rt_priority_descriptor, run_node, spin
 
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                        reliability=ReliabilityPolicy.RELIABLE)
@@ -127,6 +127,8 @@ class HandSimNode(Node):
                                      read_only=True, lo=0.0, hi=1e9))
         p("start_paused", False, descriptor("start paused (unpause with ~/set_pause)",
                                        read_only=True))
+        p("rt_priority", 0, rt_priority_descriptor())
+        self.rt_priority = int(self.get_parameter("rt_priority").value)
         p("trajectory_file", "", descriptor("write the state trajectory (npz) here at exit",
                                        read_only=True))
         p("stats_file", "", descriptor("write run statistics (json) here at exit", read_only=True))

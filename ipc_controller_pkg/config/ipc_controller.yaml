@@ -24,3 +24,4 @@ ipc_controller:
     normals_timeout: 0.05              # [s] wall
     diagnostics_every: 1
     markers_every: 50
+    rt_priority: 0              # SCHED_FIFO priority once started (0 = normal; README "Real-time priority")

@@ -75,7 +75,7 @@ from ipc_ros_common.cdr import (
     encode_float64_array,
 )
 from ipc_ros_common.cycle_trace import COMMAND_OUT, STATE_IN, CycleTrace
-from ipc_ros_common.node_runtime import run_node
+from ipc_ros_common.node_runtime import rt_priority_descriptor, run_node
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                  reliability=ReliabilityPolicy.RELIABLE)
@@ -206,6 +206,8 @@ class IpcControllerNode(Node):
         p("hold_kp", 50.0, ParameterDescriptor(description="fallback hold stiffness",
                                                **ro_float))
         p("hold_kd", 2.0, ParameterDescriptor(description="fallback hold damping", **ro_float))
+        p("rt_priority", 0, rt_priority_descriptor())
+        self.rt_priority = int(self.get_parameter("rt_priority").value)
         p("diagnostics_period", 1.0, ParameterDescriptor(
             description="/diagnostics period [wall s]", **ro_float))
         self.joints = list(self.get_parameter("joints").value)

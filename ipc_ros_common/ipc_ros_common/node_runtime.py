@@ -10,7 +10,7 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.task import Future
 
@@ -65,6 +65,53 @@ def _profiled(name: str) -> Iterator[None]:
         prof.dump_stats(os.path.join(out, f"{name}.prof"))
 
 
+RT_PRIORITY_MAX = 99
+
+
+def rt_priority_descriptor() -> ParameterDescriptor:
+    """The ``rt_priority`` parameter of the nodes on the lockstep critical path."""
+    return ParameterDescriptor(
+        description="SCHED_FIFO priority of every thread of this process once it is set up "
+                    "(0 = normal scheduling; needs root, CAP_SYS_NICE or an rtprio limit). "
+                    "Like ros2_control's update loop: the woken control process preempts "
+                    "whatever else runs, instead of waiting for a time slice",
+        read_only=True,
+        integer_range=[IntegerRange(from_value=0, to_value=RT_PRIORITY_MAX, step=1)])
+
+
+def set_realtime_priority(priority: int) -> str:
+    """SCHED_FIFO ``priority`` for every thread of this process (DDS threads included,
+    they carry the messages); returns what happened, for the log.
+
+    Called after start-up, so imports, model building and kernel loading run at normal
+    priority. Refused (EPERM) without the privilege: the process then keeps normal
+    scheduling and the text says so.
+    """
+    if priority <= 0:
+        return "normal scheduling"
+    if not hasattr(os, "sched_setscheduler"):
+        return "normal scheduling (SCHED_FIFO is not available on this system)"
+    param = os.sched_param(min(int(priority), RT_PRIORITY_MAX))
+    done, failed = 0, ""
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        tids = [0]
+    for tid in tids:
+        try:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, param)
+            done += 1
+        except ProcessLookupError:  # a thread that just ended
+            continue
+        except OSError as exc:
+            failed = f"{exc.strerror or exc}"
+            break
+    if failed:
+        return (f"normal scheduling: SCHED_FIFO {priority} refused ({failed}); grant it with "
+                "root, CAP_SYS_NICE or an rtprio limit, or set rt_priority 0")
+    return f"SCHED_FIFO priority {priority} on {done} threads"
+
+
 def run_node(name: str, make_node: Callable[[], Any], args: list[str] | None = None, *,
              make_executor: Callable[[], Any] = default_executor,
              run: Callable[[Any, Any], None] | None = None,
@@ -91,6 +138,11 @@ def run_node(name: str, make_node: Callable[[], Any], args: list[str] | None = N
         node = make_node()
         executor = make_executor()
         executor.add_node(node)
+        rt = int(getattr(node, "rt_priority", 0))
+        if rt > 0:
+            text = set_realtime_priority(rt)
+            log = node.get_logger()
+            (log.info if text.startswith("SCHED_FIFO") else log.warning)(text)
         with _profiled(name):
             if run is None:
                 spin(executor)

@@ -49,7 +49,7 @@ from ipc_core.normals import NormalExtractor, NormalsConfig
 from ipc_core.objects import ObjectSpec
 from ipc_core.safety import friction_margin, margin_from_sums
 from ipc_ros_common.cdr import CloudCodec, encode_float64_array
-from ipc_ros_common.node_runtime import descriptor, run_node
+from ipc_ros_common.node_runtime import descriptor, rt_priority_descriptor, run_node
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                  reliability=ReliabilityPolicy.RELIABLE)
@@ -77,7 +77,9 @@ class SurfaceNormalsNode(Node):
                                         read_only=True, lo=1e-6, hi=1.0))
         p("diagnostics_period", 1.0, descriptor("/diagnostics period [wall s]", read_only=True,
                                            lo=0.01, hi=3600.0))
+        self.declare_parameter("rt_priority", 0, rt_priority_descriptor())
         g = self.get_parameter
+        self.rt_priority = int(g("rt_priority").value)
         self.hand = hand_by_name(g("hand").value)
         obj = ObjectSpec(g("object_shape").value, tuple(g("object_size").value))
         self.config = NormalsConfig(n_fingers=self.hand.n_fingers, source=g("source").value,
