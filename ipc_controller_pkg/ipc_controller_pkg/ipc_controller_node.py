@@ -305,6 +305,7 @@ class IpcControllerNode(Node):
         self._pub_check_t = -math.inf
         self._markers_check_t = -math.inf
         self._now_read_at = -math.inf
+        self._peaks_of: tuple[Any, Any] = (None, None)
         self._now_ns = 0
         self._pose_times = sorted(s.time for s in self.scenario.pose_steps)
         self._markers_subs = False
@@ -624,6 +625,7 @@ class IpcControllerNode(Node):
             del self.normals[k]
         if self.ticks % self.diag_every == 0:
             self._publish_diagnostics(ns, out, nrm)
+        self._record_peaks()
         if out is not None and self.ticks % 10 == 0:
             self._check_inertia()
 
@@ -682,9 +684,10 @@ class IpcControllerNode(Node):
                        f"{sc.min_conditioning:g})")
             elif not np.isfinite(out.tau_unsaturated).all():
                 why = "control law output not finite"
-        if self.health.fallbacks.get("inertia_ill_conditioned") is not None and \
-                self.health.fallbacks["inertia_ill_conditioned"].active and not why:
-            why = "inertia matrix badly conditioned"
+        if not why and self.health.any_active:
+            fb = self.health.fallbacks.get("inertia_ill_conditioned")
+            if fb is not None and fb.active:
+                why = "inertia matrix badly conditioned"
         if why or out is None:
             if self.q_hold is None:
                 self.q_hold = q.copy()
@@ -698,8 +701,9 @@ class IpcControllerNode(Node):
                               sc.torque_limit)
             self.last_peak = float(np.max(np.abs(tau)))
             return tau
-        self.q_hold = None
-        self._fallback("hold", False)
+        if self.q_hold is not None or self.health.any_active:
+            self.q_hold = None
+            self._fallback("hold", False)
         tau = out.tau
         if out.saturated:
             rep = saturate_torques(out.tau_unsaturated, sc.torque_limit)
@@ -707,18 +711,27 @@ class IpcControllerNode(Node):
             self._warn_key("sat", f"torque saturated at {sc.torque_limit:g} on joints "
                            f"{[self.hand.joint_names[j] for j in rep.joints]} (peak "
                            f"{rep.peak:.4g})")
-        self.last_peak = float(np.abs(out.tau_unsaturated).max())
+        self._peaks_of = (out, None)  # peak and tip-force figures: after the command is out
         if math.isfinite(sc.tip_force_limit):
             rep = limit_tip_forces(tau, ctl.model.jac, self.hand.n_fingers, sc.tip_force_limit,
                                    ctl.model.gravity)
-            self.last_tip_force = float(rep.force.max())
+            self._peaks_of = (out, rep)
             if rep.tau is not tau:  # limited (untouched returns the same array)
                 tau = rep.tau
                 self.health.event("tip_force_limited")
                 self._warn_key("tip", f"fingertip force limited to {sc.tip_force_limit:g} N "
                                f"on fingers {list(rep.limited)} (asked "
-                               f"{self.last_tip_force:.4g} N)")
+                               f"{float(rep.force.max()):.4g} N)")
         return tau
+
+    def _record_peaks(self) -> None:
+        """The /diagnostics figures of the last tick (torque peak, largest tip force)."""
+        out, rep = self._peaks_of
+        self._peaks_of = (None, None)
+        if out is not None:
+            self.last_peak = float(np.abs(out.tau_unsaturated).max())
+        if rep is not None:
+            self.last_tip_force = float(rep.force.max())
 
     def _publish_diagnostics(self, ns: int, out: Any, nrm: Any) -> None:
         b = self._diag_buf

@@ -215,3 +215,19 @@ def test_tip_force_kernel_equals_numpy_reference() -> None:
     assert np.isfinite(forces[0]).all() and np.isnan(forces[1]).all()
     rep = limit_tip_forces(rng.standard_normal(8), jac, 2, 30.0)  # numpy lstsq fallback
     assert np.isfinite(rep.force).all()
+
+
+def test_tip_force_limit_biased_kernel_path_equals_reference() -> None:
+    from ipc_core import safety
+    rng = np.random.default_rng(4)
+    n, nj = 4, 4
+    for _ in range(30):
+        jac = np.zeros((3 * n, n * nj))
+        for i in range(n):
+            jac[3 * i:3 * i + 3, nj * i:nj * i + nj] = rng.standard_normal((3, nj))
+        tau, bias = rng.standard_normal((2, n * nj)) * 5.0
+        ref = safety._tip_forces_numpy((tau - bias).reshape(n, nj), jac)
+        for limit in (1e6, 0.5):  # untouched (the biased kernel path) and limited
+            rep = limit_tip_forces(tau, jac, n, limit, bias)
+            np.testing.assert_allclose(rep.force, np.linalg.norm(ref, axis=1), rtol=1e-9)
+            assert (rep.tau is tau) == (limit == 1e6)

@@ -176,6 +176,18 @@ def _tip_force_norms(active: NDArray[np.float64], jac: NDArray[np.float64]
     return out
 
 
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _tip_force_norms_biased(tau: NDArray[np.float64], bias: NDArray[np.float64],
+                            jac: NDArray[np.float64], n_fingers: int) -> NDArray[np.float64]:
+    """:func:`_tip_force_norms` of ``(tau - bias)`` split per finger."""
+    nj = tau.shape[0] // n_fingers
+    active = np.empty((n_fingers, nj))
+    for i in range(n_fingers):
+        for k in range(nj):
+            active[i, k] = tau[i * nj + k] - bias[i * nj + k]
+    return _tip_force_norms(active, jac)
+
+
 def _tip_forces_numpy(active: NDArray[np.float64], jac: NDArray[np.float64]
                       ) -> NDArray[np.float64]:
     """Reference of :func:`_tip_forces_kernel` (batched solve; lstsq for singular)."""
@@ -198,6 +210,7 @@ def warm_up() -> None:
     first controller tick does not pay it inside hand_sim's command timeout."""
     if _USE_KERNEL:
         _tip_force_norms(np.ones((1, 3)), np.eye(3))
+        _tip_force_norms_biased(np.ones(3), np.zeros(3), np.eye(3), 1)
 
 
 def limit_tip_forces(tau: NDArray[np.float64], jac: NDArray[np.float64], n_fingers: int,
@@ -212,6 +225,13 @@ def limit_tip_forces(tau: NDArray[np.float64], jac: NDArray[np.float64], n_finge
         bias: torques excluded from the force and not scaled (the hand's gravity), (4N,).
     """
     t = np.asarray(tau, dtype=float)
+    if _USE_KERNEL and bias is not None:
+        # the usual case in as few Python-level numpy calls as possible (the controller
+        # node runs this every tick, cold)
+        mag = _tip_force_norms_biased(t, np.asarray(bias, dtype=float),
+                                      np.ascontiguousarray(jac, dtype=float), n_fingers)
+        if mag.max() <= limit:
+            return TipForceReport(t, mag, np.ones(n_fingers))  # untouched (bit-exact)
     b = np.zeros_like(t) if bias is None else np.asarray(bias, dtype=float)
     nj = t.size // n_fingers
     active = (t - b).reshape(n_fingers, nj)
@@ -219,7 +239,7 @@ def limit_tip_forces(tau: NDArray[np.float64], jac: NDArray[np.float64], n_finge
     # is singular (the compiled kernel returns NaN there and hands over to the reference)
     if _USE_KERNEL:
         mag = _tip_force_norms(active, np.ascontiguousarray(jac, dtype=float))
-        if mag.max() <= limit:  # the usual case, in as few numpy calls as possible
+        if mag.max() <= limit:
             return TipForceReport(t, mag, np.ones(n_fingers))  # untouched (bit-exact)
         if np.isnan(mag).any():
             force = _tip_forces_numpy(active, jac)
