@@ -97,6 +97,7 @@ jit: venv
 	from ipc_core.scenario import Scenario; \
 	from ipc_core import safety, contact_kernels; safety.warm_up(); contact_kernels.warm_up(); \
 	r = InProcessRunner(); r.controller.warm_up(); r.run(Scenario('jit', 0.01)); \
+	r.sim.contacts(); \
 	print(f'core kernels ready: controller tick path {r.controller.tick_path}')"
 
 test: deps venv jit

@@ -62,8 +62,11 @@ def finger_force_sums(rows: NDArray[np.float64], n_fingers: int
 
 
 def warm_up() -> None:
-    """Load (or compile) both kernels."""
+    """Load (or compile) both kernels, for writable rows and for the read-only view of a
+    message's bytes that the surface_normals node passes (numba compiles each typing
+    separately: a miss compiles for ~1 s inside the node's first lockstep cycle)."""
     rows = np.zeros((1, 10))
     rows[0, 5] = 1.0
-    cloud_fast_ok(rows, 4, 1.0, 1e-6, 1.0)
-    finger_force_sums(rows, 4)
+    for arr in (rows, np.frombuffer(rows.tobytes(), dtype="<f8").reshape(-1, 10)):
+        cloud_fast_ok(arr, 4, 1.0, 1e-6, 1.0)
+        finger_force_sums(arr, 4)
