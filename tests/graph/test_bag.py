@@ -63,7 +63,8 @@ def test_recorded_bag_is_complete(ros_env: dict[str, str], tmp_path: Path) -> No
     assert st["steps"] + 1 <= counts["/effort_controller/commands"] <= states
     assert counts["/surface_normals"] == counts["/hand_sim/contacts"]
     assert counts["/ipc_controller/virtual_frame"] == st["steps"] + 1
-    assert counts["/hand_sim/external_wrench"] == 1  # kind none: one zero wrench
+    # kind none: one zero wrench, answered again for every re-published state 0 (its clock)
+    assert 1 <= counts["/hand_sim/external_wrench"] <= 1 + st["handshake_republished"]
     assert counts == res["recorded"]
 
 
