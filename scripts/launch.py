@@ -740,7 +740,8 @@ def main(argv: list[str] | None = None) -> int:
     if st:
         print(f"sim time {st['sim_time']:.4f} s in {st['steps']} steps, mode {st['mode']}, "
               f"rtf {st['rtf']:.3f}, rate {st['rate_hz']:.1f} Hz, late steps "
-              f"{st['late_steps']}, watchdog trips {st['watchdog_trips']}")
+              f"{st['late_steps']}, watchdog trips {st['watchdog_trips']}, handshake "
+              f"re-publishes {st.get('handshake_republished', 0)}")
     print(f"exit codes: {res['exit_codes']}")
     if res.get("bag"):
         print(f"bag: {res['bag']} (mcap, version 9)")

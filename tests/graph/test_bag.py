@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -61,11 +63,18 @@ def test_recorded_bag_is_complete(ros_env: dict[str, str], tmp_path: Path) -> No
     # reached the controller is answered again with the same command), one tick's
     # diagnostics per distinct state, one normals cloud per contacts cloud
     assert st["steps"] + 1 <= counts["/effort_controller/commands"] <= states
-    assert counts["/surface_normals"] == counts["/hand_sim/contacts"]
+    # the normals node answers every contacts cloud it receives, the re-published state 0 of
+    # a slow start-up too, except those sent before its subscription had matched
+    handshake = st["handshake_republished"]
+    assert counts["/hand_sim/contacts"] - handshake <= counts["/surface_normals"] \
+        <= counts["/hand_sim/contacts"]
     assert counts["/ipc_controller/virtual_frame"] == st["steps"] + 1
     # kind none: one zero wrench, answered again for every re-published state 0 (its clock)
     assert 1 <= counts["/hand_sim/external_wrench"] <= 1 + st["handshake_republished"]
     assert counts == res["recorded"]
+
+
+STEPS = re.compile(r"\[hand_sim\]: t=[0-9.]+s steps=(\d+)")
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
@@ -74,23 +83,37 @@ def test_bag_stopped_by_signal_is_complete(ros_env: dict[str, str], tmp_path: Pa
     """A bag being recorded when the launcher gets SIGINT or SIGTERM is closed properly."""
     bag = tmp_path / "bag"
     proc = subprocess.Popen([sys.executable, str(REPO / "scripts" / "launch.py"),
-                             "--scenario", "hold", "--duration", "100", "--record", str(bag),
-                             "--quiet"], env=ros_env, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+                             "--scenario", "hold", "--duration", "100", "--record", str(bag)],
+                            env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stdout), daemon=True)
+    reader.start()
     try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and not (bag / "bag.mcap").exists():
+        # signal once the lockstep loop is running (hand_sim's progress report says so),
+        # however long the start-up took on a loaded machine
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline and proc.poll() is None and not any(
+                int(m.group(1)) >= 50 for m in map(STEPS.search, list(lines)) if m):
             time.sleep(0.2)
-        time.sleep(5.0)  # let it record for a while (start-up is slow on a loaded machine)
+        time.sleep(0.5)
         proc.send_signal(sig)
-        out, _ = proc.communicate(timeout=40)
+        proc.wait(timeout=40)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+    reader.join(timeout=10)
+    out = "".join(lines)
     assert proc.returncode == 0, out
     assert "status: interrupted" in out
     counts, _ = _read_bag(bag)  # every message deserializes, metadata counts match
     assert counts["/joint_states"] > 10, counts
-    # complete up to the last message: every state recorded was answered (lockstep)
-    assert abs(counts["/effort_controller/commands"] - counts["/joint_states"]) <= 2
+    # complete up to the last message: every state recorded was answered (lockstep), but
+    # for the last one or two in flight and the re-published state 0 of a slow start-up
+    # (lockstep handshake) that reached the recorder before the controller was listening
+    found = re.search(r"handshake re-publishes (\d+)", out)
+    assert found is not None, out
+    handshake = int(found.group(1))
+    assert abs(counts["/effort_controller/commands"] - counts["/joint_states"]) \
+        <= 2 + handshake, (counts, handshake)
