@@ -22,6 +22,7 @@ ipc_controller:
     scenario: ""                       # play a built-in scenario's pose steps (rotz, demo, ...)
     compensation_on_at: -1.0
     normals_timeout: 0.05              # [s] wall
+    first_normals_timeout: 5.0         # [s] wall, at the first state of a run
     diagnostics_every: 1
     markers_every: 50
     rt_priority: 0              # SCHED_FIFO priority once started (0 = normal; README "Real-time priority")

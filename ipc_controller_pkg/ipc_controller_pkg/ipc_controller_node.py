@@ -174,6 +174,11 @@ class IpcControllerNode(Node):
         p("normals_timeout", 0.05, ParameterDescriptor(
             description="wall time to wait for the normals of the current state [s]",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0, step=0.0)]))
+        p("first_normals_timeout", 5.0, ParameterDescriptor(
+            description="at the first state of a run, wait this long [wall s] for its normals "
+                        "(the normals node's subscriptions may still be matching; hand_sim "
+                        "re-publishes state 0 meanwhile)",
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=60.0, step=0.0)]))
         p("diagnostics_every", 1, ParameterDescriptor(
             description="publish virtual_frame/object_wrench/internal_forces every N ticks"))
         p("markers_every", 50, ParameterDescriptor(
@@ -239,6 +244,8 @@ class IpcControllerNode(Node):
             scen = Scenario(scen.name, scen.duration, scen.pose_steps, compensation_on_at=comp)
         self.scenario = scen
         self.normals_timeout = float(self.get_parameter("normals_timeout").value)
+        self.first_normals_timeout = float(self.get_parameter("first_normals_timeout").value)
+        self._first_wait_t: float | None = None  # wall time the first state began waiting
         self.diag_every = max(1, int(self.get_parameter("diagnostics_every").value))
         self.markers_every = int(self.get_parameter("markers_every").value)
         self.add_on_set_parameters_callback(self._on_set)
@@ -318,6 +325,7 @@ class IpcControllerNode(Node):
     # -- state -----------------------------------------------------------------------------
     def _reset_run(self) -> None:
         self.ctl.reset()
+        self._first_wait_t = None
         self.frame0: tuple[np.ndarray, np.ndarray] | None = None
         self.last_offset: tuple[float, ...] | None = None
         self._pose_t, self._next_pose_t = math.inf, -math.inf  # pose offset valid on [a, b)
@@ -547,6 +555,8 @@ class IpcControllerNode(Node):
         if self.need_ns in self.normals or not self._wait_for_normals():
             self._compute()
         else:
+            if self.last_answered < 0 and self._first_wait_t is None:
+                self._first_wait_t = time.monotonic()
             self._waiting = True
             self.wait_timer.reset()
 
@@ -562,6 +572,14 @@ class IpcControllerNode(Node):
     def _on_wait_timeout(self) -> None:
         self.wait_timer.cancel()
         self._waiting = False
+        if self.pending is not None and self.last_answered < 0 and \
+                self._first_wait_t is not None and \
+                time.monotonic() - self._first_wait_t < self.first_normals_timeout:
+            # the first state: its normals are worth waiting for (the run would otherwise
+            # start on fallback normals and differ from the runner); hand_sim holds
+            self._waiting = True
+            self.wait_timer.reset()
+            return
         if self.pending is not None:
             self._warn(f"no /surface_normals for t={self.need_ns * 1e-9:.6f}s within "
                        f"{self.normals_timeout}s; using the latest earlier normals")
@@ -569,6 +587,7 @@ class IpcControllerNode(Node):
 
     # -- the tick ----------------------------------------------------------------------------
     def _compute(self) -> None:
+        self._first_wait_t = None
         if self._waiting:
             self.wait_timer.cancel()
             self._waiting = False
