@@ -13,7 +13,7 @@ from __future__ import annotations
 import sys
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock as RosClock
@@ -28,7 +28,7 @@ from ipc_core.hand_description import hand_by_name
 from ipc_core.health import Health
 from ipc_core.input_checks import CheckResult, check_vector
 from ipc_core.scenario import scenario_by_name
-from ipc_ros_common.node_runtime import run_node
+from ipc_ros_common.node_runtime import publish_health, run_node
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                  reliability=ReliabilityPolicy.RELIABLE)
@@ -77,14 +77,8 @@ class DisturbanceNode(Node):
             self.get_logger().warning(text)
 
     def _publish_health(self) -> None:
-        level, message, kv = self.health.status({"last_stamp": self.last_ns,
-                                                 "kind": self.profile.kind})
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [DiagnosticStatus(level=bytes([level]), name=self.get_name(),
-                                       message=message, hardware_id="disturbance",
-                                       values=[KeyValue(key=k, value=v) for k, v in kv])]
-        self.pub_diag.publish(arr)
+        extra = {"last_stamp": self.last_ns, "kind": self.profile.kind}
+        publish_health(self, self.pub_diag, self.health, "disturbance", extra)
 
     def _build(self, changes: dict[str, Any]) -> WrenchProfile:
         kw = {n: changes.get(n, self.get_parameter(n).value) for n in PROFILE_PARAMS}

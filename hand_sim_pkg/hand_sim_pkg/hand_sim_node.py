@@ -36,7 +36,7 @@ from typing import Any
 import mujoco
 import numpy as np
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rcl_interfaces.msg import (
     ParameterDescriptor,
@@ -46,7 +46,6 @@ from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, PointCloud2
@@ -77,7 +76,14 @@ from ipc_ros_common.cdr import (
     encode_clock,
 )
 from ipc_ros_common.cycle_trace import COMMAND_IN, STATE_OUT, CycleTrace
-from ipc_ros_common.node_runtime import descriptor, rt_priority_descriptor, run_node, spin
+from ipc_ros_common.node_runtime import (
+    descriptor,
+    deserialize_or_reason,
+    publish_health,
+    rt_priority_descriptor,
+    run_node,
+    spin,
+)
 
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                        reliability=ReliabilityPolicy.RELIABLE)
@@ -87,10 +93,6 @@ TAG_PREFIX = "joints@"
 
 def stamp_ns_of(t: float) -> int:
     return int(round(t * 1e9))
-
-
-def set_stamp(stamp: Any, ns: int) -> None:
-    stamp.sec, stamp.nanosec = divmod(ns, 1_000_000_000)
 
 
 class HandSimNode(Node):
@@ -328,15 +330,10 @@ class HandSimNode(Node):
             self.get_logger().warning(text + "; keeping the last good input")
 
     def _publish_health(self) -> None:
-        level, message, kv = self.health.status({
+        extra = {
             "watchdog_trips": self.watchdog_trips, "steps": self.steps,
-            "sim_time": f"{self.sim.time:.6f}", "late_steps": self.late_steps})
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [DiagnosticStatus(level=bytes([level]), name=self.get_name(),
-                                       message=message, hardware_id="hand_sim",
-                                       values=[KeyValue(key=k, value=v) for k, v in kv])]
-        self.pub_diag.publish(arr)
+            "sim_time": f"{self.sim.time:.6f}", "late_steps": self.late_steps}
+        publish_health(self, self.pub_diag, self.health, "hand_sim", extra)
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
         f, m = msg.wrench.force, msg.wrench.torque
@@ -368,13 +365,11 @@ class HandSimNode(Node):
         self.trace.mark(COMMAND_IN)
         decoded = decode_float64_array(raw)
         if decoded is None:
-            try:
-                msg = deserialize_message(raw, Float64MultiArray)
-            except Exception as exc:  # noqa: BLE001 - whatever the middleware's reason
-                self._reject("/effort_controller/commands", CheckResult.bad(
-                    "message", f"{len(raw)} bytes", f"does not deserialize ({exc})"))
-                return
-            self._on_command(msg)
+            msg, res = deserialize_or_reason(raw, Float64MultiArray)
+            if msg is None:
+                self._reject("/effort_controller/commands", res)
+            else:
+                self._on_command(msg)
             return
         labels, _, data = decoded
         self._command(data, labels[0] if labels else "")
@@ -602,15 +597,6 @@ class HandSimNode(Node):
               flush=True)
 
 
-def make_executor() -> Any:
-    try:
-        from rclpy.experimental import EventsExecutor
-        return EventsExecutor()
-    except ImportError:  # pragma: no cover - older rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        return SingleThreadedExecutor()
-
-
 def _run(node: HandSimNode, executor: Any) -> None:
     spin(executor, node.done)
     # let the last publications go out before the participant disappears
@@ -626,7 +612,7 @@ def _interrupted(node: HandSimNode) -> None:
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node("hand_sim", HandSimNode, args, make_executor=make_executor, run=_run,
+    return run_node("hand_sim", HandSimNode, args, run=_run,
                     on_interrupt=_interrupted)
 
 

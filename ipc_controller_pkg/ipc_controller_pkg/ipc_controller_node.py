@@ -29,14 +29,13 @@ from typing import Any
 
 import mujoco
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Point, PoseStamped, WrenchStamped
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import ColorRGBA, Float64MultiArray
 from visualization_msgs.msg import Marker, MarkerArray
@@ -75,7 +74,12 @@ from ipc_ros_common.cdr import (
     encode_float64_array,
 )
 from ipc_ros_common.cycle_trace import COMMAND_OUT, STATE_IN, CycleTrace
-from ipc_ros_common.node_runtime import rt_priority_descriptor, run_node
+from ipc_ros_common.node_runtime import (
+    deserialize_or_reason,
+    publish_health,
+    rt_priority_descriptor,
+    run_node,
+)
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                  reliability=ReliabilityPolicy.RELIABLE)
@@ -380,18 +384,13 @@ class IpcControllerNode(Node):
         return self._now_ns
 
     def _publish_health(self) -> None:
-        level, message, kv = self.health.status({
+        extra = {
             "ticks": self.ticks, "mode": self.config.mode,
             "torque_peak": f"{self.last_peak:.6g}", "torque_limit": self.config.torque_limit,
             "tip_force_max": f"{self.last_tip_force:.6g}",
             "tip_force_limit": self.safety.tip_force_limit,
-            "frame_conditioning": f"{self.last_conditioning:.6g}"})
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [DiagnosticStatus(level=bytes([level]), name=self.get_name(),
-                                       message=message, hardware_id="ipc_controller",
-                                       values=[KeyValue(key=k, value=v) for k, v in kv])]
-        self.pub_diag.publish(arr)
+            "frame_conditioning": f"{self.last_conditioning:.6g}"}
+        publish_health(self, self.pub_diag, self.health, "ipc_controller", extra)
 
     # -- parameters ---------------------------------------------------------------------------
     def _on_set(self, params: list[Any]) -> SetParametersResult:
@@ -464,41 +463,34 @@ class IpcControllerNode(Node):
             if msg is not None:
                 self._on_normals(msg)
             return
-        ns, data = fast
-        n = self.hand.n_fingers
-        try:
-            if len(data) != n * self.dec_normals.point_step:
-                raise CloudLayoutError(f"/surface_normals.width = "
-                                       f"{len(data) // self.dec_normals.point_step}: must be {n}")
-            normals = unpack_normals(data, n)
-        except CloudLayoutError as exc:
-            self._reject("/surface_normals", CheckResult.bad("cloud", "layout/data", str(exc)))
-            return
-        self._normals_in(ns, *normals)
+        ns, data = fast  # the layout is NORMAL_FIELDS, whole points
+        self._normals_cloud(ns, len(data) // self.dec_normals.point_step, data)
 
     def _deserialize(self, raw: bytes, msg_type: Any, topic: str) -> Any:
-        try:
-            return deserialize_message(raw, msg_type)
-        except Exception as exc:  # noqa: BLE001 - whatever the middleware's reason
-            self._reject(topic, CheckResult.bad("message", f"{len(raw)} bytes",
-                                                f"does not deserialize ({exc})"))
-            return None
+        msg, res = deserialize_or_reason(raw, msg_type)
+        if msg is None:
+            self._reject(topic, res)
+        return msg
 
     def _on_normals(self, msg: PointCloud2) -> None:
-        n = self.hand.n_fingers
         try:
             check_fields([f.name for f in msg.fields], [f.offset for f in msg.fields],
                          [f.datatype for f in msg.fields], NORMAL_FIELDS, "/surface_normals")
-            if msg.width * msg.height != n:
-                raise CloudLayoutError(f"/surface_normals.width = {msg.width}: must be {n}")
-            pts, nrm, valid = unpack_normals(msg.data, n)
         except CloudLayoutError as exc:
             self._reject("/surface_normals", CheckResult.bad("cloud", "layout/data", str(exc)))
             return
-        self._normals_in(_ns(msg.header.stamp), pts, nrm, valid)
+        self._normals_cloud(_ns(msg.header.stamp), msg.width * msg.height, msg.data)
 
-    def _normals_in(self, ns: int, pts: np.ndarray, nrm: np.ndarray, valid: np.ndarray
-                    ) -> None:
+    def _normals_cloud(self, ns: int, width: int, data: Any) -> None:
+        """A /surface_normals cloud of NORMAL_FIELDS points: one per finger, checked."""
+        n = self.hand.n_fingers
+        try:
+            if width != n:
+                raise CloudLayoutError(f"/surface_normals.width = {width}: must be {n}")
+            pts, nrm, valid = unpack_normals(data, n)
+        except CloudLayoutError as exc:
+            self._reject("/surface_normals", CheckResult.bad("cloud", "layout/data", str(exc)))
+            return
         res = check_normals(pts, nrm, valid, self.bounds)
         if not res.ok:
             self._reject("/surface_normals", res)

@@ -15,6 +15,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.task import Future
 
 from ipc_core.errors import IpcError
+from ipc_core.input_checks import OK, CheckResult
 
 
 def descriptor(text: str, *, read_only: bool = False, lo: float | None = None,
@@ -66,6 +67,32 @@ def _profiled(name: str) -> Iterator[None]:
 
 
 RT_PRIORITY_MAX = 99
+
+
+def publish_health(node: Any, publisher: Any, health: Any, hardware_id: str,
+                   extra: dict[str, object]) -> None:
+    """One DiagnosticStatus (``ipc_core.health.Health.status``) of ``node`` on /diagnostics."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    level, message, kv = health.status(extra)
+    arr = DiagnosticArray()
+    arr.header.stamp = node.get_clock().now().to_msg()
+    arr.status = [DiagnosticStatus(level=bytes([level]), name=node.get_name(),
+                                   message=message, hardware_id=hardware_id,
+                                   values=[KeyValue(key=k, value=v) for k, v in kv])]
+    publisher.publish(arr)
+
+
+def deserialize_or_reason(raw: bytes, msg_type: Any) -> tuple[Any, CheckResult]:
+    """(message, OK) from serialized bytes, or (None, the rejection) when they do not
+    deserialize: the general path of a raw subscription whose fast decoder declined."""
+    from rclpy.serialization import deserialize_message
+
+    try:
+        return deserialize_message(raw, msg_type), OK
+    except Exception as exc:  # noqa: BLE001 - whatever the middleware's reason
+        return None, CheckResult.bad("message", f"{len(raw)} bytes",
+                                     f"does not deserialize ({exc})")
 
 
 def rt_priority_descriptor() -> ParameterDescriptor:

@@ -15,14 +15,13 @@ import sys
 from typing import Any
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
 
@@ -49,7 +48,13 @@ from ipc_core.normals import NormalExtractor, NormalsConfig
 from ipc_core.objects import ObjectSpec
 from ipc_core.safety import friction_margin, margin_from_sums
 from ipc_ros_common.cdr import CloudCodec, encode_float64_array
-from ipc_ros_common.node_runtime import descriptor, rt_priority_descriptor, run_node
+from ipc_ros_common.node_runtime import (
+    descriptor,
+    deserialize_or_reason,
+    publish_health,
+    rt_priority_descriptor,
+    run_node,
+)
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                  reliability=ReliabilityPolicy.RELIABLE)
@@ -130,15 +135,9 @@ class SurfaceNormalsNode(Node):
             self.get_logger().warning(text + "; keeping the last good normals")
 
     def _publish_health(self) -> None:
-        level, message, kv = self.health.status({"last_stamp": self.last_ns,
-                                                 "max_slip_ratio": f"{self.max_ratio:.4g}"})
+        extra = {"last_stamp": self.last_ns, "max_slip_ratio": f"{self.max_ratio:.4g}"}
         self.max_ratio = 0.0
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [DiagnosticStatus(level=bytes([level]), name=self.get_name(),
-                                       message=message, hardware_id="surface_normals",
-                                       values=[KeyValue(key=k, value=v) for k, v in kv])]
-        self.pub_diag.publish(arr)
+        publish_health(self, self.pub_diag, self.health, "surface_normals", extra)
 
     def _friction(self, contacts: Any, rows: np.ndarray) -> None:
         """Publish the friction-cone margin per finger; warn before a finger slips."""
@@ -179,13 +178,11 @@ class SurfaceNormalsNode(Node):
     def _on_contacts_raw(self, raw: bytes) -> None:
         fast = self.dec_contacts.decode(raw)
         if fast is None:  # another layout (or malformed): rclpy and the general checks
-            try:
-                msg = deserialize_message(raw, PointCloud2)
-            except Exception as exc:  # noqa: BLE001 - whatever the middleware's reason
-                self._reject("/hand_sim/contacts", CheckResult.bad(
-                    "message", f"{len(raw)} bytes", f"does not deserialize ({exc})"))
-                return
-            self._on_contacts(msg)
+            msg, res = deserialize_or_reason(raw, PointCloud2)
+            if msg is None:
+                self._reject("/hand_sim/contacts", res)
+            else:
+                self._on_contacts(msg)
             return
         ns, data = fast
         try:

@@ -287,15 +287,7 @@ class IpcController:
             return None, 3
         if status:
             return None, status
-        nv, n = hm.nv, self.n
-        o_t, o_s = lay["tau"], lay["scalars"]
-        _, _, cond, potential, sat = out[o_s:o_s + 5].tolist()
-        return ControlOutput(
-            tau=out[o_t + nv:o_t + 2 * nv], tau_unsaturated=out[o_t:o_t + nv],
-            saturated=sat != 0.0, frame_pos=out[0:3], frame_rot=out[3:12].reshape(3, 3),
-            force=out[12:15], torque=out[15:18], internal=out[22:22 + n],
-            quat_error=out[19:22], potential=potential, fallback=fallback,
-            conditioning=cond), 0
+        return self._output(out, fallback), 0
 
     def _compute_compiled(self, prep: _Prepared, q: NDArray[np.float64],
                           qd: NDArray[np.float64], fallback: str) -> ControlOutput | None:
@@ -322,7 +314,12 @@ class IpcController:
         if kern.tick_post(self._rows, self._minv, jac, q, qd, hm.gravity, use_if,
                           prep.jit_ip, prep.jit_fp, self._z, self._tau0, out):
             return None
-        o_t, o_s = lay["tau"], lay["scalars"]
+        return self._output(out, fallback)
+
+    def _output(self, out: NDArray[np.float64], fallback: str) -> ControlOutput:
+        """The ControlOutput of a compiled tick's output buffer (views, no copies)."""
+        nv, n = self.model.nv, self.n
+        o_t, o_s = self._lay["tau"], self._lay["scalars"]
         _, _, cond, potential, sat = out[o_s:o_s + 5].tolist()
         return ControlOutput(
             tau=out[o_t + nv:o_t + 2 * nv], tau_unsaturated=out[o_t:o_t + nv],

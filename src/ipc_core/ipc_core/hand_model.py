@@ -78,7 +78,8 @@ class HandModel:
             return
         self._update(q, rotational=rotational)
 
-    def _update(self, q: NDArray[np.float64], *, rotational: bool) -> None:
+    def _model_terms(self, q: NDArray[np.float64]) -> None:
+        """Kinematics, M(q) (factorized) and g(q) of the hand at ``q``, and the tips."""
         m, d = self.model, self.data
         self._qpos[:] = q
         self._qvel[:] = 0.0
@@ -88,6 +89,10 @@ class HandModel:
         mujoco.mj_factorM(m, d)
         mujoco.mj_rne(m, d, 0, self.gravity)  # with qvel = 0 the bias is gravity alone
         np.take(self._site_xpos, self._site_idx, axis=0, out=self.tips)
+
+    def _update(self, q: NDArray[np.float64], *, rotational: bool) -> None:
+        m, d = self.model, self.data
+        self._model_terms(q)
         if self._views_of[0] is not self.jac or self._views_of[1] is not self.jac_rot:
             self._make_row_views()
         jp_rows, jr_rows = self._jac_rows, self._jac_rot_rows
@@ -115,15 +120,8 @@ class HandModel:
         if not (jp_rows and jr_rows):
             return False
         m, d = self.model, self.data
-        self._qpos[:] = q
-        self._qvel[:] = 0.0
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        mujoco.mj_crb(m, d)
-        mujoco.mj_factorM(m, d)
-        mujoco.mj_rne(m, d, 0, self.gravity)  # with qvel = 0 the bias is gravity alone
+        self._model_terms(q)
         tips = self.tips
-        np.take(self._site_xpos, self._site_idx, axis=0, out=tips)
         tips += offsets
         for i, body in enumerate(self._site_body):
             mujoco.mj_jac(m, d, jp_rows[i], jr_rows[i], tips[i], body)
