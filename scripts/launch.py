@@ -309,6 +309,20 @@ def _stop_all(procs: dict[str, subprocess.Popen[bytes]], grace: float = 15.0) ->
             p.wait()
 
 
+def _cpu_of(procs: dict[str, subprocess.Popen[bytes]]) -> dict[str, float]:
+    """CPU seconds so far of each node process still running (all its threads)."""
+    sys.path.insert(0, str(REPO / "ipc_ros_common"))
+    from ipc_ros_common.cycle_trace import process_cpu_seconds
+
+    out = {"launcher": process_cpu_seconds()}
+    for name, proc in procs.items():
+        try:
+            out[name] = process_cpu_seconds(proc.pid)
+        except OSError:
+            continue  # ended
+    return out
+
+
 def run_graph(opts: GraphOptions, env: dict[str, str] | None = None) -> dict[str, Any]:
     """Run the graph until the scenario's duration (or a failure / Ctrl-C).
 
@@ -357,8 +371,12 @@ def run_graph(opts: GraphOptions, env: dict[str, str] | None = None) -> dict[str
             time.sleep(0.3)  # endpoint matching lags the graph counts slightly
             _call_pause(node, executor, False, time.monotonic() + 30.0)
         t_run = time.monotonic()
+        cpu0 = _cpu_of(procs)  # the other nodes' CPU per cycle (hand_sim counts its own)
+        # the recorder's subscriptions need spinning; otherwise only the node processes are
+        # watched, and a slower loop leaves the cores to the graph
+        period = 0.02 if recorder is not None else 0.1
         while True:
-            executor.spin_once(timeout_sec=0.02)
+            executor.spin_once(timeout_sec=period)
             if _STOP["flag"]:
                 summary["status"] = "interrupted"
                 break
@@ -372,6 +390,8 @@ def run_graph(opts: GraphOptions, env: dict[str, str] | None = None) -> dict[str
                 summary["failed_node"] = bad[0][0]
                 break
             if any(n == "hand_sim" for n, _ in dead):
+                cpu1 = _cpu_of(procs)
+                summary["cpu_s"] = {n: round(cpu1[n] - cpu0[n], 6) for n in cpu1 if n in cpu0}
                 break  # the run reached its duration
         summary["run_wall_time"] = time.monotonic() - t_run
         if recorder is not None:  # drain what is still in flight
@@ -412,6 +432,25 @@ def run_graph(opts: GraphOptions, env: dict[str, str] | None = None) -> dict[str
     return summary
 
 
+def cpu_per_cycle(res: dict[str, Any], stats: dict[str, Any]) -> dict[str, float]:
+    """CPU [us] each process used per lockstep cycle of a finished run, their total, and
+    ``cpu_bound_rtf``: the RTF the machine's cores could carry at that CPU per cycle if it
+    were spread over all of them with nothing else running (an upper bound of the RTF).
+
+    hand_sim's CPU counts from its first command (the window of its rtf), the other
+    processes' from the launcher's un-pause to hand_sim's end."""
+    steps = int(stats.get("run_steps") or 0)
+    if steps <= 0 or "cpu_s" not in stats or not res.get("cpu_s"):
+        return {}
+    cpu = {"hand_sim": float(stats["cpu_s"]), **{n: v for n, v in res["cpu_s"].items()
+                                                 if n != "hand_sim"}}
+    out = {n: round(1e6 * v / steps, 1) for n, v in cpu.items()}
+    total = sum(cpu.values()) / steps
+    out["total"] = round(1e6 * total, 1)
+    out["cpu_bound_rtf"] = round((os.cpu_count() or 1) * float(stats["timestep"]) / total, 3)
+    return out
+
+
 def _lockstep_runs(sim_seconds: float, mode: str, timestep: float,
                    env: dict[str, str] | None, repeats: int, rt_priority: int
                    ) -> dict[str, Any]:
@@ -445,7 +484,8 @@ def _lockstep_runs(sim_seconds: float, mode: str, timestep: float,
         runs.append({"lockstep_rtf": st["rtf"], "lockstep_rate_hz": st["rate_hz"],
                      "steps": st["steps"], "timestep": st["timestep"],
                      "controller_tick_us": tick_us, "scheduling": scheduling,
-                     "cycle_budget_us": budget})
+                     "cycle_budget_us": budget,
+                     "cpu_us_per_cycle": cpu_per_cycle(res, st)})
     runs.sort(key=lambda r: r["lockstep_rtf"])
     out = dict(runs[len(runs) // 2])
     out["runs_rtf"] = [round(r["lockstep_rtf"], 4) for r in runs]
@@ -461,19 +501,22 @@ def benchmark_lockstep(sim_seconds: float = 2.0, mode: str = "ipc_if",
     each are those of its median-RTF run.
 
     Returns ``{"lockstep_rtf", "lockstep_rate_hz", "steps", "timestep",
-    "controller_tick_us", "scheduling", "runs_rtf", "cycle_budget_us", "rt_priority",
-    "dds_round_trip_us", "loadavg"}``; the RTF counts from the first command (start-up
-    excluded). ``scheduling`` is what the nodes logged (whether SCHED_FIFO was granted);
-    ``rt_priority`` holds the same figures for the real-time variant;
+    "controller_tick_us", "scheduling", "runs_rtf", "cycle_budget_us",
+    "cpu_us_per_cycle", "rt_priority", "dds_round_trip_us", "loadavg"}``; the RTF counts
+    from the first command (start-up excluded). ``scheduling`` is what the nodes logged
+    (whether SCHED_FIFO was granted); ``rt_priority`` holds the same figures for the
+    real-time variant;
     ``cycle_budget_us`` splits one cycle into its four segments
     (``ipc_ros_common.cycle_trace``, timestamps taken in hand_sim and the controller);
+    ``cpu_us_per_cycle`` is the CPU every process spent per cycle (:func:`cpu_per_cycle`);
     ``dds_round_trip_us`` is the same two hops with no work (``scripts/dds_round_trip.py``).
     """
     out = _lockstep_runs(sim_seconds, mode, timestep, env, repeats, RT_PRIORITY)
     rt = _lockstep_runs(sim_seconds, mode, timestep, env, repeats, BENCH_RT_PRIORITY)
     out["rt_priority"] = {"priority": BENCH_RT_PRIORITY,
                           **{k: rt[k] for k in ("lockstep_rtf", "lockstep_rate_hz", "runs_rtf",
-                                                "scheduling", "cycle_budget_us")}}
+                                                "scheduling", "cycle_budget_us",
+                                                "cpu_us_per_cycle")}}
     # the floor: the two hops of a cycle with no work (scripts/dds_round_trip.py)
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from dds_round_trip import round_trip

@@ -75,7 +75,7 @@ from ipc_ros_common.cdr import (
     decode_float64_array,
     encode_clock,
 )
-from ipc_ros_common.cycle_trace import COMMAND_IN, STATE_OUT, CycleTrace
+from ipc_ros_common.cycle_trace import COMMAND_IN, STATE_OUT, CycleTrace, process_cpu_seconds
 from ipc_ros_common.node_runtime import (
     descriptor,
     deserialize_or_reason,
@@ -83,6 +83,7 @@ from ipc_ros_common.node_runtime import (
     rt_priority_descriptor,
     run_node,
     spin,
+    watched_publisher,
 )
 
 STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -194,8 +195,12 @@ class HandSimNode(Node):
         self.joint_names = list(hand.joint_names)
         self.pub_js = self.create_publisher(JointState, "/joint_states", STATE_QOS)
         self.pub_clock = self.create_publisher(Clock, "/clock", STATE_QOS)
-        self.pub_pose = self.create_publisher(PoseStamped, "/hand_sim/object_pose", STATE_QOS)
-        self.pub_contacts = self.create_publisher(PointCloud2, "/hand_sim/contacts", STATE_QOS)
+        # pose and contacts: built and published while somebody subscribes (SubscriberWatch;
+        # the normals node, a recorder); the joint state and the clock always
+        self.pub_pose, self.pose_watch = watched_publisher(self, PoseStamped,
+                                                           "/hand_sim/object_pose", STATE_QOS)
+        self.pub_contacts, self.contacts_watch = watched_publisher(
+            self, PointCloud2, "/hand_sim/contacts", STATE_QOS)
         # raw: the command is decoded by ipc_ros_common.cdr (the lockstep critical path)
         self.create_subscription(Float64MultiArray, "/effort_controller/commands",
                                  self._on_command_raw, STATE_QOS, raw=True)
@@ -245,6 +250,7 @@ class HandSimNode(Node):
         self.traj: list[np.ndarray] = []
         self.wall_start: float | None = None
         self.steps_at_start = 0
+        self.cpu_at_start = 0.0
         self.late_steps = 0
         self.finished = False
         self.done = Future()
@@ -402,6 +408,7 @@ class HandSimNode(Node):
         if self.wall_start is None or not self.ever_commanded:
             self.wall_start = time.perf_counter()  # RTF counts from the first command
             self.steps_at_start = self.steps
+            self.cpu_at_start = process_cpu_seconds()
         self.last_tau = data.copy()
         self.ever_commanded = True
         if self.watchdog_active:
@@ -538,18 +545,22 @@ class HandSimNode(Node):
                                                sim.applied_torque[: self.nj]))
         self.trace.mark(STATE_OUT)
         clock = self.clock_every == 1 or self.steps % self.clock_every == 0 or self.finished
+        pub = self.published
+        pub["/joint_states"] += 1
         if clock:
             self.pub_clock.publish(encode_clock(ns))
-        self.pub_contacts.publish(self.enc_cloud.encode(ns, pack_contacts(sim.contacts())))
+            pub["/clock"] += 1
+        if self.contacts_watch.count:
+            self.pub_contacts.publish(self.enc_cloud.encode(ns, pack_contacts(sim.contacts())))
+            pub["/hand_sim/contacts"] += 1
         pos, quat = sim.object_pos, sim.object_quat
-        pb = self._pose_buf
-        pb[:3] = pos
-        pb[3:6] = quat[1:]  # geometry_msgs order x, y, z, w
-        pb[6] = quat[0]
-        self.pub_pose.publish(self.enc_pose.encode(ns, pb))
-        for k in self.published:
-            if clock or k != "/clock":
-                self.published[k] += 1
+        if self.pose_watch.count:
+            pb = self._pose_buf
+            pb[:3] = pos
+            pb[3:6] = quat[1:]  # geometry_msgs order x, y, z, w
+            pb[6] = quat[0]
+            self.pub_pose.publish(self.enc_pose.encode(ns, pb))
+            pub["/hand_sim/object_pose"] += 1
         if self.traj_file and (not self.traj or self.traj[-1][0] != sim.time):
             self.traj.append(np.concatenate([[sim.time], pos, quat, sim.q, sim.qd]))
         if self.mode == "lockstep" and not self.finished:
@@ -571,6 +582,9 @@ class HandSimNode(Node):
         n = self.steps - self.steps_at_start
         return {"sim_time": simt, "steps": self.steps, "wall_time": wall,
                 "rtf": n * self.hand.timestep / wall if wall > 0 else 0.0,
+                "run_steps": n,
+                # CPU of this process (all threads) over the same window as rtf
+                "cpu_s": process_cpu_seconds() - self.cpu_at_start if self.wall_start else 0.0,
                 "rate_hz": n / wall if wall > 0 else 0.0,
                 "late_steps": self.late_steps, "watchdog_trips": self.watchdog_trips,
                 "mode": self.mode, "speed_factor": self.speed, "timestep": self.hand.timestep,

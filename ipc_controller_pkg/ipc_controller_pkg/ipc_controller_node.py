@@ -55,6 +55,7 @@ from ipc_core.input_checks import (
     check_pose,
     check_stamp_age,
 )
+from ipc_core.jit import load_kernel
 from ipc_core.objects import ObjectSpec
 from ipc_core.rotations import mat_to_quat
 from ipc_core.runner import controller_config_for
@@ -79,6 +80,7 @@ from ipc_ros_common.node_runtime import (
     publish_health,
     rt_priority_descriptor,
     run_node,
+    watched_publisher,
 )
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -233,6 +235,9 @@ class IpcControllerNode(Node):
         # load (or compile, the first time on a machine) the compiled tick before any state
         t_warm = time.perf_counter()
         safety_warm_up()
+        self.cloud_kern = load_kernel("contact_kernels")  # None: the reference functions
+        if self.cloud_kern is not None:
+            self.cloud_kern.warm_up()
         self.get_logger().info(f"controller tick path {self.ctl.tick_path}, warm-up "
                                f"{self.ctl.warm_up() + time.perf_counter() - t_warm:.2f} s")
         self.base_config = self.config
@@ -280,15 +285,21 @@ class IpcControllerNode(Node):
 
         self.pub_cmd = self.create_publisher(Float64MultiArray, "/effort_controller/commands",
                                              QOS)
-        self.pub_vf = self.create_publisher(PoseStamped, "~/virtual_frame", QOS)
-        self.pub_wrench = self.create_publisher(WrenchStamped, "~/object_wrench", QOS)
-        self.pub_internal = self.create_publisher(Float64MultiArray, "~/internal_forces", QOS)
-        self.pub_markers = self.create_publisher(MarkerArray, "~/markers", QOS)
+        # diagnostics: built and published only while somebody subscribes (SubscriberWatch)
+        self.pub_vf, self.vf_watch = watched_publisher(self, PoseStamped, "~/virtual_frame",
+                                                       QOS)
+        self.pub_wrench, self.wrench_watch = watched_publisher(self, WrenchStamped,
+                                                               "~/object_wrench", QOS)
+        self.pub_internal, self.internal_watch = watched_publisher(
+            self, Float64MultiArray, "~/internal_forces", QOS)
+        self.pub_markers, self.markers_watch = watched_publisher(self, MarkerArray,
+                                                                 "~/markers", QOS)
         # raw: state and normals are decoded by ipc_ros_common.cdr (the lockstep critical
         # path); anything but the expected layout goes through rclpy and the general path
         self.joint_names = tuple(hand.joint_names)
         self.dec_js = JointStateCodec(self.joint_names)
         self.dec_normals = CloudCodec(NORMAL_FIELDS)
+        self._cloud_bytes = self.dec_normals.point_step * hand.n_fingers
         self.create_subscription(JointState, "/joint_states", self._on_joints_raw, QOS,
                                  raw=True)
         self.create_subscription(PointCloud2, "/surface_normals", self._on_normals_raw, QOS,
@@ -314,12 +325,10 @@ class IpcControllerNode(Node):
         self.ticks = 0
         self._reset_run()
         self._pub_check_t = -math.inf
-        self._markers_check_t = -math.inf
         self._now_read_at = -math.inf
         self._peaks_of: tuple[Any, Any] = (None, None)
         self._now_ns = 0
         self._pose_times = sorted(s.time for s in self.scenario.pose_steps)
-        self._markers_subs = False
         self._has_normals_pub = False
         self.tick_time = 0.0
         self.get_logger().info(f"ipc_controller ready: mode={self.config.mode} "
@@ -484,17 +493,27 @@ class IpcControllerNode(Node):
     def _normals_cloud(self, ns: int, width: int, data: Any) -> None:
         """A /surface_normals cloud of NORMAL_FIELDS points: one per finger, checked."""
         n = self.hand.n_fingers
-        try:
-            if width != n:
-                raise CloudLayoutError(f"/surface_normals.width = {width}: must be {n}")
-            pts, nrm, valid = unpack_normals(data, n)
-        except CloudLayoutError as exc:
-            self._reject("/surface_normals", CheckResult.bad("cloud", "layout/data", str(exc)))
-            return
-        res = check_normals(pts, nrm, valid, self.bounds)
-        if not res.ok:
-            self._reject("/surface_normals", res)
-            return
+        b = self.bounds
+        fast = None
+        if self.cloud_kern is not None and width == n and len(data) == self._cloud_bytes:
+            # unpack + the checks in one compiled call (contact_kernels.normals_cloud)
+            fast = self.cloud_kern.normals_cloud(np.frombuffer(data, dtype="<f8").reshape(
+                n, len(NORMAL_FIELDS)), b.coordinate, b.unit_tol)
+        if fast is not None and fast[0]:
+            _, pts, nrm, valid = fast
+        else:  # the reference functions: the field and the reason of a bad cloud
+            try:
+                if width != n:
+                    raise CloudLayoutError(f"/surface_normals.width = {width}: must be {n}")
+                pts, nrm, valid = unpack_normals(data, n)
+            except CloudLayoutError as exc:
+                self._reject("/surface_normals", CheckResult.bad("cloud", "layout/data",
+                                                                 str(exc)))
+                return
+            res = check_normals(pts, nrm, valid, b)
+            if not res.ok:
+                self._reject("/surface_normals", res)
+                return
         self.normals[ns] = (pts, nrm, valid)
         if len(self.normals) > 8:
             del self.normals[min(self.normals)]
@@ -634,7 +653,7 @@ class IpcControllerNode(Node):
         self.tick_time += time.perf_counter() - t0
         for k in [k for k in self.normals if k < ns]:
             del self.normals[k]
-        if self.ticks % self.diag_every == 0:
+        if out is not None and self.ticks % self.diag_every == 0:  # None: the hold fallback
             self._publish_diagnostics(ns, out, nrm)
         self._record_peaks()
         if out is not None and self.ticks % 10 == 0:
@@ -746,28 +765,24 @@ class IpcControllerNode(Node):
 
     def _publish_diagnostics(self, ns: int, out: Any, nrm: Any) -> None:
         b = self._diag_buf
-        b[:3] = out.frame_pos
-        qv = mat_to_quat(out.frame_rot)
-        b[3:6] = qv[1:]  # geometry_msgs order x, y, z, w
-        b[6] = qv[0]
-        self.pub_vf.publish(self.enc_vf.encode(ns, b))
-        b[:3] = out.force
-        b[3:6] = out.torque
-        self.pub_wrench.publish(self.enc_w.encode(ns, b[:6]))
-        self.pub_internal.publish(encode_float64_array(np.asarray(out.internal, dtype=float)))
+        if self.vf_watch.count:
+            b[:3] = out.frame_pos
+            qv = mat_to_quat(out.frame_rot)
+            b[3:6] = qv[1:]  # geometry_msgs order x, y, z, w
+            b[6] = qv[0]
+            self.pub_vf.publish(self.enc_vf.encode(ns, b))
+        if self.wrench_watch.count:
+            b[:3] = out.force
+            b[3:6] = out.torque
+            self.pub_wrench.publish(self.enc_w.encode(ns, b[:6]))
+        if self.internal_watch.count:
+            self.pub_internal.publish(encode_float64_array(np.asarray(out.internal,
+                                                                      dtype=float)))
+        # a MarkerArray costs milliseconds of Python (a lockstep tick ~0.6 ms): every
+        # markers_every ticks, for RViz or a recorder only
         if self.markers_every > 0 and self.ticks % self.markers_every == 0 \
-                and self._markers_watched():
+                and self.markers_watch.count:
             self.pub_markers.publish(self._markers(ns, out, nrm))
-
-    def _markers_watched(self) -> bool:
-        """Whether anybody (RViz, a recorder) subscribes to the markers, checked once a
-        wall second: building a MarkerArray costs milliseconds of Python, a lockstep tick
-        ~0.6 ms, and the markers are for looking at only."""
-        now = time.monotonic()
-        if now - self._markers_check_t > 1.0:
-            self._markers_check_t = now
-            self._markers_subs = self.pub_markers.get_subscription_count() > 0
-        return self._markers_subs
 
     def _markers(self, ns: int, out: Any, nrm: Any) -> MarkerArray:
         """Virtual frame axes, springs / normal forces, contact normals, friction cones."""

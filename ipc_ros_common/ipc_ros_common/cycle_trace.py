@@ -5,6 +5,11 @@ writes them to ``<dir>/<node>.npy`` at exit; without it, :meth:`CycleTrace.mark`
 attribute test. CLOCK_MONOTONIC is one clock for all processes of the machine, so the marks
 of hand_sim (command in, state out) and ipc_controller (state in, command out) interleave
 into the four segments of one lockstep cycle (:func:`cycle_budget`).
+
+:func:`process_cpu_seconds` is the other half of the budget: the CPU a whole process (every
+thread, DDS threads included) has used, whose difference over a run divided by its steps is
+that node's CPU per cycle. The segments say where the latency of one cycle goes; the CPU per
+cycle says whether the machine's cores can carry the cycle rate at all.
 """
 
 from __future__ import annotations
@@ -22,6 +27,30 @@ SEGMENTS = ("hand_sim: command in -> joint state published",
             "DDS: joint state -> controller callback",
             "controller: joint state in -> command published",
             "DDS: command -> hand_sim callback")
+
+
+def process_cpu_seconds(pid: int | str = "self") -> float:
+    """CPU time [s] used so far by every thread of process ``pid`` (user + system).
+
+    Summed from ``/proc/<pid>/task/*/schedstat`` (nanoseconds); where scheduler statistics
+    are not available, from ``/proc/<pid>/stat`` (clock ticks, 10 ms). Raises OSError when
+    the process is gone. Threads that already ended are not counted (the nodes' DDS threads
+    live as long as the process).
+    """
+    base = Path("/proc") / str(pid)
+    total = 0
+    try:
+        for task in (base / "task").iterdir():
+            try:
+                total += int((task / "schedstat").read_text().split()[0])
+            except (FileNotFoundError, ProcessLookupError):
+                continue  # a thread that just ended
+        return total * 1e-9
+    except (FileNotFoundError, IndexError, ValueError):
+        if not base.exists():
+            raise
+    fields = (base / "stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 class CycleTrace:

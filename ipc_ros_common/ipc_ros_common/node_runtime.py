@@ -69,6 +69,38 @@ def _profiled(name: str) -> Iterator[None]:
 RT_PRIORITY_MAX = 99
 
 
+class SubscriberWatch:
+    """Whether a publisher has matched subscriptions, kept by its ``matched`` event.
+
+    A message published on a volatile topic nobody subscribes reaches nobody, so the
+    per-tick diagnostics are built and published only while :attr:`any` is true: at
+    1.5 kHz in lockstep, building and writing them costs the processes CPU that the
+    2-core machine needs for the cycle itself. The count changes in the DDS match callback,
+    with no polling; a subscriber that has just matched gets the next message.
+    """
+
+    def __init__(self) -> None:
+        self.count = 0
+
+    @property
+    def any(self) -> bool:
+        return self.count > 0
+
+    def matched(self, status: Any) -> None:
+        self.count = int(status.current_count)
+
+
+def watched_publisher(node: Any, msg_type: Any, topic: str,
+                      qos: Any) -> tuple[Any, SubscriberWatch]:
+    """``node.create_publisher`` with a :class:`SubscriberWatch` of its subscriptions."""
+    from rclpy.event_handler import PublisherEventCallbacks
+
+    watch = SubscriberWatch()
+    pub = node.create_publisher(msg_type, topic, qos,
+                                event_callbacks=PublisherEventCallbacks(matched=watch.matched))
+    return pub, watch
+
+
 def publish_health(node: Any, publisher: Any, health: Any, hardware_id: str,
                    extra: dict[str, object]) -> None:
     """One DiagnosticStatus (``ipc_core.health.Health.status``) of ``node`` on /diagnostics."""

@@ -54,6 +54,7 @@ from ipc_ros_common.node_runtime import (
     publish_health,
     rt_priority_descriptor,
     run_node,
+    watched_publisher,
 )
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -111,6 +112,10 @@ class SurfaceNormalsNode(Node):
         # published pre-serialized (ipc_ros_common.cdr); self.out is the last cloud, bytes
         self.enc_out = CloudCodec(NORMAL_FIELDS, "world")
         self.out = b""
+        n = self.hand.n_fingers
+        self._out_rows = np.empty((n, len(NORMAL_FIELDS)))  # the fused path's buffers
+        self._sum_n = np.empty(n)
+        self._sum_t = np.empty(n)
         self._checked_layout: tuple[Any, ...] | None = None
         self.health = Health("surface_normals")
         self.bounds = InputBounds()
@@ -118,7 +123,8 @@ class SurfaceNormalsNode(Node):
         self.slip_warn_ratio = float(g("slip_warn_ratio").value)
         self.min_ratio_margin = float("inf")
         self.max_ratio = 0.0
-        self.pub_margin = self.create_publisher(Float64MultiArray, "~/friction_margin", QOS)
+        self.pub_margin, self.margin_watch = watched_publisher(
+            self, Float64MultiArray, "~/friction_margin", QOS)  # published while subscribed
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(float(g("diagnostics_period").value), self._publish_health,
                           clock=RosClock(clock_type=ClockType.STEADY_TIME))
@@ -147,7 +153,11 @@ class SurfaceNormalsNode(Node):
         else:
             fm = friction_margin(contacts.force_normal, contacts.force_t1, contacts.force_t2,
                                  contacts.finger, n, self.mu)
-        self.pub_margin.publish(encode_float64_array(np.concatenate([fm.margin, fm.ratio])))
+        self._friction_margin(fm)
+
+    def _friction_margin(self, fm: Any) -> None:
+        if self.margin_watch.count:
+            self.pub_margin.publish(encode_float64_array(np.concatenate([fm.margin, fm.ratio])))
         self.max_ratio = max(self.max_ratio, float(fm.ratio.max()))
         near = fm.near_slip(self.slip_warn_ratio)
         self.health.set_fallback("near_slip", bool(near), f"fingers {list(near)}")
@@ -185,12 +195,40 @@ class SurfaceNormalsNode(Node):
                 self._on_contacts(msg)
             return
         ns, data = fast
+        if ns > self.last_ns and self._fused(ns, data):
+            return
         try:
             contacts = unpack_contacts(data, len(data) // self.dec_contacts.point_step)
         except CloudLayoutError as exc:
             self._reject("/hand_sim/contacts", CheckResult.bad("cloud", "layout/data", str(exc)))
             return
         self._contacts_in(ns, contacts, data)
+
+    def _fused(self, ns: int, data: bytes) -> bool:
+        """The cloud of a new state in one compiled call (``contact_kernels.
+        normals_from_rows``: the checks, the normals, the friction sums; the same bits as
+        the path below). False, with nothing changed, when it does not apply or the cloud
+        needs the reference path (a bad cloud's field and reason)."""
+        state = self.extractor.compiled_state()
+        if self.kern is None or state is None or len(data) % self.dec_contacts.point_step:
+            return False
+        rows = np.frombuffer(data, dtype="<f8").reshape(-1, len(CONTACT_FIELDS))
+        b = self.bounds
+        status, rmax = self.kern.normals_from_rows(
+            rows, self.hand.n_fingers, b.coordinate, b.unit_tol, b.force, ns * 1e-9,
+            float(self.config.hold_time), *state, self._out_rows, self._sum_n, self._sum_t,
+            self.mu)
+        if status != self.kern.FUSED_OK:
+            return False
+        self.last_ns = ns
+        self.out = self.enc_out.encode(ns, self._out_rows.tobytes())
+        self.pub.publish(self.out)
+        # the friction margin: in full when it is watched or a finger is near slip
+        if self.margin_watch.count or rmax > self.slip_warn_ratio or self.health.any_active:
+            self._friction_margin(margin_from_sums(self._sum_n, self._sum_t, self.mu))
+        else:
+            self.max_ratio = max(self.max_ratio, rmax)
+        return True
 
     def _on_contacts(self, msg: PointCloud2) -> None:
         ns = _ns(msg.header.stamp)

@@ -58,3 +58,118 @@ def test_a_bad_value_leaves_the_fast_path_and_the_reference_rejects_it(col: int,
     rows[2, col] = value
     assert not kern.cloud_fast_ok(rows, N, B.coordinate, B.unit_tol, B.force)
     assert not _reference_ok(rows)
+
+
+def test_fused_normals_equal_the_node_path_bit_for_bit() -> None:
+    """normals_from_rows = check + from_contacts + pack_normals + force sums, over a run of
+    clouds where fingers come and go (held normals, then invalid), on read-only bytes; the
+    extractor state it updates stays equal to the reference extractor's."""
+    from ipc_core.cloud_layout import pack_normals
+    from ipc_core.normals import NormalExtractor, NormalsConfig
+
+    rng = np.random.default_rng(2)
+    cfg = NormalsConfig(n_fingers=N, hold_time=0.003)
+    ref, fast = NormalExtractor(cfg), NormalExtractor(cfg)
+    state = fast.compiled_state()
+    assert state is not None
+    out, sn, st = np.empty((N, 7)), np.empty(N), np.empty(N)
+    n_valid = set()
+    for step in range(300):
+        rows = _cloud(rng, int(rng.integers(0, 6)))
+        ro = np.frombuffer(rows.tobytes(), dtype="<f8").reshape(-1, len(CONTACT_FIELDS))
+        stamp = step * 0.00065625
+        res = ref.from_contacts_reference(unpack_contacts(rows.tobytes(), rows.shape[0]), stamp)
+        status, rmax = kern.normals_from_rows(ro, N, B.coordinate, B.unit_tol, B.force, stamp,
+                                              cfg.hold_time, *state, out, sn, st, 0.8)
+        assert status == kern.FUSED_OK
+        assert out.tobytes() == pack_normals(res.points, res.normals, res.valid), step
+        want_n, want_t = kern.finger_force_sums(rows, N)
+        assert np.array_equal(sn, want_n) and np.array_equal(st, want_t)
+        assert rmax == margin_from_sums(want_n, want_t, 0.8).ratio.max()
+        for a, b in zip(state, (ref._normals, ref._points, ref._seen), strict=True):
+            assert np.array_equal(a, b)
+        n_valid.add(int(res.valid.sum()))
+    assert len(n_valid) > 2  # some fingers held or lapsed, not only all or none valid
+
+
+@pytest.mark.parametrize("col, value", [(0, np.nan), (3, 2.0), (6, -1.0), (9, 1.5)])
+def test_fused_normals_refuse_a_bad_cloud_and_change_nothing(col: int, value: float) -> None:
+    rng = np.random.default_rng(3)
+    rows = _cloud(rng, 5)
+    rows[:, 9] = np.arange(5) % N
+    rows[1, col] = value
+    state = (np.ones((N, 3)), np.ones((N, 3)), np.full(N, 0.5))
+    before = tuple(a.copy() for a in state)
+    out, sn, st = np.full((N, 7), 7.0), np.full(N, 7.0), np.full(N, 7.0)
+    status, _ = kern.normals_from_rows(rows, N, B.coordinate, B.unit_tol, B.force, 1.0, 0.05,
+                                       *state, out, sn, st, 0.8)
+    assert status == kern.FUSED_BAD_CLOUD
+    for a, b in zip(state, before, strict=True):
+        assert np.array_equal(a, b)
+    assert (out == 7.0).all() and (sn == 7.0).all() and (st == 7.0).all()
+
+
+def test_fused_normals_leave_a_zero_normal_sum_to_the_reference() -> None:
+    """Two opposite normals of one finger sum to zero: the reference raises there."""
+    rows = np.zeros((2, len(CONTACT_FIELDS)))
+    rows[0, 3], rows[1, 3] = 1.0, -1.0
+    rows[:, 6] = 5.0
+    state = (np.ones((N, 3)), np.ones((N, 3)), np.full(N, 0.5))
+    before = tuple(a.copy() for a in state)
+    status, _ = kern.normals_from_rows(rows, N, B.coordinate, B.unit_tol, B.force, 1.0, 0.05,
+                                       *state, np.empty((N, 7)), np.empty(N), np.empty(N), 0.8)
+    assert status == kern.FUSED_DEGENERATE
+    for a, b in zip(state, before, strict=True):
+        assert np.array_equal(a, b)
+
+
+def _normals_rows(rng: np.random.Generator) -> np.ndarray:
+    rows = np.zeros((N, 7))
+    rows[:, 0:3] = rng.uniform(-0.3, 0.3, (N, 3))
+    nrm = rng.standard_normal((N, 3))
+    rows[:, 3:6] = nrm / np.linalg.norm(nrm, axis=1, keepdims=True)
+    rows[:, 6] = rng.integers(0, 2, N)
+    return rows
+
+
+def test_normals_cloud_equals_unpack_and_check() -> None:
+    from ipc_core.cloud_layout import unpack_normals
+    from ipc_core.input_checks import check_normals
+
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        rows = _normals_rows(rng)
+        ro = np.frombuffer(rows.tobytes(), dtype="<f8").reshape(N, 7)
+        ok, pts, nrm, valid = kern.normals_cloud(ro, B.coordinate, B.unit_tol)
+        want = unpack_normals(rows.tobytes(), N)
+        assert ok and check_normals(*want, B).ok
+        for got, ref in zip((pts, nrm, valid), want, strict=True):
+            assert got.dtype == ref.dtype and np.array_equal(got, ref)
+        assert pts.flags.writeable and not np.shares_memory(pts, ro)
+
+
+@pytest.mark.parametrize("col, value", [(0, np.nan), (2, 1e9), (4, 3.0), (6, np.inf)])
+def test_normals_cloud_leaves_a_bad_cloud_to_the_reference(col: int, value: float) -> None:
+    from ipc_core.cloud_layout import CloudLayoutError, unpack_normals
+    from ipc_core.input_checks import check_normals
+
+    rows = _normals_rows(np.random.default_rng(5))
+    rows[:, 6] = 1.0
+    rows[1, col] = value
+    assert not kern.normals_cloud(rows, B.coordinate, B.unit_tol)[0]
+    try:
+        assert not check_normals(*unpack_normals(rows.tobytes(), N), B).ok
+    except CloudLayoutError:
+        pass  # non-finite: refused by the unpacking
+
+
+def test_normals_cloud_ignores_the_normal_of_an_invalid_finger() -> None:
+    """As check_normals: an invalid finger's normal need not be a unit vector."""
+    from ipc_core.cloud_layout import unpack_normals
+    from ipc_core.input_checks import check_normals
+
+    rows = _normals_rows(np.random.default_rng(6))
+    rows[2, 6] = 0.0
+    rows[2, 3:6] = 0.0
+    assert kern.normals_cloud(rows, B.coordinate, B.unit_tol)[0]
+    assert check_normals(*unpack_normals(rows.tobytes(), N), B).ok

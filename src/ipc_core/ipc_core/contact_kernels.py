@@ -1,7 +1,8 @@
 """Compiled checks and per-finger sums of a contacts cloud, for the surface_normals node.
 
-The node validates every ``/hand_sim/contacts`` cloud (``input_checks.check_contacts``) and
-sums its forces per finger (``safety.friction_margin``) at 1.5 kHz. Both are a dozen numpy
+The node validates every ``/hand_sim/contacts`` cloud (``input_checks.check_contacts``),
+extracts the finger normals and sums its forces per finger (``safety.friction_margin``) at
+1.5 kHz; :func:`normals_from_rows` does all three in one call. Both are a dozen numpy
 calls on a few rows, and each numpy call costs a few microseconds when the process wakes
 up cold between ticks; here each is one call. The numpy functions stay the reference and
 the error path: :func:`cloud_fast_ok` only answers "valid, take the fast path"; when it says
@@ -17,7 +18,12 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from .loop_kernel import finger_normals
+
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
+
+# normals_from_rows status codes
+FUSED_OK, FUSED_BAD_CLOUD, FUSED_DEGENERATE = 0, 1, 2
 
 
 @numba.njit(**_JIT)
@@ -61,6 +67,80 @@ def finger_force_sums(rows: NDArray[np.float64], n_fingers: int
     return sum_n, sum_t
 
 
+@numba.njit(**_JIT)
+def normals_from_rows(rows: NDArray[np.float64], n_fingers: int, coordinate: float,
+                      unit_tol: float, force: float, stamp: float, hold_time: float,
+                      nrm_state: NDArray[np.float64], pts_state: NDArray[np.float64],
+                      seen: NDArray[np.float64], out: NDArray[np.float64],
+                      sum_n: NDArray[np.float64], sum_t: NDArray[np.float64],
+                      mu: float) -> tuple[int, float]:
+    """One contacts cloud, start to end, as the surface_normals node handles it in Python:
+    :func:`cloud_fast_ok`, then ``NormalExtractor.from_contacts`` on the unpacked cloud
+    (``loop_kernel.finger_normals`` on the same columns: the same bits), the normals cloud
+    packed into ``out`` (N, 7) as ``cloud_layout.pack_normals`` does, and
+    :func:`finger_force_sums` into ``sum_n``/``sum_t``.
+
+    Returns (status, the largest |f_t| / (mu f_n) of a finger in contact, 0 if none: the
+    ``ratio`` of ``safety.margin_from_sums``). status is FUSED_OK; FUSED_BAD_CLOUD when the
+    cloud fails the check, FUSED_DEGENERATE when a finger's normals sum to zero (where the
+    reference raises): then nothing was changed and the caller takes the reference path,
+    for the field and the reason.
+    """
+    if not cloud_fast_ok(rows, n_fingers, coordinate, unit_tol, force):
+        return FUSED_BAD_CLOUD, 0.0
+    finger = rows[:, 9].astype(np.int64)  # unpack_contacts' astype: exact for the integers
+    ok, pts, nrm, valid = finger_normals(finger, rows[:, 6], rows[:, 3:6], rows[:, 0:3], stamp,
+                                         hold_time, nrm_state, pts_state, seen)
+    if not ok:
+        return FUSED_DEGENERATE, 0.0
+    for f in range(n_fingers):
+        for j in range(3):
+            out[f, j] = pts[f, j]
+            out[f, 3 + j] = nrm[f, j]
+        out[f, 6] = 1.0 if valid[f] else 0.0
+    sn, st = finger_force_sums(rows, n_fingers)
+    rmax = 0.0
+    for f in range(n_fingers):
+        sum_n[f] = sn[f]
+        sum_t[f] = st[f]
+        if sn[f] > 0.0:
+            r = st[f] / (mu * sn[f])
+            if r > rmax:
+                rmax = r
+    return FUSED_OK, rmax
+
+
+@numba.njit(**_JIT)
+def normals_cloud(rows: NDArray[np.float64], coordinate: float, unit_tol: float
+                  ) -> tuple[bool, NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+    """A ``/surface_normals`` cloud (N, 7) of ``cloud_layout.NORMAL_FIELDS`` rows as the
+    controller takes it: ``cloud_layout.unpack_normals`` (copies of the points and normals,
+    valid = the flag > 0.5) when the cloud passes ``input_checks.check_normals``' fast path
+    (finite, |coordinates| <= coordinate, ||n|^2 - 1| <= unit_tol for the valid fingers).
+
+    Returns (ok, points, normals, valid); when ok is False the caller runs the reference
+    functions, for the field and the reason."""
+    n = rows.shape[0]
+    pts = np.empty((n, 3))
+    nrm = np.empty((n, 3))
+    valid = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        for j in range(7):
+            if not math.isfinite(rows[i, j]):
+                return False, pts, nrm, valid
+        for j in range(3):
+            if not abs(rows[i, j]) <= coordinate:
+                return False, pts, nrm, valid
+            pts[i, j] = rows[i, j]
+            nrm[i, j] = rows[i, 3 + j]
+        valid[i] = rows[i, 6] > 0.5
+        if valid[i]:
+            nn = rows[i, 3] * rows[i, 3] + rows[i, 4] * rows[i, 4] + rows[i, 5] * rows[i, 5]
+            if not abs(nn - 1.0) <= unit_tol:
+                return False, pts, nrm, valid
+    return True, pts, nrm, valid
+
+
 def warm_up() -> None:
     """Load (or compile) both kernels, for writable rows and for the read-only view of a
     message's bytes that the surface_normals node passes (numba compiles each typing
@@ -70,3 +150,15 @@ def warm_up() -> None:
     for arr in (rows, np.frombuffer(rows.tobytes(), dtype="<f8").reshape(-1, 10)):
         cloud_fast_ok(arr, 4, 1.0, 1e-6, 1.0)
         finger_force_sums(arr, 4)
+        # finger -1: no finger state changes
+        arr_m = arr.copy()
+        arr_m[0, 9] = -1.0
+        arr_in = arr_m if arr.flags.writeable else np.frombuffer(
+            arr_m.tobytes(), dtype="<f8").reshape(-1, 10)
+        cloud = np.zeros((4, 7))
+        cloud[:, 5] = 1.0
+        for c in (cloud, np.frombuffer(cloud.tobytes(), dtype="<f8").reshape(-1, 7)):
+            normals_cloud(c, 1.0, 1e-6)
+        normals_from_rows(arr_in, 4, 1.0, 1e-6, 1.0, 0.0, 0.05, np.zeros((4, 3)),
+                          np.zeros((4, 3)), np.full(4, -np.inf), np.empty((4, 7)),
+                          np.empty(4), np.empty(4), 1.0)

@@ -98,6 +98,15 @@ class NormalExtractor:
     def reset(self) -> None:
         self._seen[:] = -np.inf
 
+    def compiled_state(self) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                      NDArray[np.float64]] | None:
+        """(normals, points, seen): the state arrays a compiled caller updates in place the
+        way :meth:`from_contacts` does (``contact_kernels.normals_from_rows``), or None when
+        the extraction is not the plain compiled one (noise, the geometry source, no JIT)."""
+        if self._kernel is None or self.config.noise_std > 0.0:
+            return None
+        return self._normals, self._points, self._seen
+
     def _noisy(self, normals: NDArray[np.float64]) -> NDArray[np.float64]:
         if self.config.noise_std <= 0.0:
             return normals
