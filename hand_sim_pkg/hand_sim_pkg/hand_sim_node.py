@@ -52,7 +52,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from ipc_core.cloud_layout import CONTACT_FIELDS, pack_contacts
+from ipc_core.cloud_layout import CONTACT_FIELDS
 from ipc_core.errors import IpcError
 from ipc_core.hand_description import hand_by_name
 from ipc_core.health import Health
@@ -551,7 +551,7 @@ class HandSimNode(Node):
             self.pub_clock.publish(encode_clock(ns))
             pub["/clock"] += 1
         if self.contacts_watch.count:
-            self.pub_contacts.publish(self.enc_cloud.encode(ns, pack_contacts(sim.contacts())))
+            self.pub_contacts.publish(self.enc_cloud.encode(ns, sim.contact_rows().tobytes()))
             pub["/hand_sim/contacts"] += 1
         pos, quat = sim.object_pos, sim.object_quat
         if self.pose_watch.count:

@@ -65,6 +65,7 @@ from ipc_core.safety import (
     inertia_condition,
     limit_tip_forces,
     saturate_torques,
+    tip_force_peak,
 )
 from ipc_core.safety import warm_up as safety_warm_up
 from ipc_core.scenario import PoseStep, Scenario, desired_pose, scenario_by_name
@@ -326,7 +327,7 @@ class IpcControllerNode(Node):
         self._reset_run()
         self._pub_check_t = -math.inf
         self._now_read_at = -math.inf
-        self._peaks_of: tuple[Any, Any] = (None, None)
+        self._peaks_of: tuple[Any, float] = (None, math.nan)
         self._now_ns = 0
         self._pose_times = sorted(s.time for s in self.scenario.pose_steps)
         self._has_normals_pub = False
@@ -380,14 +381,14 @@ class IpcControllerNode(Node):
     def _sim_now_ns(self) -> int:
         """Sim time now with use_sim_time, else 0 (no stale-stamp checks on wall time).
 
-        Read from the node's clock at most every 5 ms of wall time (``Clock.now()`` costs
+        Read from the node's clock at most every 50 ms of wall time (``Clock.now()`` costs
         ~45 us of Python when the process wakes up cold, at 1.5 kHz): the stale-state
-        bound it serves is ``max_state_age`` (0.5 s), and a reading up to 5 ms old only
+        bound it serves is ``max_state_age`` (0.5 s), and a reading up to 50 ms old only
         makes that check that much more lenient."""
         if not self._use_sim_time:
             return 0
         wall = time.monotonic()
-        if wall - self._now_read_at > 0.005:
+        if wall - self._now_read_at > 0.05:
             self._now_read_at = wall
             self._now_ns = self.get_clock().now().nanoseconds
         return self._now_ns
@@ -741,11 +742,16 @@ class IpcControllerNode(Node):
             self._warn_key("sat", f"torque saturated at {sc.torque_limit:g} on joints "
                            f"{[self.hand.joint_names[j] for j in rep.joints]} (peak "
                            f"{rep.peak:.4g})")
-        self._peaks_of = (out, None)  # peak and tip-force figures: after the command is out
+        self._peaks_of = (out, math.nan)  # peak and tip-force figures: after the command
         if math.isfinite(sc.tip_force_limit):
-            rep = limit_tip_forces(tau, ctl.model.jac, self.hand.n_fingers, sc.tip_force_limit,
-                                   ctl.model.gravity)
-            self._peaks_of = (out, rep)
+            model = ctl.model
+            peak = tip_force_peak(tau, model.jac, self.hand.n_fingers, model.gravity)
+            self._peaks_of = (out, peak)
+            if peak <= sc.tip_force_limit:  # the usual case: untouched, no report needed
+                return tau
+            rep = limit_tip_forces(tau, model.jac, self.hand.n_fingers, sc.tip_force_limit,
+                                   model.gravity)
+            self._peaks_of = (out, float(rep.force.max()))
             if rep.tau is not tau:  # limited (untouched returns the same array)
                 tau = rep.tau
                 self.health.event("tip_force_limited")
@@ -756,12 +762,12 @@ class IpcControllerNode(Node):
 
     def _record_peaks(self) -> None:
         """The /diagnostics figures of the last tick (torque peak, largest tip force)."""
-        out, rep = self._peaks_of
-        self._peaks_of = (None, None)
+        out, tip = self._peaks_of
+        self._peaks_of = (None, math.nan)
         if out is not None:
             self.last_peak = float(np.abs(out.tau_unsaturated).max())
-        if rep is not None:
-            self.last_tip_force = float(rep.force.max())
+        if not math.isnan(tip):
+            self.last_tip_force = tip
 
     def _publish_diagnostics(self, ns: int, out: Any, nrm: Any) -> None:
         b = self._diag_buf

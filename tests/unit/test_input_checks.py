@@ -231,3 +231,23 @@ def test_tip_force_limit_biased_kernel_path_equals_reference() -> None:
             rep = limit_tip_forces(tau, jac, n, limit, bias)
             np.testing.assert_allclose(rep.force, np.linalg.norm(ref, axis=1), rtol=1e-9)
             assert (rep.tau is tau) == (limit == 1e6)
+
+
+def test_tip_force_peak_is_the_reports_largest_force() -> None:
+    """tip_force_peak (one compiled call) = limit_tip_forces(...).force.max() on the kernel
+    path; NaN for a singular finger, where limit_tip_forces falls back to numpy."""
+    from ipc_core.safety import tip_force_peak
+    rng = np.random.default_rng(5)
+    n, nj = 4, 4
+    for _ in range(30):
+        jac = np.zeros((3 * n, n * nj))
+        for i in range(n):
+            jac[3 * i:3 * i + 3, nj * i:nj * i + nj] = rng.standard_normal((3, nj))
+        tau, bias = rng.standard_normal((2, n * nj)) * 5.0
+        assert tip_force_peak(tau, jac, n, bias) == limit_tip_forces(
+            tau, jac, n, 1e12, bias).force.max()
+    jac[0:3, 0:4] = 0.0  # finger 0 singular
+    from ipc_core import safety
+    if safety._USE_KERNEL:
+        assert np.isnan(tip_force_peak(tau, jac, n, bias))
+    assert np.isfinite(limit_tip_forces(tau, jac, n, 1e12, bias).force).all()

@@ -16,6 +16,7 @@ import pytest
 
 pytest.importorskip("numba")
 
+from ipc_core.cloud_layout import pack_contacts  # noqa: E402
 from ipc_core.disturbance import WrenchProfile  # noqa: E402
 from ipc_core.hand_description import HandDescription  # noqa: E402
 from ipc_core.mjcf import ContactParams  # noqa: E402
@@ -59,6 +60,8 @@ def _run_and_compare(runner: InProcessRunner, duration: float) -> dict[str, int]
         orig_step(tau)
         fast, ref = sim.contacts(), sim.contacts_reference()
         _assert_contacts_equal(fast, ref)
+        # the packed rows hand_sim publishes: the reference's cloud bytes
+        assert sim.contact_rows().tobytes() == pack_contacts(ref)
         stamp = sim.time
         _assert_normals_equal(fast_ext.from_contacts(fast, stamp),
                               ref_ext.from_contacts_reference(ref, stamp))

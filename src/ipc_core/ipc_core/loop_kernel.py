@@ -106,6 +106,26 @@ def contacts_elliptic(geom, pos, frame, efc_address, dim, efc_force, obj, hand, 
 
 
 @numba.njit(**_JIT)
+def contact_rows_elliptic(geom, pos, frame, efc_address, dim, efc_force, obj, hand,
+                          finger_of):
+    """:func:`contacts_elliptic` packed as ``cloud_layout.pack_contacts`` packs it: (K, 10)
+    rows of points, normals, force_normal, force_t1, force_t2, finger (as float64)."""
+    points, normals, f_n, f_t1, f_t2, finger = contacts_elliptic(
+        geom, pos, frame, efc_address, dim, efc_force, obj, hand, finger_of)
+    k = f_n.shape[0]
+    rows = np.empty((k, 10))
+    for i in range(k):
+        for j in range(3):
+            rows[i, j] = points[i, j]
+            rows[i, 3 + j] = normals[i, j]
+        rows[i, 6] = f_n[i]
+        rows[i, 7] = f_t1[i]
+        rows[i, 8] = f_t2[i]
+        rows[i, 9] = float(finger[i])
+    return rows
+
+
+@numba.njit(**_JIT)
 def finger_normals(finger, force_normal, normals, points, stamp, hold_time, nrm_state,
                    pts_state, seen):
     """NormalExtractor.from_contacts without noise: updates the extractor's state arrays.

@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 
@@ -188,6 +189,20 @@ def _tip_force_norms_biased(tau: NDArray[np.float64], bias: NDArray[np.float64],
     return _tip_force_norms(active, jac)
 
 
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _tip_force_peak_biased(tau: NDArray[np.float64], bias: NDArray[np.float64],
+                           jac: NDArray[np.float64], n_fingers: int) -> float:
+    """``_tip_force_norms_biased(...).max()`` (NaN if any norm is NaN, as numpy's max)."""
+    mag = _tip_force_norms_biased(tau, bias, np.ascontiguousarray(jac), n_fingers)
+    peak = mag[0]
+    for i in range(1, mag.shape[0]):
+        if math.isnan(mag[i]) or math.isnan(peak):
+            peak = math.nan
+        elif mag[i] > peak:
+            peak = mag[i]
+    return peak
+
+
 def _tip_forces_numpy(active: NDArray[np.float64], jac: NDArray[np.float64]
                       ) -> NDArray[np.float64]:
     """Reference of :func:`_tip_forces_kernel` (batched solve; lstsq for singular)."""
@@ -211,6 +226,24 @@ def warm_up() -> None:
     if _USE_KERNEL:
         _tip_force_norms(np.ones((1, 3)), np.eye(3))
         _tip_force_norms_biased(np.ones(3), np.zeros(3), np.eye(3), 1)
+        _tip_force_peak_biased(np.ones(3), np.zeros(3), np.eye(3), 1)
+
+
+def tip_force_peak(tau: NDArray[np.float64], jac: NDArray[np.float64], n_fingers: int,
+                   bias: NDArray[np.float64]) -> float:
+    """max_i |(J_i^T)^+ (tau_i - bias_i)|: the ``force.max()`` of :func:`limit_tip_forces`
+    (NaN when a finger's Jacobian is singular for the compiled kernel), in one call.
+
+    For the controller node's every tick: when the peak is within the limit (the usual
+    case) the torques are untouched and the report is not needed; otherwise it calls
+    :func:`limit_tip_forces`. Without the kernel it is that function's ``force.max()``."""
+    if _USE_KERNEL and type(tau) is np.ndarray and type(bias) is np.ndarray \
+            and type(jac) is np.ndarray:
+        try:
+            return _tip_force_peak_biased(tau, bias, jac, n_fingers)
+        except TypeError:  # an array type the kernel has no signature for
+            pass
+    return float(limit_tip_forces(tau, jac, n_fingers, math.inf, bias).force.max())
 
 
 def limit_tip_forces(tau: NDArray[np.float64], jac: NDArray[np.float64], n_fingers: int,

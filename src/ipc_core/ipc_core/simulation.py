@@ -109,9 +109,10 @@ class HandSimulation:
             # load (or compile, ~1.5 s the first time on a checkout) the kernel now, not in
             # the first contacts() call (e.g. inside the hand_sim node's lockstep start-up)
             con = self.data.contact
-            self._kernel.contacts_elliptic(
-                con.geom, con.pos, con.frame, con.efc_address, con.dim, self.data.efc_force,
-                self.object_geom, self._hand_geoms, self._geom_finger)
+            for kern in (self._kernel.contacts_elliptic, self._kernel.contact_rows_elliptic):
+                kern(con.geom, con.pos, con.frame, con.efc_address, con.dim,
+                     self.data.efc_force, self.object_geom, self._hand_geoms,
+                     self._geom_finger)
 
     # -- state ------------------------------------------------------------------------------
     def reset(self) -> None:
@@ -226,6 +227,28 @@ class HandSimulation:
             return Contacts(points=points, normals=normals, force_normal=f_n, force_t1=f_t1,
                             force_t2=f_t2, finger=finger)
         return self.contacts_reference()
+
+    def contact_rows(self) -> NDArray[np.float64]:
+        """:meth:`contacts` as (K, 10) float64 rows: points, normals, force_normal,
+        force_t1, force_t2, finger; the ``cloud_layout.CONTACT_FIELDS`` order, the array
+        ``cloud_layout.pack_contacts`` makes (hand_sim publishes its bytes every state:
+        one compiled call instead of the Contacts fields and the packing)."""
+        d = self.data
+        kern = self._kernel
+        if d.ncon and kern is not None and self.model.opt.cone == _ELLIPTIC:
+            con = d.contact
+            return kern.contact_rows_elliptic(
+                con.geom, con.pos, con.frame, con.efc_address, con.dim, d.efc_force,
+                self.object_geom, self._hand_geoms, self._geom_finger)
+        c = self.contacts()
+        rows = np.empty((len(c), 10))
+        rows[:, 0:3] = c.points
+        rows[:, 3:6] = c.normals
+        rows[:, 6] = c.force_normal
+        rows[:, 7] = c.force_t1
+        rows[:, 8] = c.force_t2
+        rows[:, 9] = c.finger
+        return rows
 
     def contacts_reference(self) -> Contacts:
         """:meth:`contacts` by one ``mj_contactForce`` per contact (any friction cone; the
