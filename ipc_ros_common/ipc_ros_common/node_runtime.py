@@ -218,5 +218,19 @@ def run_node(name: str, make_node: Callable[[], Any], args: list[str] | None = N
             if on_exit is not None:
                 on_exit(node)
             node.destroy_node()
-        rclpy.try_shutdown()
+        shutdown_quietly()
     return code
+
+
+def shutdown_quietly(context: Any = None) -> None:
+    """``rclpy.try_shutdown``, which races with rclpy's own SIGINT/SIGTERM handler: the
+    handler may shut the context down between try_shutdown's check and its call, and the
+    RCLError "rcl_shutdown already called" then made a node stopped by the launcher exit
+    with an error (seen once in a benchmark run). That case is a clean shutdown."""
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _impl
+
+    try:
+        rclpy.try_shutdown(context=context)
+    except _impl.RCLError as exc:
+        if "already called" not in str(exc):
+            raise
