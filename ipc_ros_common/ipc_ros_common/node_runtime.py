@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import gc
 import os
 import sys
 import time
@@ -197,6 +198,11 @@ def run_node(name: str, make_node: Callable[[], Any], args: list[str] | None = N
         node = make_node()
         executor = make_executor()
         executor.add_node(node)
+        # the objects of the set-up (modules, the model, the node) live as long as the
+        # process: out of the collector's generations, a full collection no longer walks
+        # them every few seconds, in the middle of a 1.5 kHz lockstep cycle
+        gc.collect()
+        gc.freeze()
         rt = int(getattr(node, "rt_priority", 0))
         if rt > 0:
             text = set_realtime_priority(rt)
