@@ -59,7 +59,7 @@ TOPICS: dict[str, str] = {
     "/ipc_controller/markers": "visualization_msgs/msg/MarkerArray",
 }
 LOCKSTEP_NORMALS_TIMEOUT = 0.3  # [wall s] ipc_controller normals_timeout in lockstep runs
-LOCKSTEP_CLOCK_EVERY = 10  # hand_sim clock_every in lockstep runs (1 with a wrench)
+LOCKSTEP_CLOCK_EVERY = 25  # hand_sim clock_every in lockstep runs (1 with a wrench)
 RT_PRIORITY = 0  # default GraphOptions.rt_priority (README "Real-time priority")
 RT_NODES = ("hand_sim", "ipc_controller")  # at rt_priority; surface_normals at half of it
 BENCH_RT_PRIORITY = 10  # the benchmark's real-time variant
@@ -169,8 +169,10 @@ def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
         # stays below hand_sim's command_timeout (0.5 s) so the watchdog does not trip first
         per["ipc_controller"]["normals_timeout"] = LOCKSTEP_NORMALS_TIMEOUT
         # nothing in the lockstep cycle needs /clock (stamps drive it; timers are wall-clock);
-        # each /clock wakes three processes on the critical CPUs, so publish it less often
-        # (hand_sim forces 1 with wrench_lockstep: the disturbance answers every /clock)
+        # each /clock wakes three processes on the two CPUs and lengthens its cycle and the
+        # next by ~300 us together, so every 25th state (61 Hz of sim clock at RTF 1, still
+        # above a display's rate; hand_sim forces 1 with wrench_lockstep: the disturbance
+        # answers every /clock)
         per["hand_sim"]["clock_every"] = LOCKSTEP_CLOCK_EVERY
     if opts.rt_priority:
         for name in RT_NODES:
