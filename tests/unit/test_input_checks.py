@@ -217,14 +217,20 @@ def test_tip_force_kernel_equals_numpy_reference() -> None:
     assert np.isfinite(rep.force).all()
 
 
+def _block_jacobian(rng: np.random.Generator, n: int, nj: int) -> np.ndarray:
+    """A random fingertip Jacobian (3n, n nj), block-diagonal per finger."""
+    jac = np.zeros((3 * n, n * nj))
+    for i in range(n):
+        jac[3 * i:3 * i + 3, nj * i:nj * i + nj] = rng.standard_normal((3, nj))
+    return jac
+
+
 def test_tip_force_limit_biased_kernel_path_equals_reference() -> None:
     from ipc_core import safety
     rng = np.random.default_rng(4)
     n, nj = 4, 4
     for _ in range(30):
-        jac = np.zeros((3 * n, n * nj))
-        for i in range(n):
-            jac[3 * i:3 * i + 3, nj * i:nj * i + nj] = rng.standard_normal((3, nj))
+        jac = _block_jacobian(rng, n, nj)
         tau, bias = rng.standard_normal((2, n * nj)) * 5.0
         ref = safety._tip_forces_numpy((tau - bias).reshape(n, nj), jac)
         for limit in (1e6, 0.5):  # untouched (the biased kernel path) and limited
@@ -240,9 +246,7 @@ def test_tip_force_peak_is_the_reports_largest_force() -> None:
     rng = np.random.default_rng(5)
     n, nj = 4, 4
     for _ in range(30):
-        jac = np.zeros((3 * n, n * nj))
-        for i in range(n):
-            jac[3 * i:3 * i + 3, nj * i:nj * i + nj] = rng.standard_normal((3, nj))
+        jac = _block_jacobian(rng, n, nj)
         tau, bias = rng.standard_normal((2, n * nj)) * 5.0
         assert tip_force_peak(tau, jac, n, bias) == limit_tip_forces(
             tau, jac, n, 1e12, bias).force.max()

@@ -193,3 +193,20 @@ def test_finger_normals_other_input_types_take_reference_path(
     odd = Contacts(points=wide[:, :3], normals=wide[:, 3:], force_normal=c.force_normal,
                    force_t1=c.force_t1, force_t2=c.force_t2, finger=c.finger.astype(np.int32))
     _assert_normals_equal(fast.from_contacts(odd, 0.5), ref.from_contacts_reference(c, 0.5))
+
+
+def test_contact_rows_without_the_kernel_pack_the_reference(hand: HandDescription,
+                                                            sim: HandSimulation,
+                                                            monkeypatch: pytest.MonkeyPatch
+                                                            ) -> None:
+    """HandSimulation.contact_rows without numba: cloud_layout's packing of contacts()."""
+    monkeypatch.setenv("IPC_CORE_NO_JIT", "1")
+    plain = HandSimulation(hand, ObjectSpec())
+    assert plain._kernel is None
+    sim.reset()
+    for s in (plain, sim):
+        s.step(np.zeros(hand.n_joints))
+    assert plain.data.ncon >= 4
+    assert plain.contact_rows().tobytes() == pack_contacts(plain.contacts_reference())
+    assert plain.contact_rows().tobytes() == sim.contact_rows().tobytes()
+    sim.reset()  # the session's shared simulation, back to the initial grasp

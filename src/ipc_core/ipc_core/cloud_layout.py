@@ -39,8 +39,8 @@ def field_offsets(fields: tuple[str, ...]) -> list[tuple[str, int]]:
     return [(name, FIELD_SIZE * k) for k, name in enumerate(fields)]
 
 
-def pack_contacts(contacts: Contacts) -> bytes:
-    """Contacts -> raw cloud bytes (K points x 10 float64)."""
+def contact_rows(contacts: Contacts) -> NDArray[np.float64]:
+    """Contacts -> (K, 10) float64 rows in CONTACT_FIELDS order."""
     k = len(contacts)
     arr = np.empty((k, len(CONTACT_FIELDS)), dtype="<f8")
     arr[:, 0:3] = contacts.points
@@ -49,7 +49,12 @@ def pack_contacts(contacts: Contacts) -> bytes:
     arr[:, 7] = contacts.force_t1
     arr[:, 8] = contacts.force_t2
     arr[:, 9] = contacts.finger
-    return arr.tobytes()
+    return arr
+
+
+def pack_contacts(contacts: Contacts) -> bytes:
+    """Contacts -> raw cloud bytes (K points x 10 float64)."""
+    return contact_rows(contacts).tobytes()
 
 
 def _matrix(data: bytes | bytearray | memoryview, width: int, count: int,

@@ -240,15 +240,9 @@ class HandSimulation:
             return kern.contact_rows_elliptic(
                 con.geom, con.pos, con.frame, con.efc_address, con.dim, d.efc_force,
                 self.object_geom, self._hand_geoms, self._geom_finger)
-        c = self.contacts()
-        rows = np.empty((len(c), 10))
-        rows[:, 0:3] = c.points
-        rows[:, 3:6] = c.normals
-        rows[:, 6] = c.force_normal
-        rows[:, 7] = c.force_t1
-        rows[:, 8] = c.force_t2
-        rows[:, 9] = c.finger
-        return rows
+        from .cloud_layout import contact_rows  # (cloud_layout imports this module)
+
+        return contact_rows(self.contacts())
 
     def contacts_reference(self) -> Contacts:
         """:meth:`contacts` by one ``mj_contactForce`` per contact (any friction cone; the
