@@ -67,6 +67,12 @@ BENCH_RT_PRIORITY = 10  # the benchmark's real-time variant
 PUBLISHED = [t for t in TOPICS if t != "/ipc_controller/desired_pose"]
 
 
+def _importable(folder: str) -> None:
+    """Make a folder of the repository importable in this process (once)."""
+    if folder not in sys.path:
+        sys.path.insert(0, folder)
+
+
 def graph_env(base: dict[str, str] | None = None) -> dict[str, str]:
     """Environment of the node processes: loopback discovery, repo packages importable."""
     env = dict(os.environ if base is None else base)
@@ -110,7 +116,7 @@ class GraphOptions:
 def _scenario(opts: GraphOptions) -> Any:
     if opts.scenario_obj is not None:
         return opts.scenario_obj
-    sys.path.insert(0, str(REPO / "src/ipc_core"))
+    _importable(str(REPO / "src/ipc_core"))
     from ipc_core.hand_description import hand_by_name
     from ipc_core.scenario import scenario_by_name
     return scenario_by_name(opts.scenario, hand_by_name(opts.hand).length_unit)
@@ -313,7 +319,7 @@ def _stop_all(procs: dict[str, subprocess.Popen[bytes]], grace: float = 15.0) ->
 
 def _cpu_of(procs: dict[str, subprocess.Popen[bytes]]) -> dict[str, float]:
     """CPU seconds so far of each node process still running (all its threads)."""
-    sys.path.insert(0, str(REPO / "ipc_ros_common"))
+    _importable(str(REPO / "ipc_ros_common"))
     from ipc_ros_common.cycle_trace import process_cpu_seconds
 
     out = {"launcher": process_cpu_seconds()}
@@ -456,7 +462,7 @@ def cpu_per_cycle(res: dict[str, Any], stats: dict[str, Any]) -> dict[str, float
 def _lockstep_runs(sim_seconds: float, mode: str, timestep: float,
                    env: dict[str, str] | None, repeats: int, rt_priority: int
                    ) -> dict[str, Any]:
-    sys.path.insert(0, str(REPO / "ipc_ros_common"))
+    _importable(str(REPO / "ipc_ros_common"))
     from ipc_ros_common.cycle_trace import cycle_budget
 
     runs = []
@@ -520,7 +526,7 @@ def benchmark_lockstep(sim_seconds: float = 2.0, mode: str = "ipc_if",
                                                 "scheduling", "cycle_budget_us",
                                                 "cpu_us_per_cycle")}}
     # the floor: the two hops of a cycle with no work (scripts/dds_round_trip.py)
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    _importable(str(Path(__file__).resolve().parent))
     from dds_round_trip import round_trip
     try:
         out["dds_round_trip_us"] = round_trip(3000, graph_env(env))
@@ -560,7 +566,7 @@ def read_bag_arrays(bag: str | Path, scenario: Any, timestep: float,
     from rosbags.rosbag2 import Reader
     from rosbags.typesys import Stores, get_typestore
 
-    sys.path.insert(0, str(REPO / "src/ipc_core"))
+    _importable(str(REPO / "src/ipc_core"))
     from ipc_core.cloud_layout import unpack_normals
     from ipc_core.rotations import mat_to_quat, quat_to_mat
     from ipc_core.scenario import desired_pose
@@ -705,7 +711,7 @@ def run_scenario_ros(scenario: Any, mode: str, out_dir: str | Path,
 
     import numpy as np
 
-    sys.path.insert(0, str(REPO / "src/ipc_core"))
+    _importable(str(REPO / "src/ipc_core"))
     from ipc_core.hand_description import hand_by_name
 
     ctl_params = [f"mode:={mode}"]

@@ -570,13 +570,14 @@ class HandSimNode(Node):
         self.t_published = time.monotonic()
 
     def _report(self) -> None:
-        st = self.stats()
+        st = self.stats(with_cpu=False)
         self.get_logger().info(
             f"t={st['sim_time']:.3f}s steps={st['steps']} rtf={st['rtf']:.3f} "
             f"rate={st['rate_hz']:.0f}Hz late={st['late_steps']} "
             f"watchdog_trips={st['watchdog_trips']}", throttle_duration_sec=5.0)
 
-    def stats(self) -> dict[str, Any]:
+    def stats(self, with_cpu: bool = True) -> dict[str, Any]:
+        """Run statistics; ``cpu_s`` reads /proc (~20 files): not for the periodic log."""
         wall = (time.perf_counter() - self.wall_start) if self.wall_start else 0.0
         simt = self.sim.time
         n = self.steps - self.steps_at_start
@@ -584,7 +585,8 @@ class HandSimNode(Node):
                 "rtf": n * self.hand.timestep / wall if wall > 0 else 0.0,
                 "run_steps": n,
                 # CPU of this process (all threads) over the same window as rtf
-                "cpu_s": process_cpu_seconds() - self.cpu_at_start if self.wall_start else 0.0,
+                "cpu_s": process_cpu_seconds() - self.cpu_at_start
+                if self.wall_start and with_cpu else 0.0,
                 "rate_hz": n / wall if wall > 0 else 0.0,
                 "late_steps": self.late_steps, "watchdog_trips": self.watchdog_trips,
                 "mode": self.mode, "speed_factor": self.speed, "timestep": self.hand.timestep,

@@ -179,10 +179,10 @@ class SurfaceNormalsNode(Node):
             self.extractor.reset()
         return True
 
-    def _publish(self, ns: int, points: np.ndarray, normals: np.ndarray,
-                 valid: np.ndarray) -> None:
+    def _publish(self, ns: int, packed: bytes) -> None:
+        """The normals cloud of state ``ns`` (``cloud_layout.pack_normals`` bytes)."""
         self.last_ns = ns
-        self.out = self.enc_out.encode(ns, pack_normals(points, normals, valid))
+        self.out = self.enc_out.encode(ns, packed)
         self.pub.publish(self.out)
 
     def _on_contacts_raw(self, raw: bytes) -> None:
@@ -220,9 +220,7 @@ class SurfaceNormalsNode(Node):
             self.mu)
         if status != self.kern.FUSED_OK:
             return False
-        self.last_ns = ns
-        self.out = self.enc_out.encode(ns, self._out_rows.tobytes())
-        self.pub.publish(self.out)
+        self._publish(ns, self._out_rows.tobytes())
         # the friction margin: in full when it is watched or a finger is near slip
         if self.margin_watch.count or rmax > self.slip_warn_ratio or self.health.any_active:
             self._friction_margin(margin_from_sums(self._sum_n, self._sum_t, self.mu))
@@ -262,7 +260,7 @@ class SurfaceNormalsNode(Node):
         if not self._stamp_ok(ns):  # only a valid message may re-publish or reset
             return
         res = self.extractor.from_contacts(contacts, ns * 1e-9)
-        self._publish(ns, res.points, res.normals, res.valid)
+        self._publish(ns, pack_normals(res.points, res.normals, res.valid))
         self._friction(contacts, rows)  # after the normals: off the controller's critical path
 
     def _on_pose(self, msg: PoseStamped) -> None:
@@ -294,7 +292,7 @@ class SurfaceNormalsNode(Node):
             return
         tips, _ = hand_tips_and_jacobian(self.hand.fingers, self._joints[1])
         res = self.extractor.from_geometry(self._pose[1], self._pose[2], tips, ns * 1e-9)
-        self._publish(ns, res.points, res.normals, res.valid)
+        self._publish(ns, pack_normals(res.points, res.normals, res.valid))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -141,24 +141,23 @@ def normals_cloud(rows: NDArray[np.float64], coordinate: float, unit_tol: float
     return True, pts, nrm, valid
 
 
+def _writable_and_read_only(a: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+    return a, np.frombuffer(a.tobytes(), dtype="<f8").reshape(a.shape)
+
+
 def warm_up() -> None:
-    """Load (or compile) both kernels, for writable rows and for the read-only view of a
-    message's bytes that the surface_normals node passes (numba compiles each typing
-    separately: a miss compiles for ~1 s inside the node's first lockstep cycle)."""
+    """Load (or compile) the kernels, for writable arrays and for the read-only views of a
+    message's bytes that the nodes pass (numba compiles each typing separately: a miss
+    compiles for ~1 s inside the node's first lockstep cycle)."""
     rows = np.zeros((1, 10))
     rows[0, 5] = 1.0
-    for arr in (rows, np.frombuffer(rows.tobytes(), dtype="<f8").reshape(-1, 10)):
+    for arr in _writable_and_read_only(rows):
         cloud_fast_ok(arr, 4, 1.0, 1e-6, 1.0)
         finger_force_sums(arr, 4)
-        # finger -1: no finger state changes
-        arr_m = arr.copy()
-        arr_m[0, 9] = -1.0
-        arr_in = arr_m if arr.flags.writeable else np.frombuffer(
-            arr_m.tobytes(), dtype="<f8").reshape(-1, 10)
-        cloud = np.zeros((4, 7))
-        cloud[:, 5] = 1.0
-        for c in (cloud, np.frombuffer(cloud.tobytes(), dtype="<f8").reshape(-1, 7)):
-            normals_cloud(c, 1.0, 1e-6)
-        normals_from_rows(arr_in, 4, 1.0, 1e-6, 1.0, 0.0, 0.05, np.zeros((4, 3)),
+        normals_from_rows(arr, 4, 1.0, 1e-6, 1.0, 0.0, 0.05, np.zeros((4, 3)),
                           np.zeros((4, 3)), np.full(4, -np.inf), np.empty((4, 7)),
                           np.empty(4), np.empty(4), 1.0)
+    cloud = np.zeros((4, 7))
+    cloud[:, 5] = 1.0
+    for c in _writable_and_read_only(cloud):
+        normals_cloud(c, 1.0, 1e-6)

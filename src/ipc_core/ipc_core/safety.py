@@ -239,10 +239,7 @@ def tip_force_peak(tau: NDArray[np.float64], jac: NDArray[np.float64], n_fingers
     :func:`limit_tip_forces`. Without the kernel it is that function's ``force.max()``."""
     if _USE_KERNEL and type(tau) is np.ndarray and type(bias) is np.ndarray \
             and type(jac) is np.ndarray:
-        try:
-            return _tip_force_peak_biased(tau, bias, jac, n_fingers)
-        except TypeError:  # an array type the kernel has no signature for
-            pass
+        return _tip_force_peak_biased(tau, bias, jac, n_fingers)
     return float(limit_tip_forces(tau, jac, n_fingers, math.inf, bias).force.max())
 
 
