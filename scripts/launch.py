@@ -176,7 +176,7 @@ def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
         per["ipc_controller"]["normals_timeout"] = LOCKSTEP_NORMALS_TIMEOUT
         # nothing in the lockstep cycle needs /clock (stamps drive it; timers are wall-clock);
         # each /clock wakes three processes on the two CPUs and lengthens its cycle and the
-        # next by ~300 us together, so every 25th state (61 Hz of sim clock at RTF 1, still
+        # next, so every 25th state (61 Hz of sim clock at RTF 1, still
         # above a display's rate; hand_sim forces 1 with wrench_lockstep: the disturbance
         # answers every /clock)
         per["hand_sim"]["clock_every"] = LOCKSTEP_CLOCK_EVERY

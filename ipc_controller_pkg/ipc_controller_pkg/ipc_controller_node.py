@@ -381,8 +381,8 @@ class IpcControllerNode(Node):
     def _sim_now_ns(self) -> int:
         """Sim time now with use_sim_time, else 0 (no stale-stamp checks on wall time).
 
-        Read from the node's clock at most every 50 ms of wall time (``Clock.now()`` costs
-        ~45 us of Python when the process wakes up cold, at 1.5 kHz): the stale-state
+        Read from the node's clock at most every 50 ms of wall time (``Clock.now()`` is
+        a stack of Python calls, paid cold at 1.5 kHz): the stale-state
         bound it serves is ``max_state_age`` (0.5 s), and a reading up to 50 ms old only
         makes that check that much more lenient."""
         if not self._use_sim_time:

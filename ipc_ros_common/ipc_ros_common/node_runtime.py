@@ -193,6 +193,7 @@ def run_node(name: str, make_node: Callable[[], Any], args: list[str] | None = N
     """
     rclpy.init(args=args if args is not None else sys.argv)
     node = None
+    executor = None
     code = 0
     try:
         node = make_node()
@@ -223,6 +224,12 @@ def run_node(name: str, make_node: Callable[[], Any], args: list[str] | None = N
         if node is not None:
             if on_exit is not None:
                 on_exit(node)
+            if executor is not None:
+                # detach it first, as rclpy.spin does: a controller destroyed while still in
+                # its EventsExecutor (DDS unmatch events arriving at teardown) hung until the
+                # launcher's SIGKILL once
+                with contextlib.suppress(Exception):  # whatever state shutdown left it in
+                    executor.remove_node(node)
             node.destroy_node()
         shutdown_quietly()
     return code
