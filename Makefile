@@ -93,8 +93,8 @@ deps:
 # contacts and normals, recording, safety checks), so that no test or node pays the
 # first-time compilation (~20 s) inside its own time budget.
 jit: venv
-	@$(VPY) -c "from ipc_core.runner import InProcessRunner; \
-	from ipc_core.scenario import Scenario; \
+	@$(VPY) -c "from ipc_core.loop.runner import InProcessRunner; \
+	from ipc_core.loop.scenario import Scenario; \
 	from ipc_core import safety, contact_kernels; safety.warm_up(); contact_kernels.warm_up(); \
 	r = InProcessRunner(); r.controller.warm_up(); r.run(Scenario('jit', 0.01)); \
 	r.sim.contacts(); \

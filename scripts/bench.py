@@ -12,7 +12,7 @@ What is measured (time.perf_counter_ns, warm-up first, median and p99 over many 
 * ``controller_tick_us``: IpcController.compute (model terms + control law) per mode, on
   realistic states (q, qd, normals, contact points) sampled from a short closed-loop run;
   ``tick_path`` says which implementation compute() runs ("numba": the compiled kernels of
-  ipc_core.tick_kernel, "python": the staged reference); with numba active,
+  ipc_core.control.tick_kernel, "python": the staged reference); with numba active,
   ``controller_tick_us_python`` times the reference path too (IPC_CORE_NO_JIT=1 forces it),
   and ``jit_warm_up_s`` is IpcController.warm_up() (kernel load or compile);
 * ``tick_breakdown_us``: the stages of that tick (hand model, plain and at the contact
@@ -51,13 +51,13 @@ try:
 except ImportError:  # running from a checkout without the editable install
     sys.path.insert(0, str(ROOT / "src" / "ipc_core"))
 
-from ipc_core import internal_forces as ifm  # noqa: E402
-from ipc_core import potentials as pot  # noqa: E402
-from ipc_core import virtual_frame as vfm  # noqa: E402
-from ipc_core.controller import IpcController  # noqa: E402
-from ipc_core.rotations import mat_to_quat  # noqa: E402
-from ipc_core.runner import InProcessRunner  # noqa: E402
-from ipc_core.scenario import PoseStep, Scenario, desired_pose  # noqa: E402
+from ipc_core.control import internal_forces as ifm  # noqa: E402
+from ipc_core.control import potentials as pot  # noqa: E402
+from ipc_core.control import virtual_frame as vfm  # noqa: E402
+from ipc_core.control.controller import IpcController  # noqa: E402
+from ipc_core.loop.runner import InProcessRunner  # noqa: E402
+from ipc_core.loop.scenario import PoseStep, Scenario, desired_pose  # noqa: E402
+from ipc_core.model.rotations import mat_to_quat  # noqa: E402
 
 MODES = ("ipc", "ipc_if")
 
@@ -249,7 +249,7 @@ def bench_loop(steps: int, warmup_steps: int) -> dict[str, Any]:
     # one compiled call from MuJoCo's contact arrays to the normals (and per-finger sums),
     # timed on a second extractor (same inputs, same results)
     try:
-        from ipc_core import loop_kernel
+        from ipc_core.sim import loop_kernel
     except ImportError:
         loop_kernel = None  # type: ignore[assignment]
     one_call = (loop_kernel is not None and getattr(sim, "_kernel", None) is not None
@@ -336,7 +336,7 @@ def _find_lockstep() -> tuple[Callable[..., Any] | None, str]:
             sys.modules.setdefault("graph_bench", mod)
             spec.loader.exec_module(mod)
             candidates.append((str(path), mod))
-    for name in ("graph_bench", "ipc_core.graph_bench", "ipc_core.runner"):
+    for name in ("graph_bench", "ipc_core.graph_bench", "ipc_core.loop.runner"):
         try:
             candidates.append((name, importlib.import_module(name)))
         except Exception:  # noqa: BLE001 - optional

@@ -19,10 +19,10 @@ from typing import Any
 
 import numpy as np
 
-from ipc_core.plots import plot_run
-from ipc_core.rotations import quat_to_mat, rotation_angle
-from ipc_core.runner import InProcessRunner
-from ipc_core.scenario import scenario_by_name
+from ipc_core.loop.runner import InProcessRunner
+from ipc_core.loop.scenario import scenario_by_name
+from ipc_core.model.rotations import quat_to_mat, rotation_angle
+from ipc_core.report.plots import plot_run
 
 
 def _launcher() -> Any:

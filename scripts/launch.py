@@ -117,8 +117,8 @@ def _scenario(opts: GraphOptions) -> Any:
     if opts.scenario_obj is not None:
         return opts.scenario_obj
     _importable(str(REPO / "src/ipc_core"))
-    from ipc_core.hand_description import hand_by_name
-    from ipc_core.scenario import scenario_by_name
+    from ipc_core.loop.scenario import scenario_by_name
+    from ipc_core.model.hand_description import hand_by_name
     return scenario_by_name(opts.scenario, hand_by_name(opts.hand).length_unit)
 
 
@@ -567,9 +567,9 @@ def read_bag_arrays(bag: str | Path, scenario: Any, timestep: float,
     from rosbags.typesys import Stores, get_typestore
 
     _importable(str(REPO / "src/ipc_core"))
-    from ipc_core.cloud_layout import unpack_normals
-    from ipc_core.rotations import mat_to_quat, quat_to_mat
-    from ipc_core.scenario import desired_pose
+    from ipc_core.io.cloud_layout import unpack_normals
+    from ipc_core.loop.scenario import desired_pose
+    from ipc_core.model.rotations import mat_to_quat, quat_to_mat
 
     ts = get_typestore(Stores.ROS2_JAZZY)
     steps = int(round(scenario.duration / timestep))
@@ -712,7 +712,7 @@ def run_scenario_ros(scenario: Any, mode: str, out_dir: str | Path,
     import numpy as np
 
     _importable(str(REPO / "src/ipc_core"))
-    from ipc_core.hand_description import hand_by_name
+    from ipc_core.model.hand_description import hand_by_name
 
     ctl_params = [f"mode:={mode}"]
     for key, value in (config_overrides or {}).items():

@@ -8,7 +8,7 @@ gravity experiment for both controllers with the gains of section 4.2, and write
 DIR/report.md, DIR/results.json, the plots (PNG) and offscreen MuJoCo renderings.
 
 Both backends hand the analysis the same thing: a dict of arrays with the keys of
-:class:`ipc_core.runner.Recording` (t, object_pos, object_quat, frame_pos, frame_quat,
+:class:`ipc_core.loop.runner.Recording` (t, object_pos, object_quat, frame_pos, frame_quat,
 desired_pos, desired_quat, force, torque, external_wrench, internal, tau, q, ...). The ROS
 backend's ``run_scenario_ros(scenario, mode, out_dir)`` lives in scripts/launch.py.
 """
@@ -34,8 +34,8 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from ipc_core import analysis  # noqa: E402
-from ipc_core.scenario import Scenario, builtin_scenarios  # noqa: E402
+from ipc_core.loop.scenario import Scenario, builtin_scenarios  # noqa: E402
+from ipc_core.report import analysis  # noqa: E402
 
 CONTROLLERS = ("ipc", "ipc_if")
 LABEL = {"ipc": "IPC", "ipc_if": "IPC-IF"}
@@ -79,11 +79,11 @@ def run_scenario_inprocess(scenario: Scenario, mode: str,
     """One run with the in-process runner. Also records the normals and contact points the
     controller used (for the IPC-IF internal-force resultant), keys 'normals', 'points'.
 
-    ``contact`` (an ``ipc_core.mjcf.ContactParams``) and ``model_options`` (MjModel.opt
+    ``contact`` (an ``ipc_core.model.mjcf.ContactParams``) and ``model_options`` (MjModel.opt
     fields, e.g. ``noslip_iterations``) change the simulated contact model; they are for the
     gravity diagnosis only (the ROS backend's hand_sim does not take them)."""
-    from ipc_core.runner import InProcessRunner
-    from ipc_core.simulation import HandSimulation
+    from ipc_core.loop.runner import InProcessRunner
+    from ipc_core.sim.simulation import HandSimulation
 
     runner = InProcessRunner(config_overrides=config_overrides or {"mode": mode})
     if contact is not None:
@@ -143,7 +143,7 @@ def _job(args: tuple[str, str, Scenario, str, dict[str, Any]]
          ) -> tuple[str, str, dict[str, np.ndarray], list[str]]:
     mode, name, scenario, out_dir, overrides = args
     if name.startswith("diag_"):
-        from ipc_core.mjcf import ContactParams
+        from ipc_core.model.mjcf import ContactParams
 
         d = DIAGNOSIS[name[5:]]
         contact = ContactParams(**d["contact"]) if "contact" in d else None
@@ -162,7 +162,7 @@ def _slim(rec: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 # -- plots ----------------------------------------------------------------------------------
 def _plots(rec: dict[str, np.ndarray], out: Path, name: str, mode: str) -> list[str]:
-    from ipc_core.plots import AXES, plot_run, plot_series
+    from ipc_core.report.plots import AXES, plot_run, plot_series
 
     prefix = f"{name}_{mode}"
     paths = [p.name for p in plot_run(rec, out, prefix)]
@@ -225,8 +225,8 @@ def _internal_resultants(rec: dict[str, np.ndarray], mode: str, tail: float = 0.
     so what it applies has no resultant; the observable consequence is the steady-state
     impedance force (spring term f_o) it leaves, recorded here too.
     """
-    from ipc_core.dh_kinematics import hand_tips_and_jacobian
-    from ipc_core.hand_description import thesis_hand
+    from ipc_core.model.dh_kinematics import hand_tips_and_jacobian
+    from ipc_core.model.hand_description import thesis_hand
 
     hand = thesis_hand()
     n = hand.n_fingers
@@ -246,7 +246,7 @@ def _internal_resultants(rec: dict[str, np.ndarray], mode: str, tail: float = 0.
             tips = np.asarray(hand_tips_and_jacobian(hand.fingers, rec["q"][k])[0]).reshape(n, 3)
             center = rec["object_pos"][k]
             w = analysis.connection_resultant(tips, np.full(n, 800.0), np.full(n, 0.15), center)
-            from ipc_core.potentials import connection
+            from ipc_core.control.potentials import connection
             forces = -connection(tips, np.full(n, 800.0), np.full(n, 0.15))[1]
             points = tips
         mag = np.linalg.norm(forces, axis=1)
@@ -279,7 +279,7 @@ def overrides_com(mode: str) -> tuple[float, float, float]:
     """The gravity-compensation lever arm the run used (object COM in the virtual frame)."""
     com = config_overrides_for(mode).get("object_com_virtual")
     if com is None:
-        from ipc_core.runner import InProcessRunner
+        from ipc_core.loop.runner import InProcessRunner
         com = InProcessRunner(config_overrides={"mode": mode}).config.object_com_virtual
     return tuple(float(c) for c in com)
 
@@ -337,10 +337,10 @@ def analyse(recs: dict[tuple[str, str], dict[str, np.ndarray]], scen: dict[str, 
 
 # -- renderings -----------------------------------------------------------------------------
 def render_all(recs: dict[tuple[str, str], dict[str, np.ndarray]], out: Path) -> list[str]:
-    from ipc_core.hand_description import thesis_hand
-    from ipc_core.objects import ObjectSpec
-    from ipc_core.render import render_state, save_png
-    from ipc_core.simulation import HandSimulation
+    from ipc_core.model.hand_description import thesis_hand
+    from ipc_core.model.objects import ObjectSpec
+    from ipc_core.report.render import render_state, save_png
+    from ipc_core.sim.simulation import HandSimulation
 
     sim = HandSimulation(thesis_hand(), ObjectSpec())
     names = []
@@ -646,7 +646,7 @@ slips at a speed proportional to that load -- the object creeps down between the
 (the 'creep' column of the diagnosis rows, about 0.5 mm/s without the no-slip pass) and the sag
 grows with the length of the run. The thesis's ODE solves friction as a hard LCP constraint;
 the reproduction's contact model therefore runs MuJoCo's no-slip post-processor
-(noslip_iterations = 10, `ipc_core.mjcf.ContactParams`), which makes static friction hard in
+(noslip_iterations = 10, `ipc_core.model.mjcf.ContactParams`), which makes static friction hard in
 the same way, and the object then stays with the frame. IPC additionally keeps its virtual
 frame about 0.5 mm low after compensation: its connection springs leave a steady resultant (the
 steady-state impedance force of about 0.35 N on z / 700 N/m), which is the thesis's IPC

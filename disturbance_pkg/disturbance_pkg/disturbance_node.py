@@ -1,7 +1,7 @@
 """ROS 2 node ``disturbance``: external wrench profiles on ``/hand_sim/external_wrench``.
 
 Runs on sim time: for every ``/clock`` tick t it publishes ``WrenchProfile(t)`` stamped t
-(none, step, impulse, sine, staircase; see ipc_core.disturbance). With ``kind: none`` it
+(none, step, impulse, sine, staircase; see ipc_core.sim.disturbance). With ``kind: none`` it
 publishes one zero wrench on the first tick only. ``scenario: <name>`` takes the profile of a
 built-in scenario instead of the individual parameters. ``hand_sim`` with
 ``wrench_lockstep: true`` waits for the wrench stamped t_k before stepping, so a disturbed
@@ -22,12 +22,12 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from ipc_core.disturbance import WrenchProfile
 from ipc_core.errors import IpcError
-from ipc_core.hand_description import hand_by_name
-from ipc_core.health import Health
-from ipc_core.input_checks import CheckResult, check_vector
-from ipc_core.scenario import scenario_by_name
+from ipc_core.io.health import Health
+from ipc_core.io.input_checks import CheckResult, check_vector
+from ipc_core.loop.scenario import scenario_by_name
+from ipc_core.model.hand_description import hand_by_name
+from ipc_core.sim.disturbance import WrenchProfile
 from ipc_ros_common.node_runtime import publish_health, run_node
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -45,7 +45,7 @@ class DisturbanceNode(Node):
             if isinstance(value, tuple):
                 value = [float(v) for v in value]
             self.declare_parameter(name, value, ParameterDescriptor(
-                description=f"WrenchProfile.{name} (see ipc_core.disturbance)"))
+                description=f"WrenchProfile.{name} (see ipc_core.sim.disturbance)"))
         self.declare_parameter("scenario", "", ParameterDescriptor(
             description="take the wrench profile of this built-in scenario", read_only=True))
         self.declare_parameter("hand", "thesis", ParameterDescriptor(

@@ -52,11 +52,10 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from ipc_core.cloud_layout import CONTACT_FIELDS
 from ipc_core.errors import IpcError
-from ipc_core.hand_description import hand_by_name
-from ipc_core.health import Health
-from ipc_core.input_checks import (
+from ipc_core.io.cloud_layout import CONTACT_FIELDS
+from ipc_core.io.health import Health
+from ipc_core.io.input_checks import (
     CheckResult,
     InputBounds,
     StampTracker,
@@ -64,10 +63,11 @@ from ipc_core.input_checks import (
     check_stamp_age,
     check_wrench,
 )
-from ipc_core.objects import ObjectSpec
-from ipc_core.rotations import quat_to_mat
-from ipc_core.scenario import scenario_by_name
-from ipc_core.simulation import HandSimulation
+from ipc_core.loop.scenario import scenario_by_name
+from ipc_core.model.hand_description import hand_by_name
+from ipc_core.model.objects import ObjectSpec
+from ipc_core.model.rotations import quat_to_mat
+from ipc_core.sim.simulation import HandSimulation
 from ipc_ros_common.cdr import (
     CloudCodec,
     JointStateCodec,

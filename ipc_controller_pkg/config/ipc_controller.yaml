@@ -1,6 +1,6 @@
 # Parameters of the `ipc_controller` node (defaults = thesis section 4.2 gains)
 #   python -m ipc_controller_pkg.ipc_controller_node --ros-args --params-file ipc_controller_pkg/config/ipc_controller.yaml
-# Gains left out here take the core defaults (ipc_core.runner.controller_config_for), which is
+# Gains left out here take the core defaults (ipc_core.loop.runner.controller_config_for), which is
 # what the equivalence test relies on; every gain can be changed at run time and is
 # validated by ipc_core.ControllerConfig (a bad value is rejected with the reason).
 ipc_controller:

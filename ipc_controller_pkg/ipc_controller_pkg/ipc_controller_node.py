@@ -40,14 +40,21 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import ColorRGBA, Float64MultiArray
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ipc_core.cloud_layout import NORMAL_FIELDS, CloudLayoutError, check_fields, unpack_normals
-from ipc_core.controller import IpcController
-from ipc_core.controller_config import ControllerConfig
+from ipc_core.control.controller import IpcController
+from ipc_core.control.controller_config import ControllerConfig
+from ipc_core.control.safety import (
+    SafetyConfig,
+    hold_torque,
+    inertia_condition,
+    limit_tip_forces,
+    saturate_torques,
+    tip_force_peak,
+)
+from ipc_core.control.safety import warm_up as safety_warm_up
 from ipc_core.errors import IpcError
-from ipc_core.grasp import solve_initial_grasp
-from ipc_core.hand_description import hand_by_name
-from ipc_core.health import Health
-from ipc_core.input_checks import (
+from ipc_core.io.cloud_layout import NORMAL_FIELDS, CloudLayoutError, check_fields, unpack_normals
+from ipc_core.io.health import Health
+from ipc_core.io.input_checks import (
     CheckResult,
     InputBounds,
     check_joint_state,
@@ -56,19 +63,12 @@ from ipc_core.input_checks import (
     check_stamp_age,
 )
 from ipc_core.jit import load_kernel
-from ipc_core.objects import ObjectSpec
-from ipc_core.rotations import mat_to_quat
-from ipc_core.runner import controller_config_for
-from ipc_core.safety import (
-    SafetyConfig,
-    hold_torque,
-    inertia_condition,
-    limit_tip_forces,
-    saturate_torques,
-    tip_force_peak,
-)
-from ipc_core.safety import warm_up as safety_warm_up
-from ipc_core.scenario import PoseStep, Scenario, desired_pose, scenario_by_name
+from ipc_core.loop.runner import controller_config_for
+from ipc_core.loop.scenario import PoseStep, Scenario, desired_pose, scenario_by_name
+from ipc_core.model.grasp import solve_initial_grasp
+from ipc_core.model.hand_description import hand_by_name
+from ipc_core.model.objects import ObjectSpec
+from ipc_core.model.rotations import mat_to_quat
 from ipc_ros_common.cdr import (
     CloudCodec,
     JointStateCodec,
@@ -236,7 +236,7 @@ class IpcControllerNode(Node):
         # load (or compile, the first time on a machine) the compiled tick before any state
         t_warm = time.perf_counter()
         safety_warm_up()
-        self.cloud_kern = load_kernel("contact_kernels")  # None: the reference functions
+        self.cloud_kern = load_kernel("sim.contact_kernels")  # None: the reference functions
         if self.cloud_kern is not None:
             self.cloud_kern.warm_up()
         self.get_logger().info(f"controller tick path {self.ctl.tick_path}, warm-up "

@@ -10,7 +10,7 @@ topics are published as serialized bytes (``Publisher.publish(bytes)``) and take
 ``raw=True`` subscriptions, encoded and decoded here with ``struct`` and numpy.
 
 Scope and safety: only the layouts the project's own nodes produce are decoded here (fixed
-joint names in hand order, the clouds of ``ipc_core.cloud_layout``). Every decoder returns
+joint names in hand order, the clouds of ``ipc_core.io.cloud_layout``). Every decoder returns
 ``None`` for anything else, and the node then deserializes the bytes with rclpy and takes
 its general path (reordering by name, field checks, a warning naming the field), so a real
 driver or a malformed message behaves exactly as before. Semantic checks (finite values,

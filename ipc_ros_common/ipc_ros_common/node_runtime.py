@@ -16,7 +16,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.task import Future
 
 from ipc_core.errors import IpcError
-from ipc_core.input_checks import OK, CheckResult
+from ipc_core.io.input_checks import OK, CheckResult
 
 
 def descriptor(text: str, *, read_only: bool = False, lo: float | None = None,
@@ -104,7 +104,7 @@ def watched_publisher(node: Any, msg_type: Any, topic: str,
 
 def publish_health(node: Any, publisher: Any, health: Any, hardware_id: str,
                    extra: dict[str, object]) -> None:
-    """One DiagnosticStatus (``ipc_core.health.Health.status``) of ``node`` on /diagnostics."""
+    """One DiagnosticStatus (``ipc_core.io.health.Health.status``) of ``node`` on /diagnostics."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
     level, message, kv = health.status(extra)

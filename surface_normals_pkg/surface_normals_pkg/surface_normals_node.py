@@ -25,7 +25,8 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
 
-from ipc_core.cloud_layout import (
+from ipc_core.control.safety import friction_margin, margin_from_sums
+from ipc_core.io.cloud_layout import (
     CONTACT_FIELDS,
     NORMAL_FIELDS,
     CloudLayoutError,
@@ -33,10 +34,8 @@ from ipc_core.cloud_layout import (
     pack_normals,
     unpack_contacts,
 )
-from ipc_core.dh_kinematics import hand_tips_and_jacobian
-from ipc_core.hand_description import hand_by_name
-from ipc_core.health import Health
-from ipc_core.input_checks import (
+from ipc_core.io.health import Health
+from ipc_core.io.input_checks import (
     CheckResult,
     InputBounds,
     check_contacts,
@@ -44,9 +43,10 @@ from ipc_core.input_checks import (
     check_pose,
 )
 from ipc_core.jit import load_kernel
-from ipc_core.normals import NormalExtractor, NormalsConfig
-from ipc_core.objects import ObjectSpec
-from ipc_core.safety import friction_margin, margin_from_sums
+from ipc_core.model.dh_kinematics import hand_tips_and_jacobian
+from ipc_core.model.hand_description import hand_by_name
+from ipc_core.model.objects import ObjectSpec
+from ipc_core.sim.normals import NormalExtractor, NormalsConfig
 from ipc_ros_common.cdr import CloudCodec, encode_float64_array
 from ipc_ros_common.node_runtime import (
     descriptor,
@@ -95,7 +95,7 @@ class SurfaceNormalsNode(Node):
         self.extractor = NormalExtractor(self.config, obj, self.hand.tip_radius)
         self.pub = self.create_publisher(PointCloud2, "/surface_normals", QOS)
         # compiled cloud check and force sums (None: the numpy reference functions)
-        self.kern = load_kernel("contact_kernels")
+        self.kern = load_kernel("sim.contact_kernels")
         if self.kern is not None:
             self.kern.warm_up()
         if self.config.source == "contacts":

@@ -14,8 +14,8 @@ BOUND = 1e-9
 def test_lockstep_graph_equals_in_process_runner(ros_env: dict[str, str], tmp_path) -> None:
     import launch
 
-    from ipc_core.runner import InProcessRunner
-    from ipc_core.scenario import Scenario, scenario_by_name
+    from ipc_core.loop.runner import InProcessRunner
+    from ipc_core.loop.scenario import Scenario, scenario_by_name
 
     traj = tmp_path / "traj.npz"
     opts = launch.GraphOptions(scenario="rotz", mode="ipc_if", duration=DURATION,

@@ -103,12 +103,12 @@ def test_controller_runs_against_a_minimal_driver(ros_env, rcl) -> None:  # noqa
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from ipc_core.controller import IpcController
-    from ipc_core.grasp import solve_initial_grasp
-    from ipc_core.hand_description import thesis_hand
-    from ipc_core.objects import ObjectSpec
-    from ipc_core.rotations import mat_to_quat
-    from ipc_core.runner import controller_config_for
+    from ipc_core.control.controller import IpcController
+    from ipc_core.loop.runner import controller_config_for
+    from ipc_core.model.grasp import solve_initial_grasp
+    from ipc_core.model.hand_description import thesis_hand
+    from ipc_core.model.objects import ObjectSpec
+    from ipc_core.model.rotations import mat_to_quat
 
     node, ex = rcl
     hand = thesis_hand()

@@ -183,8 +183,8 @@ def test_fuzz_malformed_inputs_rejected_counted_no_nan(ros_env, probe, tmp_path)
     from sensor_msgs.msg import JointState, PointCloud2, PointField
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-    from ipc_core.cloud_layout import CONTACT_FIELDS, NORMAL_FIELDS
-    from ipc_core.hand_description import thesis_hand
+    from ipc_core.io.cloud_layout import CONTACT_FIELDS, NORMAL_FIELDS
+    from ipc_core.model.hand_description import thesis_hand
 
     hand = thesis_hand()
     names = list(hand.joint_names)

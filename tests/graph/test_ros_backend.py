@@ -17,8 +17,8 @@ def test_run_scenario_ros_equals_in_process_runner(ros_env: dict[str, str],
                                                    tmp_path: Path) -> None:
     import launch
 
-    from ipc_core.runner import InProcessRunner
-    from ipc_core.scenario import PoseStep, Scenario
+    from ipc_core.loop.runner import InProcessRunner
+    from ipc_core.loop.scenario import PoseStep, Scenario
 
     # rotz, with its step early enough to act within the short run
     scen = Scenario("rotz_short", DURATION, (PoseStep(0.05, rotation=(0.0, 0.0, 0.6)),))

@@ -41,8 +41,8 @@ def test_set_realtime_priority_covers_every_thread_or_says_why_not() -> None:
 def test_lockstep_at_rt_priority_equals_the_runner(ros_env, tmp_path: Path) -> None:  # noqa: ANN001
     import launch
 
-    from ipc_core.runner import InProcessRunner
-    from ipc_core.scenario import Scenario, scenario_by_name
+    from ipc_core.loop.runner import InProcessRunner
+    from ipc_core.loop.scenario import Scenario, scenario_by_name
 
     duration = 0.4
     traj = tmp_path / "traj.npz"

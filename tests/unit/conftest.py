@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ipc_core.hand_description import HandDescription, thesis_hand
-from ipc_core.objects import ObjectSpec
-from ipc_core.simulation import HandSimulation
+from ipc_core.model.hand_description import HandDescription, thesis_hand
+from ipc_core.model.objects import ObjectSpec
+from ipc_core.sim.simulation import HandSimulation
 
 
 @pytest.fixture(scope="session")

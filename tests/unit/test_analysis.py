@@ -1,13 +1,13 @@
-"""Unit tests of ipc_core.analysis on synthetic data (fast, no simulation)."""
+"""Unit tests of ipc_core.report.analysis on synthetic data (fast, no simulation)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from ipc_core import analysis
-from ipc_core.disturbance import WrenchProfile
-from ipc_core.rotations import axis_angle_to_mat, mat_to_quat
+from ipc_core.model.rotations import axis_angle_to_mat, mat_to_quat
+from ipc_core.report import analysis
+from ipc_core.sim.disturbance import WrenchProfile
 
 
 def test_rotvec_roundtrip() -> None:

@@ -13,7 +13,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState, PointCloud2, PointField  # noqa: E402
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
 
-from ipc_core.cloud_layout import CONTACT_FIELDS, NORMAL_FIELDS  # noqa: E402
+from ipc_core.io.cloud_layout import CONTACT_FIELDS, NORMAL_FIELDS  # noqa: E402
 from ipc_ros_common import cdr  # noqa: E402
 
 serialize = rclpy_serialization.serialize_message

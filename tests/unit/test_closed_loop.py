@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ipc_core.rotations import quat_to_mat, rotation_angle
-from ipc_core.runner import InProcessRunner
-from ipc_core.scenario import PoseStep, Scenario, scenario_by_name
+from ipc_core.loop.runner import InProcessRunner
+from ipc_core.loop.scenario import PoseStep, Scenario, scenario_by_name
+from ipc_core.model.rotations import quat_to_mat, rotation_angle
 
 
 def _pose_errors(rec) -> tuple[float, float]:

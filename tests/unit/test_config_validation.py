@@ -5,14 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ipc_core.controller import IpcController
-from ipc_core.controller_config import ControllerConfig
-from ipc_core.disturbance import WrenchProfile
+from ipc_core.control.controller import IpcController
+from ipc_core.control.controller_config import ControllerConfig
 from ipc_core.errors import ConfigError
-from ipc_core.grasp import GraspSpec
-from ipc_core.hand_description import thesis_hand
-from ipc_core.normals import NormalsConfig
-from ipc_core.objects import ObjectSpec
+from ipc_core.model.grasp import GraspSpec
+from ipc_core.model.hand_description import thesis_hand
+from ipc_core.model.objects import ObjectSpec
+from ipc_core.sim.disturbance import WrenchProfile
+from ipc_core.sim.normals import NormalsConfig
 
 
 @pytest.mark.parametrize(("changes", "field"), [

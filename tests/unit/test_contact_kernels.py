@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ipc_core.cloud_layout import CONTACT_FIELDS, unpack_contacts
-from ipc_core.input_checks import InputBounds, check_contacts
-from ipc_core.safety import friction_margin, margin_from_sums
+from ipc_core.control.safety import friction_margin, margin_from_sums
+from ipc_core.io.cloud_layout import CONTACT_FIELDS, unpack_contacts
+from ipc_core.io.input_checks import InputBounds, check_contacts
 
-kern = pytest.importorskip("ipc_core.contact_kernels")
+kern = pytest.importorskip("ipc_core.sim.contact_kernels")
 B = InputBounds()
 N = 4
 
@@ -64,8 +64,8 @@ def test_fused_normals_equal_the_node_path_bit_for_bit() -> None:
     """normals_from_rows = check + from_contacts + pack_normals + force sums, over a run of
     clouds where fingers come and go (held normals, then invalid), on read-only bytes; the
     extractor state it updates stays equal to the reference extractor's."""
-    from ipc_core.cloud_layout import pack_normals
-    from ipc_core.normals import NormalExtractor, NormalsConfig
+    from ipc_core.io.cloud_layout import pack_normals
+    from ipc_core.sim.normals import NormalExtractor, NormalsConfig
 
     rng = np.random.default_rng(2)
     cfg = NormalsConfig(n_fingers=N, hold_time=0.003)
@@ -133,8 +133,8 @@ def _normals_rows(rng: np.random.Generator) -> np.ndarray:
 
 
 def test_normals_cloud_equals_unpack_and_check() -> None:
-    from ipc_core.cloud_layout import unpack_normals
-    from ipc_core.input_checks import check_normals
+    from ipc_core.io.cloud_layout import unpack_normals
+    from ipc_core.io.input_checks import check_normals
 
     rng = np.random.default_rng(4)
     for _ in range(50):
@@ -150,8 +150,8 @@ def test_normals_cloud_equals_unpack_and_check() -> None:
 
 @pytest.mark.parametrize("col, value", [(0, np.nan), (2, 1e9), (4, 3.0), (6, np.inf)])
 def test_normals_cloud_leaves_a_bad_cloud_to_the_reference(col: int, value: float) -> None:
-    from ipc_core.cloud_layout import CloudLayoutError, unpack_normals
-    from ipc_core.input_checks import check_normals
+    from ipc_core.io.cloud_layout import CloudLayoutError, unpack_normals
+    from ipc_core.io.input_checks import check_normals
 
     rows = _normals_rows(np.random.default_rng(5))
     rows[:, 6] = 1.0
@@ -165,8 +165,8 @@ def test_normals_cloud_leaves_a_bad_cloud_to_the_reference(col: int, value: floa
 
 def test_normals_cloud_ignores_the_normal_of_an_invalid_finger() -> None:
     """As check_normals: an invalid finger's normal need not be a unit vector."""
-    from ipc_core.cloud_layout import unpack_normals
-    from ipc_core.input_checks import check_normals
+    from ipc_core.io.cloud_layout import unpack_normals
+    from ipc_core.io.input_checks import check_normals
 
     rows = _normals_rows(np.random.default_rng(6))
     rows[2, 6] = 0.0

@@ -14,7 +14,7 @@ CORE_DIR = Path(ipc_core.__file__).parent
 
 
 def test_importing_every_core_module_loads_no_ros() -> None:
-    modules = [f"ipc_core.{m.name}" for m in pkgutil.iter_modules([str(CORE_DIR)])]
+    modules = [m.name for m in pkgutil.walk_packages([str(CORE_DIR)], "ipc_core.")]
     assert len(modules) > 10
     code = ("import sys\n" + "".join(f"import {m}\n" for m in modules) +
             "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rosidl_runtime_py')"
@@ -27,5 +27,5 @@ def test_importing_every_core_module_loads_no_ros() -> None:
 
 def test_no_ros_import_statement_in_core_sources() -> None:
     pattern = re.compile(r"^\s*(from|import)\s+(rclpy|\w+_msgs|\w+_srvs)\b", re.MULTILINE)
-    offenders = [p.name for p in CORE_DIR.glob("*.py") if pattern.search(p.read_text())]
+    offenders = [p.name for p in CORE_DIR.rglob("*.py") if pattern.search(p.read_text())]
     assert offenders == []

@@ -12,12 +12,12 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from ipc_core.controller import IpcController
-from ipc_core.controller_config import ControllerConfig
-from ipc_core.hand_model import HandModel
-from ipc_core.potentials import connection, nullspace_coupling, rotational, translational
-from ipc_core.rotations import axis_angle_to_mat, mat_to_quat
-from ipc_core.virtual_frame import virtual_frame, virtual_frame_jacobians
+from ipc_core.control.controller import IpcController
+from ipc_core.control.controller_config import ControllerConfig
+from ipc_core.control.potentials import connection, nullspace_coupling, rotational, translational
+from ipc_core.control.virtual_frame import virtual_frame, virtual_frame_jacobians
+from ipc_core.model.hand_model import HandModel
+from ipc_core.model.rotations import axis_angle_to_mat, mat_to_quat
 
 STEP = 1e-6
 REL_TOL = 1e-6

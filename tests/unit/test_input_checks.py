@@ -5,9 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ipc_core.control.safety import (
+    SafetyConfig,
+    friction_margin,
+    hold_torque,
+    inertia_condition,
+    limit_tip_forces,
+    saturate_torques,
+)
 from ipc_core.errors import ConfigError
-from ipc_core.health import WARN_LEVEL, Health
-from ipc_core.input_checks import (
+from ipc_core.io.health import WARN_LEVEL, Health
+from ipc_core.io.input_checks import (
     InputBounds,
     StampTracker,
     check_command,
@@ -18,14 +26,6 @@ from ipc_core.input_checks import (
     check_stamp_age,
     check_wrench,
     reorder_by_name,
-)
-from ipc_core.safety import (
-    SafetyConfig,
-    friction_margin,
-    hold_torque,
-    inertia_condition,
-    limit_tip_forces,
-    saturate_torques,
 )
 
 NAMES = [f"j{i}" for i in range(4)]
@@ -199,7 +199,7 @@ def test_invalid_fingers_normals_are_not_checked() -> None:
 
 
 def test_tip_force_kernel_equals_numpy_reference() -> None:
-    from ipc_core.safety import _tip_forces_kernel, _tip_forces_numpy
+    from ipc_core.control.safety import _tip_forces_kernel, _tip_forces_numpy
     rng = np.random.default_rng(3)
     for n, nj in ((4, 4), (3, 4), (2, 5)):
         for _ in range(50):
@@ -226,7 +226,7 @@ def _block_jacobian(rng: np.random.Generator, n: int, nj: int) -> np.ndarray:
 
 
 def test_tip_force_limit_biased_kernel_path_equals_reference() -> None:
-    from ipc_core import safety
+    from ipc_core.control import safety
     rng = np.random.default_rng(4)
     n, nj = 4, 4
     for _ in range(30):
@@ -242,7 +242,7 @@ def test_tip_force_limit_biased_kernel_path_equals_reference() -> None:
 def test_tip_force_peak_is_the_reports_largest_force() -> None:
     """tip_force_peak (one compiled call) = limit_tip_forces(...).force.max() on the kernel
     path; NaN for a singular finger, where limit_tip_forces falls back to numpy."""
-    from ipc_core.safety import tip_force_peak
+    from ipc_core.control.safety import tip_force_peak
     rng = np.random.default_rng(5)
     n, nj = 4, 4
     for _ in range(30):
@@ -251,7 +251,7 @@ def test_tip_force_peak_is_the_reports_largest_force() -> None:
         assert tip_force_peak(tau, jac, n, bias) == limit_tip_forces(
             tau, jac, n, 1e12, bias).force.max()
     jac[0:3, 0:4] = 0.0  # finger 0 singular
-    from ipc_core import safety
+    from ipc_core.control import safety
     if safety._USE_KERNEL:
         assert np.isnan(tip_force_peak(tau, jac, n, bias))
     assert np.isfinite(limit_tip_forces(tau, jac, n, 1e12, bias).force).all()

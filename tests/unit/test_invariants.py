@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ipc_core.controller import IpcController
-from ipc_core.controller_config import ControllerConfig
-from ipc_core.internal_forces import grasp_matrix, internal_forces
-from ipc_core.objects import ObjectSpec
-from ipc_core.rotations import mat_to_quat
-from ipc_core.simulation import HandSimulation
+from ipc_core.control.controller import IpcController
+from ipc_core.control.controller_config import ControllerConfig
+from ipc_core.control.internal_forces import grasp_matrix, internal_forces
+from ipc_core.model.objects import ObjectSpec
+from ipc_core.model.rotations import mat_to_quat
+from ipc_core.sim.simulation import HandSimulation
 
 
 def _configs(sim, rng, count: int = 10) -> list[np.ndarray]:
@@ -82,8 +82,8 @@ def test_internal_forces_in_closed_loop_have_no_resultant(hand) -> None:
     :func:`null_projector` keeps as internal-force modes instead of switching whole modes off;
     the resultant that costs is bounded by the weak singular value times |f|.
     """
-    from ipc_core.runner import InProcessRunner
-    from ipc_core.scenario import Scenario
+    from ipc_core.loop.runner import InProcessRunner
+    from ipc_core.loop.scenario import Scenario
 
     runner = InProcessRunner(hand, config_overrides={"mode": "ipc_if"})
     sim, ctl = runner.sim, runner.controller

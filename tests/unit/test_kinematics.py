@@ -5,10 +5,10 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from ipc_core.dh_kinematics import hand_tips_and_jacobian
-from ipc_core.hand_description import dlr_hand2, thesis_hand
-from ipc_core.hand_model import HandModel
-from ipc_core.simulation import HandSimulation
+from ipc_core.model.dh_kinematics import hand_tips_and_jacobian
+from ipc_core.model.hand_description import dlr_hand2, thesis_hand
+from ipc_core.model.hand_model import HandModel
+from ipc_core.sim.simulation import HandSimulation
 
 from .conftest import random_configurations
 
@@ -77,9 +77,9 @@ def test_jacobian_is_block_diagonal(hand, rng) -> None:
 
 
 def test_three_finger_variant_builds_and_runs_kinematics(rng) -> None:
-    from ipc_core.controller import IpcController
-    from ipc_core.controller_config import ControllerConfig
-    from ipc_core.objects import ObjectSpec
+    from ipc_core.control.controller import IpcController
+    from ipc_core.control.controller_config import ControllerConfig
+    from ipc_core.model.objects import ObjectSpec
 
     hand = thesis_hand(3)
     assert hand.n_joints == 12

@@ -1,4 +1,4 @@
-"""The compiled contact processing (ipc_core.loop_kernel) equals the reference paths exactly.
+"""The compiled contact processing (ipc_core.sim.loop_kernel) equals the reference paths exactly.
 
 * HandSimulation.contacts (efc_force slices) == contacts_reference (one mj_contactForce per
   contact), bit for bit, on real MuJoCo contact states: grasps of a sphere (the object is
@@ -16,15 +16,16 @@ import pytest
 
 pytest.importorskip("numba")
 
-from ipc_core.cloud_layout import pack_contacts  # noqa: E402
-from ipc_core.disturbance import WrenchProfile  # noqa: E402
-from ipc_core.hand_description import HandDescription  # noqa: E402
-from ipc_core.mjcf import ContactParams  # noqa: E402
-from ipc_core.normals import FingerNormals, NormalExtractor, NormalsConfig  # noqa: E402
-from ipc_core.objects import ObjectSpec  # noqa: E402
-from ipc_core.runner import InProcessRunner  # noqa: E402
-from ipc_core.scenario import PoseStep, Scenario  # noqa: E402
-from ipc_core.simulation import Contacts, HandSimulation  # noqa: E402
+from ipc_core.io.cloud_layout import pack_contacts  # noqa: E402
+from ipc_core.io.contacts import Contacts
+from ipc_core.loop.runner import InProcessRunner  # noqa: E402
+from ipc_core.loop.scenario import PoseStep, Scenario  # noqa: E402
+from ipc_core.model.hand_description import HandDescription  # noqa: E402
+from ipc_core.model.mjcf import ContactParams  # noqa: E402
+from ipc_core.model.objects import ObjectSpec  # noqa: E402
+from ipc_core.sim.disturbance import WrenchProfile  # noqa: E402
+from ipc_core.sim.normals import FingerNormals, NormalExtractor, NormalsConfig  # noqa: E402
+from ipc_core.sim.simulation import HandSimulation  # noqa: E402
 
 FIELDS = ("points", "normals", "force_normal", "force_t1", "force_t2", "finger")
 
@@ -116,7 +117,7 @@ def test_contacts_equal_mj_contact_force_other_condim(hand: HandDescription,
 def test_contact_without_constraint_rows_has_zero_force(sim: HandSimulation) -> None:
     """A contact inside the margin but beyond the gap has efc_address = -1: zero force,
     as mj_contactForce returns (here forced by a copy of the real state's arrays)."""
-    from ipc_core import loop_kernel
+    from ipc_core.sim import loop_kernel
 
     sim.reset()
     con = sim.data.contact

@@ -11,14 +11,14 @@ import pytest
 
 pytest.importorskip("numba")
 
-from ipc_core import runner as runner_mod  # noqa: E402
-from ipc_core.disturbance import WrenchProfile  # noqa: E402
-from ipc_core.hand_description import HandDescription  # noqa: E402
-from ipc_core.normals import NormalsConfig  # noqa: E402
-from ipc_core.objects import ObjectSpec  # noqa: E402
-from ipc_core.rotations import mat_to_quat  # noqa: E402
-from ipc_core.runner import InProcessRunner, Recording  # noqa: E402
-from ipc_core.scenario import PoseStep, Scenario  # noqa: E402
+from ipc_core.loop import runner as runner_mod  # noqa: E402
+from ipc_core.loop.runner import InProcessRunner, Recording  # noqa: E402
+from ipc_core.loop.scenario import PoseStep, Scenario  # noqa: E402
+from ipc_core.model.hand_description import HandDescription  # noqa: E402
+from ipc_core.model.objects import ObjectSpec  # noqa: E402
+from ipc_core.model.rotations import mat_to_quat  # noqa: E402
+from ipc_core.sim.disturbance import WrenchProfile  # noqa: E402
+from ipc_core.sim.normals import NormalsConfig  # noqa: E402
 
 
 def _same(a: np.ndarray, b: np.ndarray) -> bool:
@@ -115,7 +115,7 @@ def test_progress_callback_changing_the_simulation(hand: HandDescription,
 def test_record_row_equals_the_python_row(hand: HandDescription) -> None:
     """record_row on the outputs of the Python reference tick (fresh arrays, not views of
     one buffer), with a negative-w quaternion case for mat_to_quat's sign rule."""
-    from ipc_core import runner_kernel
+    from ipc_core.loop import runner_kernel
 
     r = InProcessRunner(hand, obj=ObjectSpec(), config_overrides={"mode": "ipc_if"})
     sim, ctl = r.sim, r.controller

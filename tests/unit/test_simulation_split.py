@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ipc_core.controller import IpcController
-from ipc_core.grasp import solve_initial_grasp
-from ipc_core.hand_description import thesis_hand
-from ipc_core.objects import ObjectSpec
-from ipc_core.runner import controller_config_for
-from ipc_core.simulation import HandSimulation
+from ipc_core.control.controller import IpcController
+from ipc_core.loop.runner import controller_config_for
+from ipc_core.model.grasp import solve_initial_grasp
+from ipc_core.model.hand_description import thesis_hand
+from ipc_core.model.objects import ObjectSpec
+from ipc_core.sim.simulation import HandSimulation
 
 
 def test_prepared_steps_equal_plain_steps_through_gravity_wrench_and_state_changes() -> None:

@@ -11,14 +11,14 @@ import pytest
 
 pytest.importorskip("numba")
 
-from ipc_core.controller import ControlOutput, IpcController  # noqa: E402
-from ipc_core.disturbance import WrenchProfile  # noqa: E402
-from ipc_core.hand_description import HandDescription  # noqa: E402
-from ipc_core.objects import ObjectSpec  # noqa: E402
-from ipc_core.rotations import mat_to_quat  # noqa: E402
-from ipc_core.runner import InProcessRunner, controller_config_for  # noqa: E402
-from ipc_core.scenario import PoseStep, Scenario  # noqa: E402
-from ipc_core.simulation import HandSimulation  # noqa: E402
+from ipc_core.control.controller import ControlOutput, IpcController  # noqa: E402
+from ipc_core.loop.runner import InProcessRunner, controller_config_for  # noqa: E402
+from ipc_core.loop.scenario import PoseStep, Scenario  # noqa: E402
+from ipc_core.model.hand_description import HandDescription  # noqa: E402
+from ipc_core.model.objects import ObjectSpec  # noqa: E402
+from ipc_core.model.rotations import mat_to_quat  # noqa: E402
+from ipc_core.sim.disturbance import WrenchProfile  # noqa: E402
+from ipc_core.sim.simulation import HandSimulation  # noqa: E402
 
 
 def _same(a: object, b: object) -> bool:

@@ -1,4 +1,4 @@
-"""The compiled tick (ipc_core.tick_kernel, numba) equals the Python reference tick."""
+"""The compiled tick (ipc_core.control.tick_kernel, numba) equals the Python reference tick."""
 
 from __future__ import annotations
 
@@ -9,13 +9,13 @@ import pytest
 
 pytest.importorskip("numba")
 
-from ipc_core.controller import ControlOutput, IpcController  # noqa: E402
-from ipc_core.hand_description import HandDescription  # noqa: E402
-from ipc_core.objects import ObjectSpec  # noqa: E402
-from ipc_core.rotations import axis_angle_to_mat, mat_to_quat  # noqa: E402
-from ipc_core.runner import InProcessRunner, controller_config_for  # noqa: E402
-from ipc_core.scenario import scenario_by_name  # noqa: E402
-from ipc_core.simulation import HandSimulation  # noqa: E402
+from ipc_core.control.controller import ControlOutput, IpcController  # noqa: E402
+from ipc_core.loop.runner import InProcessRunner, controller_config_for  # noqa: E402
+from ipc_core.loop.scenario import scenario_by_name  # noqa: E402
+from ipc_core.model.hand_description import HandDescription  # noqa: E402
+from ipc_core.model.objects import ObjectSpec  # noqa: E402
+from ipc_core.model.rotations import axis_angle_to_mat, mat_to_quat  # noqa: E402
+from ipc_core.sim.simulation import HandSimulation  # noqa: E402
 
 TOL = 1e-9
 
@@ -94,7 +94,7 @@ def test_degenerate_frame_raises_like_python(hand: HandDescription, sim: HandSim
     jit.model.update(sim.initial.q)
     # coincident fingertips: the kernel declines, the reference raises its own error
     jit.model.tips[:] = 0.0
-    from ipc_core.tick_kernel import tick_pre
+    from ipc_core.control.tick_kernel import tick_pre
     status = tick_pre(jit.model.tips, jit.model.jac, jit.pos_des, jit.rot_des,
                       jit.model.tips, jit.model.tips, False, jit._prepare(jit.config).jit_ip,
                       jit._prep.jit_fp, jit._rows, jit._z, np.empty(jit._lay["size"]))

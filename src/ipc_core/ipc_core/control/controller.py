@@ -11,7 +11,7 @@ projected by the dynamically consistent N = I - J^T Lambda J M^-1 (3.81-3.83).
 
 The staged Python code below (``_stage_frame`` ... ``_stage_output``) is the reference
 implementation. When numba imports, :meth:`IpcController.compute` runs the same arithmetic
-compiled (:mod:`ipc_core.tick_kernel`, equal to rounding, <= 1e-9 on the torques) and falls
+compiled (:mod:`ipc_core.control.tick_kernel`, equal to rounding, <= 1e-9 on the torques) and falls
 back to the reference for every degenerate case; ``IPC_CORE_NO_JIT=1`` in the environment
 (read when a controller is constructed) forces the reference path. The hand-model update and
 both kernels normally run as one compiled call (``tick_kernel.tick_full``, MuJoCo's C API
@@ -29,13 +29,13 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import ConfigError
+from ..model.hand_description import HandDescription
+from ..model.hand_model import HandModel
+from ..model.rotations import mat_to_quat, quat_to_mat
 from .controller_config import ControllerConfig
-from .errors import ConfigError
-from .hand_description import HandDescription
-from .hand_model import HandModel
 from .internal_forces import _grasp_flat, _project_f, null_projector
 from .potentials import _connection_f, _rotational_f, _translational_f
-from .rotations import mat_to_quat, quat_to_mat
 from .virtual_frame import _frame_floats, virtual_frame
 
 
@@ -133,7 +133,7 @@ class IpcController:
 
         Args:
             q: joint angles (4N,); default the initial grasp of the default object
-                (:func:`ipc_core.grasp.solve_initial_grasp`), or q = 0 if that fails.
+                (:func:`ipc_core.model.grasp.solve_initial_grasp`), or q = 0 if that fails.
 
         Runs the spring tick, and for IPC-IF also the tick with normals; the controller's
         held normals and set-point are restored afterwards. Returns the wall time [s].
@@ -144,8 +144,8 @@ class IpcController:
         try:
             if q is None:
                 try:
-                    from .grasp import solve_initial_grasp
-                    from .objects import ObjectSpec
+                    from ..model.grasp import solve_initial_grasp
+                    from ..model.objects import ObjectSpec
                     q = solve_initial_grasp(self.hand, ObjectSpec()).q
                 except Exception:  # noqa: BLE001 - any configuration compiles the kernels
                     q = np.zeros(self.model.nv)
@@ -508,7 +508,7 @@ class IpcController:
 
 
 def _load_kernel():  # type: ignore[no-untyped-def]
-    """ipc_core.tick_kernel if numba imports, else None."""
+    """ipc_core.control.tick_kernel if numba imports, else None."""
     try:
         from . import tick_kernel
     except ImportError:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .validation import fail, positive
+from ..validation import fail, positive
 
 SHAPES = ("sphere", "cylinder", "box")
 

@@ -1,8 +1,8 @@
 """Compiled per-step contact processing (numba): contact extraction and finger normals.
 
 The reference implementations are the Python paths of
-:meth:`ipc_core.simulation.HandSimulation.contacts` (one ``mj_contactForce`` per contact) and
-:meth:`ipc_core.normals.NormalExtractor.from_contacts` (per-finger float sums). Both are
+:meth:`ipc_core.sim.simulation.HandSimulation.contacts` (one ``mj_contactForce`` per contact) and
+:meth:`ipc_core.sim.normals.NormalExtractor.from_contacts` (per-finger float sums). Both are
 chains of ~1 us Python-level calls per contact; the kernels below do the same arithmetic on
 the MuJoCo arrays in one call and return **bit-identical** values (the unit tests compare
 them with ``==``, on real contact states):

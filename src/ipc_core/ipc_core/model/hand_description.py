@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from .validation import fail, finite_vector, positive
+from ..validation import fail, finite_vector, positive
 
 JOINTS_PER_FINGER = 4
 

@@ -1,4 +1,4 @@
-"""Compiled fast path of :meth:`ipc_core.controller.IpcController.compute` (numba).
+"""Compiled fast path of :meth:`ipc_core.control.controller.IpcController.compute` (numba).
 
 The reference implementation of the control law is the staged Python code in
 ``controller.py`` (``_stage_frame`` ... ``_stage_output``); this module evaluates the same

@@ -17,20 +17,20 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .controller import IpcController
-from .controller_config import ControllerConfig
-from .dh_kinematics import hand_tips_and_jacobian
-from .disturbance import WrenchProfile
-from .grasp import GraspSpec, InitialGrasp
-from .hand_description import HandDescription, thesis_hand
-from .jit import load_kernel
-from .mjcf import ContactParams
-from .normals import NormalExtractor, NormalsConfig
-from .objects import ObjectSpec
-from .rotations import mat_to_quat
+from ..control.controller import IpcController
+from ..control.controller_config import ControllerConfig
+from ..control.virtual_frame import virtual_frame
+from ..jit import load_kernel
+from ..model.dh_kinematics import hand_tips_and_jacobian
+from ..model.grasp import GraspSpec, InitialGrasp
+from ..model.hand_description import HandDescription, thesis_hand
+from ..model.mjcf import ContactParams
+from ..model.objects import ObjectSpec
+from ..model.rotations import mat_to_quat
+from ..sim.disturbance import WrenchProfile
+from ..sim.normals import NormalExtractor, NormalsConfig
+from ..sim.simulation import _ELLIPTIC, HandSimulation
 from .scenario import Scenario, desired_pose
-from .simulation import _ELLIPTIC, HandSimulation
-from .virtual_frame import virtual_frame
 
 
 def object_com_in_virtual_frame(hand: HandDescription, initial: InitialGrasp,
@@ -170,7 +170,7 @@ class InProcessRunner:
         desired_quat_arr = np.zeros(4)
         compensation = False
         # compiled recording (None: the Python lists below); bit-identical rows, tested
-        row_kernel, loop_kern = load_kernel("runner_kernel"), load_kernel("loop_kernel")
+        row_kernel, loop_kern = load_kernel("loop.runner_kernel"), load_kernel("sim.loop_kernel")
         gravity_f = float(sim.object_gravity)
         applied: bytes | None = None  # the wrench in xfrc_applied (bytes: exact, -0.0 too)
         no_wrench = (np.asarray(scenario.wrench(0.0), dtype=float)

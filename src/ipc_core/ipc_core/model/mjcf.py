@@ -19,9 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ..validation import fail
 from .hand_description import FingerSpec, HandDescription
 from .objects import ObjectSpec
-from .validation import fail
 
 OBJECT_BODY = "object"
 

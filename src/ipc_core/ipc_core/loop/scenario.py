@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from .disturbance import WrenchProfile
-from .rotations import axis_angle_to_mat
-from .validation import fail, finite_vector, positive
+from ..model.rotations import axis_angle_to_mat
+from ..sim.disturbance import WrenchProfile
+from ..validation import fail, finite_vector, positive
 
 
 @dataclass(frozen=True)

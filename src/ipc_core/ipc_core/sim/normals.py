@@ -13,11 +13,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .jit import load_kernel
-from .objects import ObjectSpec
-from .rotations import quat_to_mat
-from .simulation import Contacts
-from .validation import fail, positive
+from ..io.contacts import Contacts
+from ..jit import load_kernel
+from ..model.objects import ObjectSpec
+from ..model.rotations import quat_to_mat
+from ..validation import fail, positive
 
 SOURCES = ("contacts", "geometry")
 
@@ -89,7 +89,7 @@ class NormalExtractor:
         self._normals = np.zeros((n, 3))
         self._seen = np.full(n, -np.inf)
         # the compiled extraction (None: the reference path); see loop_kernel.py
-        self._kernel = load_kernel("loop_kernel") if config.source == "contacts" else None
+        self._kernel = load_kernel("sim.loop_kernel") if config.source == "contacts" else None
         if self._kernel is not None:
             # load (or compile) it now rather than in the first from_contacts call; no
             # contacts change no state

@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from .rotations import mat_to_quat
+from ..model.rotations import mat_to_quat
 
 
 def _translational_f(pos: list[float], rot: list[float], pos_des: list[float],

@@ -14,11 +14,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import ModelError
+from ..validation import finite_vector, in_range
 from .dh_kinematics import finger_tip_and_jacobian
-from .errors import ModelError
 from .hand_description import HandDescription
 from .objects import ObjectSpec
-from .validation import finite_vector, in_range
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from .validation import fail
+from ..validation import fail
 
 __all__ = ["SafetyConfig", "SaturationReport", "TipForceReport", "FrictionMargin",
            "saturate_torques", "limit_tip_forces", "warm_up", "margin_from_sums",

@@ -71,7 +71,7 @@ def render_state(model: object, data: object, q: NDArray[np.float64] | None,
     """Images (H, W, 3) of the hand at joint angles ``q`` with the object at the given pose.
 
     ``data`` is modified (qpos set, velocities zeroed, mj_forward). The object's free joint
-    follows the hand joints in qpos (as :class:`~ipc_core.simulation.HandSimulation` builds it).
+    follows the hand joints in qpos (as :class:`~ipc_core.sim.simulation.HandSimulation` builds it).
     Cameras named in :data:`VIEWS` are free cameras framing the grasp (``zoom`` scales the
     distance, in bounding-box diagonals); other names are the model's fixed cameras. With
     ``object_axes`` the object's body frame is drawn as three rods (x red, y green, z blue).

@@ -16,8 +16,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import IpcError
-from .simulation import Contacts
+from ..errors import IpcError
+from .contacts import Contacts
 
 CONTACT_FIELDS: tuple[str, ...] = ("x", "y", "z", "normal_x", "normal_y", "normal_z",
                                    "force_normal", "force_t1", "force_t2", "finger")

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .validation import fail
+from ..validation import fail
 
 __all__ = [
     "CheckResult", "InputBounds", "StampTracker", "OK", "check_vector", "check_joint_state",

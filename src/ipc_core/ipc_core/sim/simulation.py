@@ -8,49 +8,18 @@ layout of ``/hand_sim/contacts``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import ModelError
-from .grasp import GraspSpec, InitialGrasp, solve_initial_grasp
-from .hand_description import HandDescription
-from .jit import load_kernel
-from .mjcf import OBJECT_BODY, ContactParams, build_mjcf
-from .objects import ObjectSpec
-
-
-@dataclass
-class Contacts:
-    """Contacts of the object with the hand, palm frame; K contacts.
-
-    Attributes:
-        points: contact positions (K, 3).
-        normals: unit normals pointing out of the object (K, 3).
-        force_normal: normal force magnitude (K,) [N], >= 0.
-        force_t1: tangential force along the first tangent of the contact frame (K,).
-        force_t2: tangential force along the second tangent (K,).
-        finger: finger index (K,), -1 when the hand geom is not a fingertip.
-    """
-
-    points: NDArray[np.float64]
-    normals: NDArray[np.float64]
-    force_normal: NDArray[np.float64]
-    force_t1: NDArray[np.float64]
-    force_t2: NDArray[np.float64]
-    finger: NDArray[np.int64]
-
-    @staticmethod
-    def empty() -> Contacts:
-        z = np.zeros((0, 3))
-        e = np.zeros(0)
-        return Contacts(z, z.copy(), e, e.copy(), e.copy(), np.zeros(0, dtype=np.int64))
-
-    def __len__(self) -> int:
-        return int(self.force_normal.size)
-
+from ..errors import ModelError
+from ..io.cloud_layout import contact_rows
+from ..io.contacts import Contacts
+from ..jit import load_kernel
+from ..model.grasp import GraspSpec, InitialGrasp, solve_initial_grasp
+from ..model.hand_description import HandDescription
+from ..model.mjcf import OBJECT_BODY, ContactParams, build_mjcf
+from ..model.objects import ObjectSpec
 
 _ELLIPTIC = int(mujoco.mjtCone.mjCONE_ELLIPTIC)
 
@@ -103,7 +72,7 @@ class HandSimulation:
         self._xfrc = self.data.xfrc_applied
         self._prepared = False  # mj_step1 of the next step already done (prepare_step)
         # the compiled contact extraction (None: the reference path); see loop_kernel.py
-        self._kernel = load_kernel("loop_kernel")
+        self._kernel = load_kernel("sim.loop_kernel")
         self.reset()
         if self._kernel is not None:
             # load (or compile, ~1.5 s the first time on a checkout) the kernel now, not in
@@ -240,8 +209,6 @@ class HandSimulation:
             return kern.contact_rows_elliptic(
                 con.geom, con.pos, con.frame, con.efc_address, con.dim, d.efc_force,
                 self.object_geom, self._hand_geoms, self._geom_finger)
-        from .cloud_layout import contact_rows  # (cloud_layout imports this module)
-
         return contact_rows(self.contacts())
 
     def contacts_reference(self) -> Contacts:

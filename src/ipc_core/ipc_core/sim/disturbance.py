@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .validation import fail, finite_vector, positive
+from ..validation import fail, finite_vector, positive
 
 PROFILES = ("none", "step", "impulse", "sine", "staircase")
 

@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import ConfigError
-from .validation import fail, finite_vector, in_range, positive, spd_matrix
+from ..errors import ConfigError
+from ..validation import fail, finite_vector, in_range, positive, spd_matrix
 
 MODES = ("ipc", "ipc_if")
 

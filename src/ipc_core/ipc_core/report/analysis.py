@@ -1,7 +1,7 @@
 """Metrics of recorded runs: step responses, stiffness fits, gravity sag (thesis chapter 4).
 
 Every function takes a recording as a plain ``dict[str, ndarray]`` (the arrays of a
-:class:`~ipc_core.runner.Recording`, or the same keys read back from a ROS bag), so the
+:class:`~ipc_core.loop.runner.Recording`, or the same keys read back from a ROS bag), so the
 analysis does not care which backend produced the run.
 
 Conventions:
@@ -22,8 +22,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .disturbance import WrenchProfile
-from .rotations import quat_to_mat
+from ..model.rotations import quat_to_mat
+from ..sim.disturbance import WrenchProfile
 
 Arr = NDArray[np.float64]
 
@@ -351,7 +351,7 @@ def internal_resultant(normals_out: Arr, points: Arr, magnitudes: Arr, center: A
 
 def connection_resultant(tips: Arr, k_conn: Arr, rest: Arr, center: Arr) -> Arr:
     """Resultant wrench (6,) about ``center`` of the IPC connection-spring tip forces."""
-    from .potentials import connection
+    from ..control.potentials import connection
     _, grad, _, _ = connection(tips, k_conn, rest)
     forces = -grad
     lever = np.asarray(tips) - np.asarray(center)

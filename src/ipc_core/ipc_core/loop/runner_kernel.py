@@ -1,11 +1,11 @@
-"""Compiled recording row of :meth:`ipc_core.runner.InProcessRunner.run` (numba).
+"""Compiled recording row of :meth:`ipc_core.loop.runner.InProcessRunner.run` (numba).
 
 The run records ~80 numbers per step from a dozen arrays; in Python that is a dozen
 ``tolist`` calls, list concatenations and MuJoCo's ``mju_mat2Quat`` through the bindings
 (~15 us a step). :func:`record_row` copies the same values into the row, and computes the
 frame quaternion with the same ``mju_mat2Quat`` of the loaded MuJoCo library (made
-resolvable for compiled code by :mod:`ipc_core.tick_kernel`), with
-:func:`ipc_core.rotations.mat_to_quat`'s sign rule: the row is bit-identical to the Python
+resolvable for compiled code by :mod:`ipc_core.control.tick_kernel`), with
+:func:`ipc_core.model.rotations.mat_to_quat`'s sign rule: the row is bit-identical to the Python
 one (tested), which the runner keeps as its fallback.
 """
 
@@ -15,7 +15,7 @@ import numba
 import numpy as np
 from numba import types
 
-from .tick_kernel import HAVE_TICK_FULL
+from ..control.tick_kernel import HAVE_TICK_FULL
 
 if not HAVE_TICK_FULL:  # the runner then records on its Python path
     raise ImportError("MuJoCo's shared library is not resolvable for compiled code")

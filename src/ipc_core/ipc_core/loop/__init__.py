@@ -1,0 +1,1 @@
+"""The closed loop: scenarios, the per-tick loop objects and the in-process runner."""

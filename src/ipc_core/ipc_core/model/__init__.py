@@ -1,0 +1,2 @@
+"""The hand and the object as models: descriptions, MJCF, kinematics, the controller's
+dynamics model (M, g, J_H via MuJoCo), the initial grasp and rotation helpers."""

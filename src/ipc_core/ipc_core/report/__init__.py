@@ -1,0 +1,1 @@
+"""Analysis of recordings, plots and offscreen rendering."""

@@ -1,0 +1,1 @@
+"""The simulated world: MuJoCo hand + object, contacts, surface normals, wrench profiles."""
