@@ -15,6 +15,8 @@
   <exec_depend>ipc_core</exec_depend>
   <exec_depend>ipc_ros_common</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

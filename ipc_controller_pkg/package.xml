@@ -18,6 +18,8 @@
   <exec_depend>ipc_core</exec_depend>
   <exec_depend>ipc_ros_common</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <!-- pip dependencies without a rosdep key: mujoco (pinned in the repository's
+       requirements.txt; `pip install -r requirements.txt`, or `make venv`). -->
 
   <test_depend>python3-pytest</test_depend>
 

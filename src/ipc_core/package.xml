@@ -12,8 +12,11 @@
   <license>Apache-2.0</license>
 
   <exec_depend>python3-numpy</exec_depend>
-  <!-- MuJoCo has no rosdep key in ROS 2 Jazzy: it is a pip dependency
-       (`pip install mujoco`, pinned in the repository's requirements.txt). -->
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
+  <!-- pip dependencies without a rosdep key: mujoco, llvmlite (numba's compiler, imported
+       to find MuJoCo's library for the compiled tick), pinned in the repository's
+       requirements.txt; `pip install -r requirements.txt`, or `make venv`. -->
 
   <test_depend>python3-pytest</test_depend>
 
