@@ -15,7 +15,8 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <!-- pip dependencies without a rosdep key: mujoco, llvmlite (numba's compiler, imported
-       to find MuJoCo's library for the compiled tick), pinned in the repository's
+       to find MuJoCo's library for the compiled tick), imageio_ffmpeg (the grasp videos'
+       encoder, wheel package imageio-ffmpeg), pinned in the repository's
        requirements.txt; `pip install -r requirements.txt`, or `make venv`. -->
 
   <test_depend>python3-pytest</test_depend>

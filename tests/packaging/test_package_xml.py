@@ -30,7 +30,7 @@ ROSDEP_KEYS = {
 # Modules without a rosdep key: installed by pip from requirements.txt. A package that
 # imports one says so in a comment of its package.xml that names the module and
 # requirements.txt (the documented pip step).
-PIP_ONLY = {"mujoco", "llvmlite", "rosbags"}
+PIP_ONLY = {"mujoco", "llvmlite", "rosbags", "imageio_ffmpeg"}
 # Imported by the packaging tooling only, never at run time.
 BUILD_ONLY = {"setuptools"}
 

@@ -27,7 +27,7 @@ VIEWS: dict[str, tuple[float, float]] = {"front": (90.0, -20.0), "top": (90.0, -
                                          "side": (0.0, -15.0)}
 
 
-def _frame_camera(model: object, data: object, cam: str, zoom: float) -> object:
+def grasp_camera(model: object, data: object, cam: str, zoom: float) -> object:
     """A free camera looking at the grasp (fingertips, object and palm) from ``VIEWS[cam]``."""
     import mujoco
 
@@ -46,12 +46,14 @@ def _frame_camera(model: object, data: object, cam: str, zoom: float) -> object:
     return camera
 
 
-def _add_axes(scene: object, pos: NDArray[np.float64], rot: NDArray[np.float64],
-              length: float, width: float) -> None:
-    """Object frame axes (x red, y green, z blue) as rods, so that rotations are visible."""
+def add_frame_axes(scene: object, pos: NDArray[np.float64], rot: NDArray[np.float64],
+                   length: float, width: float, alpha: float = 1.0) -> None:
+    """Frame axes (x red, y green, z blue) as rods in a ``MjvScene``, so that rotations
+    are visible; ``alpha`` < 1 draws them translucent (e.g. a desired frame)."""
     import mujoco
 
-    for axis, rgba in enumerate(((1, 0.1, 0.1, 1), (0.1, 0.8, 0.1, 1), (0.1, 0.3, 1, 1))):
+    for axis, rgb in enumerate(((1, 0.1, 0.1), (0.1, 0.8, 0.1), (0.1, 0.3, 1))):
+        rgba = (*rgb, alpha)
         if scene.ngeom >= scene.maxgeom:
             return
         geom = scene.geoms[scene.ngeom]
@@ -92,7 +94,7 @@ def render_state(model: object, data: object, q: NDArray[np.float64] | None,
     try:
         images = {}
         for cam in cameras:
-            camera = _frame_camera(model, data, cam, zoom) if cam in VIEWS else cam
+            camera = grasp_camera(model, data, cam, zoom) if cam in VIEWS else cam
             renderer.update_scene(data, camera=camera)
             if object_axes and q is not None and object_pos is not None:
                 nq = len(q)
@@ -101,7 +103,7 @@ def render_state(model: object, data: object, q: NDArray[np.float64] | None,
                 mujoco.mju_quat2Mat(rot, np.array(data.qpos[nq + 3:nq + 7], dtype=float))
                 body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "object")
                 radius = float(np.max(model.geom_rbound[model.geom_bodyid == body]))
-                _add_axes(renderer.scene, pos, rot.reshape(3, 3), 1.7 * radius,
+                add_frame_axes(renderer.scene, pos, rot.reshape(3, 3), 1.7 * radius,
                           0.04 * radius)
             images[cam] = renderer.render().copy()
     finally:
