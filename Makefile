@@ -24,7 +24,7 @@ PIP_VERSION := 26.3
 VENV_STAMP := $(VENV)/.requirements.stamp
 
 # The project's own packages, installed editable (--no-deps) into the venv.
-PKG_DIRS := src/ipc_core ipc_ros_common hand_sim_pkg surface_normals_pkg disturbance_pkg ipc_controller_pkg
+PKG_DIRS := src/ipc_core ipc_ros_common hand_sim_pkg surface_normals_pkg disturbance_pkg ipc_controller_pkg ipc_bringup
 PKG_META := $(wildcard $(addsuffix /setup.py,$(PKG_DIRS)) $(addsuffix /setup.cfg,$(PKG_DIRS)))
 
 # Debian packages needed at run time: OSMesa for headless MuJoCo rendering (MUJOCO_GL=osmesa).

@@ -4,7 +4,7 @@
     scripts/bench.py            readable table
     scripts/bench.py --json     the same figures; the LAST line of stdout is one JSON object
     scripts/bench.py --graph    also run the ROS-graph lockstep benchmark, if available
-                                (scripts/launch.py benchmark_lockstep; lockstep_rtf and
+                                (ipc_bringup.lockstep_bench; lockstep_rtf and
                                 lockstep_rate_hz in the JSON)
 
 What is measured (time.perf_counter_ns, warm-up first, median and p99 over many repetitions):
@@ -32,32 +32,23 @@ from __future__ import annotations
 
 import argparse
 import gc
-import importlib
-import importlib.util
 import json
 import os
 import platform
 import sys
 import time
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-try:
-    import ipc_core  # noqa: F401
-except ImportError:  # running from a checkout without the editable install
-    sys.path.insert(0, str(ROOT / "src" / "ipc_core"))
-
-from ipc_core.control import internal_forces as ifm  # noqa: E402
-from ipc_core.control import potentials as pot  # noqa: E402
-from ipc_core.control import virtual_frame as vfm  # noqa: E402
-from ipc_core.control.controller import IpcController  # noqa: E402
-from ipc_core.loop.runner import InProcessRunner  # noqa: E402
-from ipc_core.loop.scenario import PoseStep, Scenario, desired_pose  # noqa: E402
-from ipc_core.model.rotations import mat_to_quat  # noqa: E402
+from ipc_core.control import internal_forces as ifm
+from ipc_core.control import potentials as pot
+from ipc_core.control import virtual_frame as vfm
+from ipc_core.control.controller import IpcController
+from ipc_core.loop.runner import InProcessRunner
+from ipc_core.loop.scenario import PoseStep, Scenario, desired_pose
+from ipc_core.model.rotations import mat_to_quat
 
 MODES = ("ipc", "ipc_if")
 
@@ -316,36 +307,10 @@ def bench_rtf(duration: float, mode: str, repeats: int) -> dict[str, Any]:
 
 
 # -- optional ROS-graph lockstep benchmark ----------------------------------------------------
-def _find_lockstep() -> tuple[Callable[..., Any] | None, str]:
-    launch = Path(__file__).resolve().parent / "launch.py"
-    if launch.exists():  # the launcher's benchmark_lockstep(sim_seconds, mode)
-        spec = importlib.util.spec_from_file_location("ipc_launch", launch)
-        if spec is not None and spec.loader is not None:
-            mod = importlib.util.module_from_spec(spec)
-            sys.modules.setdefault("ipc_launch", mod)  # dataclasses look their module up
-            spec.loader.exec_module(mod)
-            fn = getattr(mod, "benchmark_lockstep", None)
-            if callable(fn):
-                return fn, f"{launch}:benchmark_lockstep"
-    candidates: list[tuple[str, Any]] = []
-    path = Path(__file__).resolve().parent / "graph_bench.py"
-    if path.exists():
-        spec = importlib.util.spec_from_file_location("graph_bench", path)
-        if spec is not None and spec.loader is not None:
-            mod = importlib.util.module_from_spec(spec)
-            sys.modules.setdefault("graph_bench", mod)
-            spec.loader.exec_module(mod)
-            candidates.append((str(path), mod))
-    for name in ("graph_bench", "ipc_core.graph_bench", "ipc_core.loop.runner"):
-        try:
-            candidates.append((name, importlib.import_module(name)))
-        except Exception:  # noqa: BLE001 - optional
-            continue
-    for where, mod in candidates:
-        fn = getattr(mod, "lockstep_benchmark", None)
-        if callable(fn):
-            return fn, where
-    return None, "no scripts/graph_bench.py and no lockstep_benchmark(duration) found"
+def _find_lockstep() -> tuple[Callable[..., Any], str]:
+    from ipc_bringup.lockstep_bench import benchmark_lockstep
+
+    return benchmark_lockstep, "ipc_bringup.lockstep_bench.benchmark_lockstep"
 
 
 def _as_float(value: Any) -> float | None:
@@ -361,8 +326,6 @@ def bench_graph(duration: float) -> dict[str, Any]:
     except Exception as exc:  # noqa: BLE001 - a broken optional module must not kill the bench
         return {"lockstep_rtf": None, "lockstep_rate_hz": None,
                 "graph_error": f"import failed: {type(exc).__name__}: {exc}"}
-    if fn is None:
-        return {"lockstep_rtf": None, "lockstep_rate_hz": None, "graph_error": where}
     try:
         result = fn(duration)
     except Exception as exc:  # noqa: BLE001

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """`make demo`: an IPC-IF grasp of the sphere, rotz(0.6 rad) then tranx(0.40), with plots.
 
-By default it runs the ROS 2 node graph through the launcher (scripts/launch.py) on the
+By default it runs the ROS 2 node graph through the launcher (``ipc_bringup``) on the
 'demo' scenario in lockstep, records every topic into a rosbag2 bag (``--out``/bag), reads
 the bag back with rosbags into arrays, prints the final pose errors and writes the plots and
 the recording (recording.npz) to ``--out``. ``--backend inprocess`` runs the in-process closed
@@ -11,11 +11,9 @@ loop instead (simulation + normals + controller, no ROS; the same trajectory).
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import sys
 import time
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -25,17 +23,8 @@ from ipc_core.model.rotations import quat_to_mat, rotation_angle
 from ipc_core.report.plots import plot_run
 
 
-def _launcher() -> Any:
-    path = Path(__file__).resolve().parent / "launch.py"
-    spec = importlib.util.spec_from_file_location("ipc_launch", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("ipc_launch", module)
-    spec.loader.exec_module(module)
-    return module
-
-
 def main(argv: list[str] | None = None) -> int:
+    """Run the demo and write its outputs; 0 on success."""
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--out", type=Path, default=Path("out/demo"))
     parser.add_argument("--mode", choices=("ipc", "ipc_if"), default="ipc_if")
@@ -48,7 +37,9 @@ def main(argv: list[str] | None = None) -> int:
     scenario = scenario_by_name(args.scenario)
     start = time.perf_counter()
     if args.backend == "ros":
-        arrays = _launcher().run_scenario_ros(scenario, args.mode, args.out)
+        from ipc_bringup.experiments import run_scenario_ros
+
+        arrays = run_scenario_ros(scenario, args.mode, args.out)
         where = f"ROS graph, lockstep, bag {args.out / 'bag'}"
     else:
         rec = InProcessRunner(config_overrides={"mode": args.mode}).run(scenario)

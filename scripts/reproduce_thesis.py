@@ -10,13 +10,12 @@ DIR/report.md, DIR/results.json, the plots (PNG) and offscreen MuJoCo renderings
 Both backends hand the analysis the same thing: a dict of arrays with the keys of
 :class:`ipc_core.loop.runner.Recording` (t, object_pos, object_quat, frame_pos, frame_quat,
 desired_pos, desired_quat, force, torque, external_wrench, internal, tau, q, ...). The ROS
-backend's ``run_scenario_ros(scenario, mode, out_dir)`` lives in scripts/launch.py.
+backend is :func:`ipc_bringup.experiments.run_scenario_ros`.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import multiprocessing as mp
 import os
@@ -27,7 +26,6 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src" / "ipc_core"))
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 
@@ -121,22 +119,6 @@ DIAGNOSIS = {
         "contact": {"solref": (0.002, 1.0), "solimp": (0.99, 0.999, 0.001)},
         "options": {"noslip_iterations": 0}},
 }
-
-
-def _load_ros_backend() -> Callable[..., dict[str, np.ndarray]]:
-    path = Path(__file__).resolve().parent / "launch.py"
-    if not path.exists():
-        sys.exit(f"--backend ros needs {path} (run_scenario_ros); it does not exist yet. "
-                 "Use --backend inprocess.")
-    spec = importlib.util.spec_from_file_location("ipc_launch", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    fn = getattr(module, "run_scenario_ros", None)
-    if fn is None:
-        sys.exit(f"{path} has no run_scenario_ros(scenario, mode, out_dir); "
-                 "use --backend inprocess.")
-    return fn
 
 
 def _job(args: tuple[str, str, Scenario, str, dict[str, Any]]
@@ -699,7 +681,9 @@ def main(argv: list[str] | None = None) -> int:
         bar.update(scen[name].duration if name in scen else scen["gravity"].duration)
 
     if args.backend == "ros":
-        run_ros = _load_ros_backend()
+        # imported here: the in-process backend needs no ROS package
+        from ipc_bringup.experiments import run_scenario_ros as run_ros
+
         for mode, name, s in jobs:
             rec = run_ros(s, mode, out / "bags" / f"{name}_{mode}",
                           config_overrides=overrides[mode])

@@ -1,20 +1,13 @@
-"""Shared helpers of the graph tests: unique ROS_DOMAIN_ID, loopback discovery, launcher."""
+"""Shared helpers of the graph tests: unique ROS_DOMAIN_ID, loopback discovery."""
 
 from __future__ import annotations
 
 import itertools
 import os
-import sys
-from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO / "scripts"))
-for d in ("src/ipc_core", "hand_sim_pkg", "surface_normals_pkg", "disturbance_pkg",
-          "ipc_controller_pkg"):
-    if str(REPO / d) not in sys.path:
-        sys.path.insert(0, str(REPO / d))
+from ipc_bringup.graph import graph_env
 
 _counter = itertools.count()
 
@@ -31,6 +24,4 @@ def ros_env(monkeypatch: pytest.MonkeyPatch) -> dict[str, str]:
     monkeypatch.setenv("ROS_DOMAIN_ID", dom)
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     monkeypatch.delenv("ROS_LOCALHOST_ONLY", raising=False)
-    import launch  # scripts/launch.py
-
-    return launch.graph_env(dict(os.environ))
+    return graph_env(dict(os.environ))

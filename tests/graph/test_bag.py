@@ -13,6 +13,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from ipc_bringup.graph import TOPICS, GraphOptions, run_graph
+
 pytestmark = pytest.mark.graph
 REPO = Path(__file__).resolve().parents[2]
 
@@ -42,16 +44,14 @@ def _read_bag(path: Path) -> tuple[dict[str, int], dict[str, str]]:
 
 
 def test_recorded_bag_is_complete(ros_env: dict[str, str], tmp_path: Path) -> None:
-    import launch
-
     bag = tmp_path / "bag"
-    opts = launch.GraphOptions(scenario="rotz", duration=0.3, record=str(bag), quiet=True,
-                               timeout=120.0)
-    res = launch.run_graph(opts, ros_env)
+    opts = GraphOptions(scenario="rotz", duration=0.3, record=str(bag), quiet=True,
+                        timeout=120.0)
+    res = run_graph(opts, ros_env)
     assert res["status"] == "done", res
     counts, types = _read_bag(bag)
-    assert set(counts) == set(launch.TOPICS), "every topic of the graph is in the bag"
-    assert types == launch.TOPICS
+    assert set(counts) == set(TOPICS), "every topic of the graph is in the bag"
+    assert types == TOPICS
     st = res["stats"]
     for topic, published in st["published"].items():
         assert counts[topic] == published, f"{topic}: bag {counts[topic]} != published {published}"

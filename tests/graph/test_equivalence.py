@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ipc_bringup.graph import GraphOptions, run_graph
+
 pytestmark = pytest.mark.graph
 
 DURATION = 2.0
@@ -12,15 +14,13 @@ BOUND = 1e-9
 
 
 def test_lockstep_graph_equals_in_process_runner(ros_env: dict[str, str], tmp_path) -> None:
-    import launch
-
     from ipc_core.loop.runner import InProcessRunner
     from ipc_core.loop.scenario import Scenario, scenario_by_name
 
     traj = tmp_path / "traj.npz"
-    opts = launch.GraphOptions(scenario="rotz", mode="ipc_if", duration=DURATION,
-                               trajectory_file=str(traj), quiet=True, timeout=200.0)
-    res = launch.run_graph(opts, ros_env)
+    opts = GraphOptions(scenario="rotz", mode="ipc_if", duration=DURATION,
+                        trajectory_file=str(traj), quiet=True, timeout=200.0)
+    res = run_graph(opts, ros_env)
     assert res["status"] == "done", res
     got = np.load(traj)["traj"]
 

@@ -150,11 +150,11 @@ def test_controller_runs_against_a_minimal_driver(ros_env, rcl) -> None:  # noqa
 
 
 def test_realtime_mode_reports_rtf(ros_env) -> None:  # noqa: ANN001
-    import launch
+    from ipc_bringup.graph import GraphOptions, run_graph
 
-    opts = launch.GraphOptions(scenario="hold", sim_mode="realtime", speed_factor=0.1,
-                               duration=0.1, quiet=True, timeout=120.0)
-    res = launch.run_graph(opts, ros_env)
+    opts = GraphOptions(scenario="hold", sim_mode="realtime", speed_factor=0.1,
+                        duration=0.1, quiet=True, timeout=120.0)
+    res = run_graph(opts, ros_env)
     assert res["status"] == "done", res
     st = res["stats"]
     print("realtime stats:", st)

@@ -24,9 +24,9 @@ N_FUZZ = 1000
 
 # -- helpers ------------------------------------------------------------------------------------
 def _cmds(**kw: Any) -> dict[str, list[str]]:
-    import launch
+    from ipc_bringup.graph import GraphOptions, node_commands
 
-    return launch.node_commands(launch.GraphOptions(**kw))
+    return node_commands(GraphOptions(**kw))
 
 
 def _start(cmd: list[str], env: dict[str, str], log: Path) -> subprocess.Popen[bytes]:

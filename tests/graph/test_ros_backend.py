@@ -7,6 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ipc_bringup.experiments import run_scenario_ros
+
 pytestmark = pytest.mark.graph
 
 DURATION = 0.3
@@ -15,14 +17,12 @@ BOUND = 1e-9
 
 def test_run_scenario_ros_equals_in_process_runner(ros_env: dict[str, str],
                                                    tmp_path: Path) -> None:
-    import launch
-
     from ipc_core.loop.runner import InProcessRunner
     from ipc_core.loop.scenario import PoseStep, Scenario
 
     # rotz, with its step early enough to act within the short run
     scen = Scenario("rotz_short", DURATION, (PoseStep(0.05, rotation=(0.0, 0.0, 0.6)),))
-    got = launch.run_scenario_ros(scen, "ipc_if", tmp_path, env=ros_env)
+    got = run_scenario_ros(scen, "ipc_if", tmp_path, env=ros_env)
     assert (tmp_path / "bag" / "metadata.yaml").exists()
     assert (tmp_path / "recording.npz").exists()
     rec = InProcessRunner(config_overrides={"mode": "ipc_if"}).run(scen).arrays

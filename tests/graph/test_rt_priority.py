@@ -12,22 +12,20 @@ import numpy as np
 import pytest
 
 pytestmark = pytest.mark.graph
-REPO = Path(__file__).resolve().parents[2]
 
 PROBE = """
-import os, sys, threading, time
-sys.path.insert(0, {root!r})
+import os, threading, time
 from ipc_ros_common.node_runtime import set_realtime_priority
 threading.Thread(target=time.sleep, args=(2,), daemon=True).start()  # a second thread
 text = set_realtime_priority(3)
-policies = {{int(t): os.sched_getscheduler(int(t)) for t in os.listdir('/proc/self/task')}}
+policies = {int(t): os.sched_getscheduler(int(t)) for t in os.listdir('/proc/self/task')}
 print(text)
 print(sorted(set(policies.values())), len(policies))
 """
 
 
 def test_set_realtime_priority_covers_every_thread_or_says_why_not() -> None:
-    out = subprocess.run([sys.executable, "-c", PROBE.format(root=str(REPO / "ipc_ros_common"))],
+    out = subprocess.run([sys.executable, "-c", PROBE],
                          capture_output=True, text=True, timeout=60, check=True).stdout
     text, policies = out.strip().splitlines()[-2:]
     if text.startswith("SCHED_FIFO"):
@@ -39,14 +37,13 @@ def test_set_realtime_priority_covers_every_thread_or_says_why_not() -> None:
 
 
 def test_lockstep_at_rt_priority_equals_the_runner(ros_env, tmp_path: Path) -> None:  # noqa: ANN001
-    import launch
-
+    from ipc_bringup.graph import GraphOptions, run_graph
     from ipc_core.loop.runner import InProcessRunner
     from ipc_core.loop.scenario import Scenario, scenario_by_name
 
     duration = 0.4
     traj = tmp_path / "traj.npz"
-    res = launch.run_graph(launch.GraphOptions(
+    res = run_graph(GraphOptions(
         scenario="rotz", mode="ipc_if", duration=duration, quiet=True, timeout=240.0,
         rt_priority=5, trajectory_file=str(traj)), ros_env)
     assert res["status"] == "done", res

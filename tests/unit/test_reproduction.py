@@ -5,8 +5,8 @@ Runs the full reproduction once per module (about 70-95 s on 2 cores).
 
 from __future__ import annotations
 
-import importlib.util
 import json
+import subprocess
 import sys
 from pathlib import Path
 from typing import Any
@@ -27,14 +27,13 @@ GRAVITY_KEYS = ("error_before_compensation_m", "error_after_compensation_m",
 
 @pytest.fixture(scope="module")
 def reproduction(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
-    spec = importlib.util.spec_from_file_location("reproduce_thesis", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["reproduce_thesis"] = module  # the worker processes pickle its functions
-    spec.loader.exec_module(module)
     out = tmp_path_factory.mktemp("reproduction")
-    # the gravity diagnosis (contact-model variants) is for the report, not for the tests
-    assert module.main(["--out", str(out), "--backend", "inprocess", "--no-diagnosis"]) == 0
+    # the script as a user runs it; the gravity diagnosis (contact-model variants) is for
+    # the report, not for the tests
+    proc = subprocess.run([sys.executable, str(SCRIPT), "--out", str(out), "--backend",
+                           "inprocess", "--no-diagnosis"], capture_output=True, text=True,
+                          timeout=900)
+    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
     return out, json.loads((out / "results.json").read_text())
 
 

@@ -213,10 +213,15 @@ def dlr_hand2() -> HandDescription:
 HANDS = {"thesis": thesis_hand, "dlr_hand2": dlr_hand2}
 
 
+def hand_names() -> list[str]:
+    """The names :func:`hand_by_name` accepts, sorted."""
+    return sorted([*HANDS, "thesis3"])
+
+
 def hand_by_name(name: str) -> HandDescription:
-    """Look up a shipped hand by name ('thesis', 'thesis3', 'dlr_hand2')."""
+    """Look up a shipped hand by name (one of :func:`hand_names`)."""
     if name == "thesis3":
         return thesis_hand(3)
     if name not in HANDS:
-        raise fail("hand", "name", name, f"one of {sorted([*HANDS, 'thesis3'])}")
+        raise fail("hand", "name", name, f"one of {hand_names()}")
     return HANDS[name]()
