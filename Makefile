@@ -95,7 +95,8 @@ deps:
 jit: venv
 	@$(VPY) -c "from ipc_core.loop.runner import InProcessRunner; \
 	from ipc_core.loop.scenario import Scenario; \
-	from ipc_core import safety, contact_kernels; safety.warm_up(); contact_kernels.warm_up(); \
+	from ipc_core.control import safety; from ipc_core.sim import contact_kernels; \
+	safety.warm_up(); contact_kernels.warm_up(); \
 	r = InProcessRunner(); r.controller.warm_up(); r.run(Scenario('jit', 0.01)); \
 	r.sim.contacts(); \
 	print(f'core kernels ready: controller tick path {r.controller.tick_path}')"

@@ -25,6 +25,11 @@ NODE_PACKAGES = {
     "disturbance_pkg": "disturbance",
     "ipc_controller_pkg": "ipc_controller",
 }
+BRINGUP_PACKAGE = "ipc_bringup"
+BRINGUP_EXECUTABLES = {"ipc_launch": "ipc_bringup.cli:main",
+                       "ipc_dds_round_trip": "ipc_bringup.dds_round_trip:main"}
+BRINGUP_MODULES = ("graph", "recorder", "bag_reader", "lockstep_bench", "dds_round_trip",
+                   "experiments", "cli")
 BUILD_TIMEOUT_S = 100.0
 
 
@@ -87,7 +92,7 @@ def test_exactly_the_project_packages_are_built(colcon_build: dict[str, Path]) -
     """colcon must not crawl into .venv (it holds ROS package.xml files), out/ or tests/."""
     install = colcon_build["install"]
     built = sorted(p.name for p in install.iterdir() if p.is_dir())
-    assert built == sorted([CORE_PACKAGE, "ipc_ros_common", *NODE_PACKAGES])
+    assert built == sorted([CORE_PACKAGE, "ipc_ros_common", BRINGUP_PACKAGE, *NODE_PACKAGES])
     finished = [
         line.split()[2]
         for line in colcon_build["stdout"].read_text().splitlines()
@@ -127,3 +132,24 @@ def test_node_package_is_runnable_by_ros2_run(
     assert len(egg_infos) == 1, egg_infos
     entry_points = (egg_infos[0] / "entry_points.txt").read_text()
     assert f"{executable} = {package}.{executable}_node:main" in entry_points
+
+
+def test_bringup_package_is_runnable_by_ros2_run(colcon_build: dict[str, Path]) -> None:
+    """`ros2 run ipc_bringup ipc_launch` finds the launcher: index, executables, modules."""
+    prefix = colcon_build["install"] / BRINGUP_PACKAGE
+    index = prefix / "share" / "ament_index" / "resource_index" / "packages" / BRINGUP_PACKAGE
+    assert index.is_file(), f"{BRINGUP_PACKAGE} is missing from the ament resource index"
+    assert (prefix / "share" / BRINGUP_PACKAGE / "package.xml").is_file()
+    for executable in BRINGUP_EXECUTABLES:
+        exe = prefix / "lib" / BRINGUP_PACKAGE / executable
+        assert exe.is_file(), f"{exe} not installed (setup.cfg install_scripts?)"
+        assert os.access(exe, os.X_OK), f"{exe} is not executable"
+        assert exe.read_text().startswith("#!"), f"{exe} has no shebang"
+    site = prefix / "lib" / f"python{sys.version_info.major}.{sys.version_info.minor}"
+    for module in BRINGUP_MODULES:
+        assert (site / "site-packages" / BRINGUP_PACKAGE / f"{module}.py").is_file(), module
+    egg_infos = list((site / "site-packages").glob(f"{BRINGUP_PACKAGE}-*.egg-info"))
+    assert len(egg_infos) == 1, egg_infos
+    entry_points = (egg_infos[0] / "entry_points.txt").read_text()
+    for executable, target in BRINGUP_EXECUTABLES.items():
+        assert f"{executable} = {target}" in entry_points, entry_points

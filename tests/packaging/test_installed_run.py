@@ -1,8 +1,13 @@
-"""An INSTALLED executable (colcon install in a tmp dir) starts and publishes its topic."""
+"""INSTALLED executables (colcon install in a tmp dir) run from the install, not the sources.
+
+hand_sim starts and publishes its topic; the installed launcher (``ros2 run ipc_bringup
+ipc_launch``) runs a short graph of the installed nodes with their installed parameter files.
+"""
 
 from __future__ import annotations
 
 import glob
+import json
 import os
 import shutil
 import signal
@@ -14,35 +19,47 @@ import pytest
 
 pytestmark = [pytest.mark.packaging, pytest.mark.graph]
 REPO = Path(__file__).resolve().parents[2]
+PACKAGES = ("ipc_core", "ipc_ros_common", "hand_sim_pkg", "surface_normals_pkg",
+            "disturbance_pkg", "ipc_controller_pkg", "ipc_bringup")
 
 
-def test_installed_hand_sim_publishes_joint_states(tmp_path: Path) -> None:
+@pytest.fixture(scope="module")
+def install(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One colcon build and install of the repository into a temporary directory."""
+    root = tmp_path_factory.mktemp("installed")
     colcon = REPO / ".venv" / "bin" / "colcon"
     if not colcon.exists():
         colcon = Path(shutil.which("colcon") or "colcon")
     env = dict(os.environ)
     env["PATH"] = os.pathsep.join([str(Path(sys.executable).parent), env.get("PATH", "")])
-    env["COLCON_HOME"] = str(tmp_path / "colcon_home")
+    env["COLCON_HOME"] = str(root / "colcon_home")
     build = subprocess.run(
-        [str(colcon), "--log-base", str(tmp_path / "log"), "build", "--base-paths", str(REPO),
-         "--build-base", str(tmp_path / "build"), "--install-base", str(tmp_path / "install"),
+        [str(colcon), "--log-base", str(root / "log"), "build", "--base-paths", str(REPO),
+         "--build-base", str(root / "build"), "--install-base", str(root / "install"),
          "--event-handlers",
-         "console_direct-"], cwd=tmp_path, env=env, capture_output=True, text=True,
-        timeout=150)
+         "console_direct-"], cwd=root, env=env, capture_output=True, text=True,
+        timeout=240)
     assert build.returncode == 0, build.stdout + build.stderr
-    install = tmp_path / "install"
-    exe = install / "hand_sim_pkg" / "lib" / "hand_sim_pkg" / "hand_sim"
-    assert exe.exists()
-    # the install's setup environment (what `source install/setup.bash` provides)
+    return root / "install"
+
+
+def _install_env(install: Path, domain_salt: int) -> dict[str, str]:
+    """The install's setup environment (what `source install/setup.bash` provides)."""
     run_env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     site = sorted(glob.glob(str(install / "*" / "lib" / "python3.11" / "site-packages")))
     venv_site = glob.glob(str(Path(sys.executable).parents[1] / "lib" / "python3.11" /
                               "site-packages"))
     run_env["PYTHONPATH"] = os.pathsep.join(site + venv_site)
-    run_env["AMENT_PREFIX_PATH"] = os.pathsep.join(
-        str(install / p) for p in ("hand_sim_pkg", "ipc_core"))
-    run_env["ROS_DOMAIN_ID"] = str(1 + (os.getpid() * 13) % 100)
+    run_env["AMENT_PREFIX_PATH"] = os.pathsep.join(str(install / p) for p in PACKAGES)
+    run_env["ROS_DOMAIN_ID"] = str(1 + (os.getpid() * 13 + domain_salt) % 100)
     run_env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    return run_env
+
+
+def test_installed_hand_sim_publishes_joint_states(install: Path, tmp_path: Path) -> None:
+    exe = install / "hand_sim_pkg" / "lib" / "hand_sim_pkg" / "hand_sim"
+    assert exe.exists()
+    run_env = _install_env(install, 0)
     cfg = install / "hand_sim_pkg" / "share" / "hand_sim_pkg" / "config" / "hand_sim.yaml"
     assert cfg.exists()
     proc = subprocess.Popen([sys.executable, str(exe), "--ros-args", "--params-file", str(cfg)],
@@ -69,3 +86,29 @@ def test_installed_hand_sim_publishes_joint_states(tmp_path: Path) -> None:
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+
+
+def test_installed_launcher_runs_the_installed_graph(install: Path, tmp_path: Path) -> None:
+    run_env = _install_env(install, 1)
+    # what the installed launcher resolves: its own modules, the nodes' modules and their
+    # parameter files, all from the install
+    where = (
+        "import importlib.util, json\n"
+        "import ipc_bringup\n"
+        "from ipc_bringup.graph import NODES, node_config\n"
+        "print(json.dumps({'ipc_bringup': ipc_bringup.__file__,\n"
+        "  **{n: [importlib.util.find_spec(m).origin, node_config(n)]\n"
+        "     for n, (m, _) in NODES.items()}}))\n")
+    out = subprocess.run([sys.executable, "-c", where], env=run_env, cwd=tmp_path,
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stdout + out.stderr
+    resolved = json.loads(out.stdout.strip().splitlines()[-1])
+    for name, paths in resolved.items():
+        for path in [paths] if isinstance(paths, str) else paths:
+            assert Path(path).is_relative_to(install), (name, path)
+    exe = install / "ipc_bringup" / "lib" / "ipc_bringup" / "ipc_launch"
+    run = subprocess.run([str(exe), "--scenario", "hold", "--duration", "0.05", "--quiet",
+                          "--timeout", "180"], env=run_env, cwd=tmp_path,
+                         capture_output=True, text=True, timeout=240)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "status: done" in run.stdout, run.stdout
