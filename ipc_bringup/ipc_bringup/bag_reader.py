@@ -26,6 +26,19 @@ def read_bag_arrays(bag: str | Path, scenario: Any, timestep: float,
     compensation flags, and the contacts after the step (published with state k+1):
     ``contact_force`` (sum of normal forces) and ``contact_count`` per finger.
     ``potential``, ``kinetic``, ``quat_error`` and ``saturated`` are not on any topic.
+
+    Args:
+        bag: the bag directory (recorded with diagnostics every tick).
+        scenario: the ipc_core ``Scenario`` that was run (desired pose, event times).
+        timestep: the simulation timestep [s].
+        n_fingers: the hand's number of fingers (columns of the contact arrays).
+
+    Returns:
+        Key -> array with one row per controller tick.
+
+    Raises:
+        RuntimeError: the bag holds fewer states than the duration or a state without the
+            controller's output.
     """
     ts = get_typestore(Stores.ROS2_JAZZY)
     steps = int(round(scenario.duration / timestep))

@@ -44,8 +44,21 @@ def run_scenario_ros(scenario: Any, mode: str, out_dir: str | Path,
     published every tick; the bag is written to ``out_dir/bag`` (replaced if present) and
     the arrays to ``out_dir/recording.npz``.
 
-    Returns the arrays of :func:`read_bag_arrays` (the keys and sampling of
-    ``runner.Recording.arrays`` where a topic carries them, plus ``qd``).
+    Args:
+        scenario: the ipc_core ``Scenario`` to play.
+        mode: the controller, 'ipc' or 'ipc_if'.
+        out_dir: where the bag and ``recording.npz`` go (created if missing).
+        config_overrides: ControllerConfig fields that are ipc_controller parameters.
+        hand: the hand model's name.
+        env: the node processes' environment (see :func:`ipc_bringup.graph.run_graph`).
+        timeout: wall-time bound [s] (default: 120 s plus 100 s per simulated second).
+
+    Returns:
+        The arrays of :func:`ipc_bringup.bag_reader.read_bag_arrays` (the keys and sampling
+        of ``runner.Recording.arrays`` where a topic carries them, plus ``qd``).
+
+    Raises:
+        RuntimeError: the graph run did not finish ('failed', 'timeout', 'interrupted').
     """
     ctl_params = [f"mode:={mode}"]
     for key, value in (config_overrides or {}).items():

@@ -70,9 +70,16 @@ _PARTICIPANT_VARS = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS")
 
 
 def graph_env(base: Mapping[str, str] | None = None) -> dict[str, str]:
-    """Environment of the node processes: ``base`` (default: this process's) with loopback
-    discovery unless set, no ``ROS_LOCALHOST_ONLY`` (superseded by the discovery range) and
-    unbuffered output. A new dict; ``os.environ`` is not changed."""
+    """Environment of the node processes.
+
+    Args:
+        base: the environment to start from (default: this process's).
+
+    Returns:
+        A new dict: ``base`` with loopback discovery unless set, no ``ROS_LOCALHOST_ONLY``
+        (superseded by the discovery range) and unbuffered output; ``os.environ`` is not
+        changed.
+    """
     env = dict(os.environ if base is None else base)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.pop("ROS_LOCALHOST_ONLY", None)
@@ -156,7 +163,15 @@ def param_text(v: Any) -> str:
 
 
 def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
-    """The command line of every node process."""
+    """The command line of every node process of ``opts.nodes``.
+
+    Args:
+        opts: the graph's options; the scenario (built-in name or ``scenario_obj``)
+            becomes node parameters, ``params`` are appended last (they win).
+
+    Returns:
+        Node name -> argv (``python -m <module> --ros-args ...``).
+    """
     scen = _scenario(opts)
     duration = scen.duration if opts.duration is None else opts.duration
     wrench = scen.wrench.kind != "none"

@@ -22,12 +22,20 @@ BENCH_RT_PRIORITY = 10  # the benchmark's real-time variant
 
 
 def cpu_per_cycle(res: dict[str, Any], stats: dict[str, Any]) -> dict[str, float]:
-    """CPU [us] each process used per lockstep cycle of a finished run, their total, and
-    ``cpu_bound_rtf``: the RTF the machine's cores could carry at that CPU per cycle if it
-    were spread over all of them with nothing else running (an upper bound of the RTF).
+    """CPU [us] each process used per lockstep cycle of a finished run.
 
     hand_sim's CPU counts from its first command (the window of its rtf), the other
-    processes' from the launcher's un-pause to hand_sim's end."""
+    processes' from the launcher's un-pause to hand_sim's end.
+
+    Args:
+        res: the summary of :func:`ipc_bringup.graph.run_graph` (its ``cpu_s``).
+        stats: hand_sim's stats of that run (``run_steps``, ``cpu_s``, ``timestep``).
+
+    Returns:
+        Process -> us per cycle, their ``total``, and ``cpu_bound_rtf``: the RTF the
+        machine's cores could carry at that CPU per cycle if it were spread over all of them
+        with nothing else running (an upper bound of the RTF); empty without CPU figures.
+    """
     steps = int(stats.get("run_steps") or 0)
     if steps <= 0 or "cpu_s" not in stats or not res.get("cpu_s"):
         return {}
@@ -81,22 +89,31 @@ def _lockstep_runs(sim_seconds: float, mode: str, timestep: float,
 def benchmark_lockstep(sim_seconds: float = 2.0, mode: str = "ipc_if",
                        timestep: float = 0.0, env: Mapping[str, str] | None = None,
                        repeats: int = 3) -> dict[str, Any]:
-    """Run the whole graph in lockstep (scenario 'hold') ``repeats`` times for
+    """The lockstep benchmark: normal scheduling, then at real-time priority.
+
+    Runs the whole graph in lockstep (scenario 'hold') ``repeats`` times for
     ``sim_seconds`` each as the launcher runs it by default (normal scheduling), then again
     with ``rt_priority=BENCH_RT_PRIORITY`` (SCHED_FIFO, where permitted); the figures of
     each are those of its median-RTF run.
 
-    Returns ``{"lockstep_rtf", "lockstep_rate_hz", "steps", "timestep",
-    "controller_tick_us", "scheduling", "runs_rtf", "cycle_budget_us",
-    "cpu_us_per_cycle", "rt_priority", "dds_round_trip_us", "loadavg"}``; the RTF counts
-    from the first command (start-up excluded). ``scheduling`` is what the nodes logged
-    (whether SCHED_FIFO was granted); ``rt_priority`` holds the same figures for the
-    real-time variant;
-    ``cycle_budget_us`` splits one cycle into its four segments
-    (``ipc_ros_common.cycle_trace``, timestamps taken in hand_sim and the controller);
-    ``cpu_us_per_cycle`` is the CPU every process spent per cycle (:func:`cpu_per_cycle`);
-    ``dds_round_trip_us`` is the same two hops with no work
-    (:func:`ipc_bringup.dds_round_trip.round_trip`).
+    Args:
+        sim_seconds: simulated seconds of each run.
+        mode: the controller, 'ipc' or 'ipc_if'.
+        timestep: the simulation timestep [s] (0: the hand's).
+        env: the node processes' environment (default: this process's).
+        repeats: runs per variant.
+
+    Returns:
+        ``{"lockstep_rtf", "lockstep_rate_hz", "steps", "timestep",
+        "controller_tick_us", "scheduling", "runs_rtf", "cycle_budget_us",
+        "cpu_us_per_cycle", "rt_priority", "dds_round_trip_us", "loadavg"}``; the RTF
+        counts from the first command (start-up excluded). ``scheduling`` is what the
+        nodes logged (whether SCHED_FIFO was granted); ``rt_priority`` holds the same
+        figures for the real-time variant; ``cycle_budget_us`` splits one cycle into its
+        four segments (``ipc_ros_common.cycle_trace``, timestamps taken in hand_sim and the
+        controller); ``cpu_us_per_cycle`` is the CPU every process spent per cycle
+        (:func:`cpu_per_cycle`); ``dds_round_trip_us`` is the same two hops with no work
+        (:func:`ipc_bringup.dds_round_trip.round_trip`).
     """
     out = _lockstep_runs(sim_seconds, mode, timestep, env, repeats, RT_PRIORITY)
     rt = _lockstep_runs(sim_seconds, mode, timestep, env, repeats, BENCH_RT_PRIORITY)
