@@ -105,7 +105,7 @@ def node_config(name: str) -> str:
     from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
     try:
         share = get_package_share_directory(pkg)
-    except PackageNotFoundError as exc:
+    except (PackageNotFoundError, OSError) as exc:  # not indexed, or no AMENT_PREFIX_PATH
         raise RuntimeError(f"no parameter file of {name}: {pkg} is neither a source checkout "
                            "nor in the ament index (source install/setup.bash)") from exc
     return str(Path(share) / "config" / f"{name}.yaml")
