@@ -40,13 +40,19 @@ def _node(name: str):  # noqa: ANN202 - rclpy types stay local to the child proc
 
 
 def echo(seconds: float) -> None:
+    """Publish every ping back as a pong for ``seconds`` (or until SIGTERM)."""
+    from rclpy.executors import ExternalShutdownException
     from std_msgs.msg import Float64MultiArray
+
     node, ex, qos = _node("ipc_round_trip_echo")
     pub = node.create_publisher(Float64MultiArray, PONG, qos)
     node.create_subscription(Float64MultiArray, PING, pub.publish, qos, raw=True)
     end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        ex.spin_once(timeout_sec=0.1)
+    try:
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.1)
+    except ExternalShutdownException:
+        return  # round_trip ends the echo with SIGTERM; rclpy's handler shuts it down
 
 
 def ping(count: int, timeout: float) -> dict[str, float]:
