@@ -17,6 +17,7 @@ and no signal handler is installed (:mod:`ipc_bringup.cli` maps SIGINT/SIGTERM t
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import json
 import os
@@ -361,7 +362,7 @@ def run_graph(opts: GraphOptions, env: Mapping[str, str] | None = None, *,
         ``quiet``).
     """
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.experimental import EventsExecutor
     from rclpy.signals import SignalHandlerOptions
 
     env = graph_env(env)
@@ -375,7 +376,10 @@ def run_graph(opts: GraphOptions, env: Mapping[str, str] | None = None, *,
         rclpy.init(context=ctx, domain_id=_domain_id(env),
                    signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("graph_launcher", context=ctx)
-    executor = SingleThreadedExecutor(context=ctx)
+    # the recorder takes every message of the graph: the events executor dispatches them
+    # with less CPU than the wait-set one, and a recorder that falls behind by more than
+    # the publishers' history loses messages
+    executor = EventsExecutor(context=ctx)
     executor.add_node(node)
     recorder = Recorder(node, opts.record, TOPICS) if opts.record else None
     procs: dict[str, subprocess.Popen[bytes]] = {}
@@ -439,6 +443,10 @@ def run_graph(opts: GraphOptions, env: Mapping[str, str] | None = None, *,
         for fh in logs.values():
             fh.close()
         summary["logs"] = tmp if opts.quiet else None
+        # detached before it is destroyed (as rclpy.spin does): the events executor can
+        # still be dispatching the nodes' unmatch events
+        with contextlib.suppress(Exception):
+            executor.remove_node(node)
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
