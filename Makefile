@@ -24,7 +24,7 @@ PIP_VERSION := 26.3
 VENV_STAMP := $(VENV)/.requirements.stamp
 
 # The project's own packages, installed editable (--no-deps) into the venv.
-PKG_DIRS := src/ipc_core ipc_ros_common hand_sim_pkg surface_normals_pkg disturbance_pkg ipc_controller_pkg
+PKG_DIRS := src/ipc_core ipc_ros_common hand_sim_pkg surface_normals_pkg disturbance_pkg ipc_controller_pkg ipc_bringup
 PKG_META := $(wildcard $(addsuffix /setup.py,$(PKG_DIRS)) $(addsuffix /setup.cfg,$(PKG_DIRS)))
 
 # Debian packages needed at run time: OSMesa for headless MuJoCo rendering (MUJOCO_GL=osmesa).
@@ -95,7 +95,8 @@ deps:
 jit: venv
 	@$(VPY) -c "from ipc_core.loop.runner import InProcessRunner; \
 	from ipc_core.loop.scenario import Scenario; \
-	from ipc_core.control import safety; from ipc_core.sim import contact_kernels; safety.warm_up(); contact_kernels.warm_up(); \
+	from ipc_core.control import safety; from ipc_core.sim import contact_kernels; \
+	safety.warm_up(); contact_kernels.warm_up(); \
 	r = InProcessRunner(); r.controller.warm_up(); r.run(Scenario('jit', 0.01)); \
 	r.sim.contacts(); \
 	print(f'core kernels ready: controller tick path {r.controller.tick_path}')"
