@@ -36,7 +36,8 @@ BUILD_ONLY = {"setuptools"}
 
 
 def _is_ros_package(name: str) -> bool:
-    return (name in {"rclpy", "rcl_interfaces", "builtin_interfaces", "rosidl_runtime_py"}
+    return (name in {"rclpy", "rcl_interfaces", "builtin_interfaces", "rosidl_runtime_py",
+                     "ament_index_python"}
             or name.endswith(("_msgs", "_srvs")))
 
 
