@@ -39,29 +39,6 @@ def grasp_matrix(normals_in: NDArray[np.float64], points: NDArray[np.float64],
     return grasp
 
 
-def _grasp_matrix_f(normals_in: list[list[float]], points: list[list[float]],
-                    origin: list[float]) -> NDArray[np.float64]:
-    """:func:`grasp_matrix` from nested float lists."""
-    return np.array(_grasp_flat(normals_in, points, origin)).reshape(6, len(normals_in))
-
-
-def _grasp_flat(normals_in: list[list[float]], points: list[list[float]],
-                origin: list[float]) -> list[float]:
-    """:func:`grasp_matrix` from nested float lists, row-major as a flat list (6 N)."""
-    ox, oy, oz = origin
-    n = len(normals_in)
-    flat = [0.0] * (6 * n)
-    for i, ((nx, ny, nz), (px, py, pz)) in enumerate(zip(normals_in, points, strict=True)):
-        lx, ly, lz = px - ox, py - oy, pz - oz
-        flat[i] = nx
-        flat[n + i] = ny
-        flat[2 * n + i] = nz
-        flat[3 * n + i] = ly * nz - lz * ny
-        flat[4 * n + i] = lz * nx - lx * nz
-        flat[5 * n + i] = lx * ny - ly * nx
-    return flat
-
-
 _EYE: dict[int, NDArray[np.float64]] = {}
 
 
@@ -101,40 +78,6 @@ def _removal_weights(s_l: list[float], rank_tol: float) -> list[float]:
         x = 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
         weights.append(x * x * (3.0 - 2.0 * x))
     return weights
-
-
-def _project_f(grasp: NDArray[np.float64], rank_tol: float, desired: list[float]
-               ) -> list[float] | None:
-    """(I - G^+ G) f_s of :func:`null_projector` as f_s - V^T (w * (V f_s)), on floats.
-
-    The same SVD and weights as null_projector, but applied to the vector instead of forming
-    the N x N projector (for a handful of columns, float loops beat the numpy calls). Returns
-    None when the SVD is not known to be finite, so that the caller takes the numpy path.
-    """
-    if _SVD_F is None or grasp.dtype != np.float64 or grasp.ndim != 2:
-        return None
-    with np.errstate(all="ignore"):
-        _, s, vt = _SVD_F(grasp, signature="d->ddd")
-    s_l = s.tolist()
-    k = len(s_l)
-    rows = vt[:k].tolist()
-    # a plain sum is finite iff its terms are (barring overflow, which only costs the
-    # numpy path)
-    if not (k and math.isfinite(sum(s_l)) and math.isfinite(sum(map(sum, rows)))):
-        return None
-    if s_l[0] <= 0.0:
-        return list(desired)
-    out = list(desired)
-    for w, row in zip(_removal_weights(s_l, rank_tol), rows, strict=True):
-        if w == 0.0:  # a kept direction contributes exactly nothing
-            continue
-        c = 0.0
-        for v, f in zip(row, desired, strict=True):
-            c += v * f
-        c *= w
-        for j, v in enumerate(row):
-            out[j] -= v * c
-    return out
 
 
 def null_projector(grasp: NDArray[np.float64], rank_tol: float) -> NDArray[np.float64]:

@@ -1,46 +1,42 @@
-"""Compiled fast path of :meth:`ipc_core.control.controller.IpcController.compute` (numba).
+"""The compiled control tick (numba): :mod:`ipc_core.control.tick_spec` at speed.
 
-The reference implementation of the control law is the staged Python code in
-``controller.py`` (``_stage_frame`` ... ``_stage_output``); this module evaluates the same
-arithmetic, from the MuJoCo-evaluated hand terms (fingertips, J_H, g, and M^-1 applied by
-MuJoCo's own ``mj_solveM``), in two compiled kernels:
+The specification of the tick is :func:`ipc_core.control.tick_spec.control_tick`, a numpy
+composition of the public building blocks. :func:`tick_full` evaluates the same law in one
+compiled call: the hand model (MuJoCo's C API called from numba: the same routines as
+:meth:`HandModel.update <ipc_core.model.hand_model.HandModel.update>` on the same memory),
+the virtual frame and its Jacobians, the potentials and the commanded wrench, the
+connection springs or the IPC-IF projected normal forces (a one-sided Jacobi SVD of the
+6 x N grasp matrix here, LAPACK there), ``mj_solveM`` for M^-1, the damping design, the
+null-space projection (LU with partial pivoting) and the torques with saturation.
+``tests/unit/test_tick_spec.py`` holds it to the specification within 1e-9 relative on the
+torques, on random configurations and gains.
 
-* :func:`tick_pre`: virtual frame, the rows J_xo, J_o,r, J_conn (and J_H), the potentials and
-  the commanded wrench (with gravity compensation), the internal forces (connection springs
-  or the IPC-IF projected normal forces with the soft-rank SVD weights, clamping and the
-  residual-wrench correction);
-* (Python, between the two: ``mj_solveM`` of the rows, exactly as the reference);
-* :func:`tick_post`: the damping design, the null-space coupling with the dynamically
-  consistent projection, and the torque assembly with saturation.
+Data are named, not counted:
 
-Elementwise float arithmetic follows the reference operation by operation (numba without
-fastmath keeps IEEE semantics); matrix products, the 6 x N SVD (one-sided Jacobi here,
-LAPACK there) and the linear solve (LU with partial pivoting) agree to rounding.
+* :data:`PARAMS`: one record of the tick constants that do not depend on the number of
+  fingers (gains, limits, switches, the MuJoCo model and data addresses);
+* :data:`FINGER`: one record per finger (spring, rest length, desired normal force, tip
+  radius, MuJoCo site and body);
+* :data:`OUTPUT_FIELDS`: the named fields of the tick's float64 output buffer (frame,
+  wrench, scalars, then the internal forces and torques; :func:`output_slices`), of which
+  the ControlOutput's arrays are views.
 
-Whenever the reference would raise or take one of its numpy fallbacks (undefined virtual
-frame, a zero-length connection, a non-finite SVD, a singular or non-finite solve, a
-negative damping radicand, more than 6 fingers), a kernel returns a non-zero status and the
-caller reruns the tick on the Python path, so errors and degenerate cases are exactly the
-reference's.
+:class:`CompiledTick` packs a :class:`~ipc_core.control.tick_spec.TickParams` into those
+records, calls the kernel and wraps the results into a ControlOutput (views, no copies).
 
-Layouts (all float64, C-contiguous):
+Whenever the specification would raise or take a path the kernel does not implement
+(undefined frame, a zero connection length, a non-finite grasp matrix, more than 6 fingers,
+a frame coordinate without inertia, a negative damping radicand, a singular projection,
+inputs of unexpected shapes), the kernel returns a :class:`TickStatus` other than ``OK``
+and the controller runs the specification, which then raises or handles the case.
 
-``ip`` (int64): n, nv, a, b, c, d, if_mode, kt_diag, kr_diag, gravity_compensation.
-
-``fp``: kt (9), kr (9), k_conn (n), l_rest (n), f_internal (n), rank_tol, tip_force_limit,
-torque_limit, weight (3), com (3), two_ratios (6 + n), mass_add (6 + n), null_k, null_c3,
-null_d, alpha.
-
-:func:`tick_full` (the end of this file) runs the hand model's MuJoCo calls, tick_pre,
-``mj_solveM`` and tick_post in one compiled call, calling MuJoCo's C API directly.
-
-``out`` (one fresh array per tick, sliced into the ControlOutput): pos (3), rot (9),
-force (3), torque (3), quat (4), internal (n), tau (nv), tau_sat (nv), wrench (6),
-then the scalars v_obj (V_o,t + V_o,r), v_conn, conditioning, V_N, saturated.
+To change the control law: change the specification first (and its building blocks'
+tests), then this kernel, until ``test_tick_spec.py`` passes again.
 """
 
 from __future__ import annotations
 
+import enum
 import glob
 import math
 import os
@@ -50,20 +46,86 @@ import mujoco
 import numba
 import numpy as np
 from numba import types
+from numba.np.numpy_support import from_dtype
+from numpy.typing import NDArray
+
+from ..model.hand_model import HandModel
+from .tick_spec import ControlOutput, TickParams
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy", "boundscheck": False}
 
 
+class TickStatus(enum.IntEnum):
+    """What :func:`tick_full` returns: OK, or why the specification has to run instead."""
 
-def out_layout(n: int, nv: int) -> dict[str, int]:
-    """Start offsets of the fields of ``out``; 'size' is its length."""
-    o = {"pos": 0, "rot": 3, "force": 12, "torque": 15, "quat": 18, "internal": 22}
-    o["tau"] = 22 + n
-    o["tau_sat"] = o["tau"] + nv
-    o["wrench"] = o["tau_sat"] + nv
-    o["scalars"] = o["wrench"] + 6
-    o["size"] = o["scalars"] + 5
-    return o
+    OK = 0
+    SHAPE_MISMATCH = 1  # an input of unexpected shape: nothing was done
+    FRAME_UNDEFINED = 2  # coincident fingertips or parallel pairs
+    ZERO_CONNECTION_LENGTH = 3  # a fingertip at the frame origin
+    TOO_MANY_FINGERS = 4  # the Jacobi SVD takes N <= 6 columns
+    GRASP_NOT_FINITE = 5  # a non-finite grasp matrix or SVD
+    ZERO_INERTIA = 6  # a frame coordinate with j M^-1 j^T = 0
+    NEGATIVE_RADICAND = 7  # m k < 0 in the damping design
+    SINGULAR_PROJECTION = 8  # J_H M^-1 J_H^T singular or the solution not finite
+    NOT_RUN = 9  # set by the caller: arrays the kernel cannot take
+
+
+# the statuses as plain ints for the compiled code
+_OK = int(TickStatus.OK)
+_SHAPE_MISMATCH = int(TickStatus.SHAPE_MISMATCH)
+_FRAME_UNDEFINED = int(TickStatus.FRAME_UNDEFINED)
+_ZERO_CONNECTION_LENGTH = int(TickStatus.ZERO_CONNECTION_LENGTH)
+_TOO_MANY_FINGERS = int(TickStatus.TOO_MANY_FINGERS)
+_GRASP_NOT_FINITE = int(TickStatus.GRASP_NOT_FINITE)
+_ZERO_INERTIA = int(TickStatus.ZERO_INERTIA)
+_NEGATIVE_RADICAND = int(TickStatus.NEGATIVE_RADICAND)
+_SINGULAR_PROJECTION = int(TickStatus.SINGULAR_PROJECTION)
+
+#: the tick constants independent of N (one record)
+PARAMS = np.dtype([
+    ("mj_model", "i8"), ("mj_data", "i8"),  # MjModel / MjData addresses
+    ("pairs", "i8", (4,)),  # a, b, c, d
+    ("if_mode", "?"), ("contact_points", "?"), ("gravity_compensation", "?"),
+    ("k_trans", "f8", (3, 3)), ("k_rot", "f8", (3, 3)),
+    ("k_trans_diagonal", "?"), ("k_rot_diagonal", "?"),
+    ("rank_tol", "f8"), ("tip_force_limit", "f8"), ("torque_limit", "f8"),
+    ("weight", "f8", (3,)), ("com", "f8", (3,)),
+    ("damping_ratio", "f8", (3,)), ("object_mass", "f8"), ("object_inertia", "f8"),
+    ("null_stiffness", "f8"), ("null_damping", "f8"), ("coupling", "f8"),
+], align=True)
+
+#: the tick constants of one finger (an array of N records)
+FINGER = np.dtype([
+    ("k_conn", "f8"), ("l_rest", "f8"), ("f_internal", "f8"), ("neg_tip_radius", "f8"),
+    ("site", "i4"), ("body", "i4"),
+], align=True)
+
+#: the tick's output buffer (float64): these fields, then internal (N), tau (4N) and
+#: tau_sat (4N); ControlOutput's arrays are views of it (and its scalars one read of the
+#: consecutive conditioning, potential, saturated)
+OUTPUT_FIELDS = (("pos", 3), ("rot", 9), ("force", 3), ("torque", 3), ("quat", 4),
+                 ("wrench", 6), ("v_obj", 1), ("v_conn", 1), ("conditioning", 1),
+                 ("potential", 1), ("saturated", 1))
+_OUTPUT_AT = {name: sum(size for _, size in OUTPUT_FIELDS[:k])
+              for k, (name, _) in enumerate(OUTPUT_FIELDS)}
+# the start of each field (compile-time constants of the kernel)
+_O_POS, _O_ROT, _O_FORCE = _OUTPUT_AT["pos"], _OUTPUT_AT["rot"], _OUTPUT_AT["force"]
+_O_TORQUE, _O_QUAT, _O_WRENCH = _OUTPUT_AT["torque"], _OUTPUT_AT["quat"], _OUTPUT_AT["wrench"]
+_O_V_OBJ, _O_V_CONN = _OUTPUT_AT["v_obj"], _OUTPUT_AT["v_conn"]
+_O_CONDITIONING, _O_POTENTIAL = _OUTPUT_AT["conditioning"], _OUTPUT_AT["potential"]
+_O_SATURATED = _OUTPUT_AT["saturated"]
+_O_END = sum(size for _, size in OUTPUT_FIELDS)  # internal, tau, tau_sat follow
+
+
+def output_slices(n: int, nv: int) -> dict[str, slice]:
+    """Each field of the output buffer of an N-finger, nv-joint hand; 'all' is its length."""
+    at = {name: slice(_OUTPUT_AT[name], _OUTPUT_AT[name] + size)
+          for name, size in OUTPUT_FIELDS}
+    at["internal"] = slice(_O_END, _O_END + n)
+    at["tau"] = slice(_O_END + n, _O_END + n + nv)
+    at["tau_sat"] = slice(_O_END + n + nv, _O_END + n + 2 * nv)
+    at["all"] = slice(0, _O_END + n + 2 * nv)
+    return at
 
 
 @numba.njit(**_JIT)
@@ -178,45 +240,39 @@ def _svd_rows(g, m, n, s_out, vt_out):
 
 
 @numba.njit(**_JIT)
-def _diag_rkrt(r, k, ko, diagonal, out, oo):
+def _diag_rkrt(r, k, diagonal, out, oo):
+    """diag(R K R^T) into out[oo:oo + 3]; r (3, 3), k (3, 3)."""
     if diagonal:
-        k0, k1, k2 = k[ko], k[ko + 4], k[ko + 8]
+        k0, k1, k2 = k[0, 0], k[1, 1], k[2, 2]
         for i in range(3):
-            b = 3 * i
-            out[oo + i] = r[b] * k0 * r[b] + r[b + 1] * k1 * r[b + 1] + r[b + 2] * k2 * r[b + 2]
+            out[oo + i] = r[i, 0] * k0 * r[i, 0] + r[i, 1] * k1 * r[i, 1] + r[i, 2] * k2 * r[i, 2]
         return
     for i in range(3):
-        b = 3 * i
-        x, y, z = r[b], r[b + 1], r[b + 2]
-        out[oo + i] = ((x * k[ko] + y * k[ko + 3] + z * k[ko + 6]) * x
-                       + (x * k[ko + 1] + y * k[ko + 4] + z * k[ko + 7]) * y
-                       + (x * k[ko + 2] + y * k[ko + 5] + z * k[ko + 8]) * z)
+        x, y, z = r[i, 0], r[i, 1], r[i, 2]
+        out[oo + i] = ((x * k[0, 0] + y * k[1, 0] + z * k[2, 0]) * x
+                       + (x * k[0, 1] + y * k[1, 1] + z * k[2, 1]) * y
+                       + (x * k[0, 2] + y * k[1, 2] + z * k[2, 2]) * z)
 
 
 @numba.njit(**_JIT)
-def tick_pre(tips, jac, pos_des, rot_des, normals, points, use_if, ip, fp, rows, z, out):
-    """Frame, rows, potentials, wrench and internal forces; returns 0, or 1 = use Python."""
-    n, nv = ip[0], ip[1]
-    a, b, c, d = ip[2], ip[3], ip[4], ip[5]
-    gcomp = ip[9] != 0
-    o_kc = 18
-    o_lr = o_kc + n
-    o_fi = o_lr + n
-    o_sc = o_fi + n
-    rank_tol, tip_limit = fp[o_sc], fp[o_sc + 1]
-    o_w = o_sc + 3
-    o_com = o_w + 3
-    o_int = 22
-    o_tau = 22 + n
-    o_wr = o_tau + 2 * nv
-    o_s = o_wr + 6
-    # -- virtual frame (_frame_floats) ------------------------------------------------
+def _control_law(p, fingers, tips, jac, gravity, q, qd, pos_des, rot_des, normals, points,
+                 use_normals, m, d, out):
+    """The control law of tick_spec.control_tick from the updated hand model; a status."""
+    n, nv = tips.shape[0], jac.shape[1]
+    pos, rot = out[_O_POS:_O_POS + 3], out[_O_ROT:_O_ROT + 9].reshape((3, 3))
+    force, torque = out[_O_FORCE:_O_FORCE + 3], out[_O_TORQUE:_O_TORQUE + 3]
+    quat, wrench = out[_O_QUAT:_O_QUAT + 4], out[_O_WRENCH:_O_WRENCH + 6]
+    internal = out[_O_END:_O_END + n]
+    tau, tau_sat = out[_O_END + n:_O_END + n + nv], out[_O_END + n + nv:_O_END + n + 2 * nv]
+    a, b, c, dd_ = p.pairs[0], p.pairs[1], p.pairs[2], p.pairs[3]
+    # -- virtual frame (virtual_frame.virtual_frame) ---------------------------------------
     ux, uy, uz = tips[a, 0] - tips[b, 0], tips[a, 1] - tips[b, 1], tips[a, 2] - tips[b, 2]
-    vx, vy, vz = tips[c, 0] - tips[d, 0], tips[c, 1] - tips[d, 1], tips[c, 2] - tips[d, 2]
+    vx, vy, vz = (tips[c, 0] - tips[dd_, 0], tips[c, 1] - tips[dd_, 1],
+                  tips[c, 2] - tips[dd_, 2])
     uu = ux * ux + uy * uy + uz * uz
     vv = vx * vx + vy * vy + vz * vz
     if uu == 0.0 or vv == 0.0:
-        return 1
+        return _FRAME_UNDEFINED
     nu, nvv = math.sqrt(uu), math.sqrt(vv)
     uhx, uhy, uhz = ux / nu, uy / nu, uz / nu
     vhx, vhy, vhz = vx / nvv, vy / nvv, vz / nvv
@@ -225,7 +281,7 @@ def tick_pre(tips, jac, pos_des, rot_des, normals, points, use_if, ip, fp, rows,
     aa = ax * ax + ay * ay + az * az
     cc = cx * cx + cy * cy + cz * cz
     if aa < 1e-24 or cc < 1e-24 * uu * vv:
-        return 1
+        return _FRAME_UNDEFINED
     n1, n3 = math.sqrt(aa), math.sqrt(cc)
     r1x, r1y, r1z = ax / n1, ay / n1, az / n1
     r3x, r3y, r3z = cx / n3, cy / n3, cz / n3
@@ -234,7 +290,8 @@ def tick_pre(tips, jac, pos_des, rot_des, normals, points, use_if, ip, fp, rows,
     s00, s01, s02 = r3x * r2x, r3x * r2y - r1z, r3x * r2z + r1y
     s10, s11, s12 = r3y * r2x + r1z, r3y * r2y, r3y * r2z - r1x
     s20, s21, s22 = r3z * r2x - r1y, r3z * r2y + r1x, r3z * r2z
-    dd = np.empty((2, 9))
+    # d omega / du (side 0) and d omega / dv (side 1), (3, 3) each
+    d_omega = np.empty((2, 3, 3))
     for side in range(2):
         if side == 0:
             hx, hy, hz = uhx, uhy, uhz
@@ -252,15 +309,16 @@ def tick_pre(tips, jac, pos_des, rot_des, normals, points, use_if, ip, fp, rows,
         mz = r1x * hy - r1y * hx + k * r3z
         zx, zy, zz = r2y * wz - r2z * wy, r2z * wx - r2x * wz, r2x * wy - r2y * wx
         f1, f3 = 0.5 * inv1, 0.5 * sgn * i3
-        dd[side, 0] = (s00 - mx * hx) * f1 + (wx * r3x - r1x * zx) * f3
-        dd[side, 1] = (s01 - mx * hy) * f1 + (wx * r3y - r1x * zy) * f3
-        dd[side, 2] = (s02 - mx * hz) * f1 + (wx * r3z - r1x * zz) * f3
-        dd[side, 3] = (s10 - my * hx) * f1 + (wy * r3x - r1y * zx) * f3
-        dd[side, 4] = (s11 - my * hy) * f1 + (wy * r3y - r1y * zy) * f3
-        dd[side, 5] = (s12 - my * hz) * f1 + (wy * r3z - r1y * zz) * f3
-        dd[side, 6] = (s20 - mz * hx) * f1 + (wz * r3x - r1z * zx) * f3
-        dd[side, 7] = (s21 - mz * hy) * f1 + (wz * r3y - r1z * zy) * f3
-        dd[side, 8] = (s22 - mz * hz) * f1 + (wz * r3z - r1z * zz) * f3
+        dw = d_omega[side]
+        dw[0, 0] = (s00 - mx * hx) * f1 + (wx * r3x - r1x * zx) * f3
+        dw[0, 1] = (s01 - mx * hy) * f1 + (wx * r3y - r1x * zy) * f3
+        dw[0, 2] = (s02 - mx * hz) * f1 + (wx * r3z - r1x * zz) * f3
+        dw[1, 0] = (s10 - my * hx) * f1 + (wy * r3x - r1y * zx) * f3
+        dw[1, 1] = (s11 - my * hy) * f1 + (wy * r3y - r1y * zy) * f3
+        dw[1, 2] = (s12 - my * hz) * f1 + (wy * r3z - r1y * zz) * f3
+        dw[2, 0] = (s20 - mz * hx) * f1 + (wz * r3x - r1z * zx) * f3
+        dw[2, 1] = (s21 - mz * hy) * f1 + (wz * r3y - r1z * zy) * f3
+        dw[2, 2] = (s22 - mz * hz) * f1 + (wz * r3z - r1z * zz) * f3
     px, py, pz = tips[0, 0], tips[0, 1], tips[0, 2]
     for i in range(1, n):
         px += tips[i, 0]
@@ -269,13 +327,12 @@ def tick_pre(tips, jac, pos_des, rot_des, normals, points, use_if, ip, fp, rows,
     px, py, pz = px / n, py / n, pz / n
     sin_uv = n3 / (nu * nvv)
     half = 0.5 * n1
-    cond = half if half < sin_uv else sin_uv
-    rot = out[3:12]
-    out[0], out[1], out[2] = px, py, pz
-    rot[0], rot[1], rot[2] = r1x, r2x, r3x
-    rot[3], rot[4], rot[5] = r1y, r2y, r3y
-    rot[6], rot[7], rot[8] = r1z, r2z, r3z
-    # -- connection springs (_connection_f) -------------------------------------------
+    out[_O_CONDITIONING] = half if half < sin_uv else sin_uv
+    pos[0], pos[1], pos[2] = px, py, pz
+    rot[0, 0], rot[0, 1], rot[0, 2] = r1x, r2x, r3x
+    rot[1, 0], rot[1, 1], rot[1, 2] = r1y, r2y, r3y
+    rot[2, 0], rot[2, 1], rot[2, 2] = r1z, r2z, r3z
+    # -- connection springs (potentials.connection) -----------------------------------------
     units = np.empty((n, 3))
     lengths = np.empty(n)
     weighted = np.empty((n, 3))
@@ -284,43 +341,43 @@ def tick_pre(tips, jac, pos_des, rot_des, normals, points, use_if, ip, fp, rows,
         dx, dy, dz = tips[i, 0] - px, tips[i, 1] - py, tips[i, 2] - pz
         length = math.sqrt(dx * dx + dy * dy + dz * dz)
         if length == 0.0:
-            return 1
+            return _ZERO_CONNECTION_LENGTH
         units[i, 0], units[i, 1], units[i, 2] = dx / length, dy / length, dz / length
-        ext = length - fp[o_lr + i]
-        stretch = fp[o_kc + i] * ext
+        ext = length - fingers[i].l_rest
+        stretch = fingers[i].k_conn * ext
         v_c += stretch * ext
         lengths[i] = length
         for j in range(3):
             weighted[i, j] = stretch * units[i, j]
-    wmx, wmy, wmz = weighted[0, 0], weighted[0, 1], weighted[0, 2]
-    for i in range(1, n):
-        wmx += weighted[i, 0]
-        wmy += weighted[i, 1]
-        wmz += weighted[i, 2]
-    wmx, wmy, wmz = wmx / n, wmy / n, wmz / n
-    v_c = 0.5 * v_c
-    # -- rows [J_xo; J_o,r; J_conn] = coef @ J_H, and J_H -------------------------------
+    w_mean = np.empty(3)
+    for j in range(3):
+        acc = weighted[0, j]
+        for i in range(1, n):
+            acc += weighted[i, j]
+        w_mean[j] = acc / n
+    out[_O_V_CONN] = 0.5 * v_c
+    # -- rows [J_xo; J_o,r; J_conn] = coef @ J_H (virtual_frame_jacobians, J_conn) ----------
     nn = 3 * n
-    coef = np.zeros((6 + n, nn))
+    n_top = 6 + n
+    coef = np.zeros((n_top, nn))
     inv_n = 1.0 / n
     for r in range(3):
         for kk in range(r, nn, 3):
             coef[r, kk] = 1.0 / n
     for r in range(3):
         for j in range(3):
-            coef[3 + r, 3 * a + j] += dd[0, 3 * r + j]
-            coef[3 + r, 3 * b + j] += -dd[0, 3 * r + j]
-            coef[3 + r, 3 * c + j] += dd[1, 3 * r + j]
-            coef[3 + r, 3 * d + j] += -dd[1, 3 * r + j]
+            coef[3 + r, 3 * a + j] += d_omega[0, r, j]
+            coef[3 + r, 3 * b + j] += -d_omega[0, r, j]
+            coef[3 + r, 3 * c + j] += d_omega[1, r, j]
+            coef[3 + r, 3 * dd_ + j] += -d_omega[1, r, j]
     for i in range(n):
         for j in range(3):
             m_j = -units[i, j] * inv_n
             for blk in range(n):
                 coef[6 + i, 3 * blk + j] = m_j
             coef[6 + i, 3 * i + j] = units[i, j] + m_j
-    for r in range(6 + n):
-        for col in range(nv):
-            rows[r, col] = 0.0
+    rows = np.zeros((n_top + nn, nv))  # the frame rows, then J_H (for M^-1 J_H^T)
+    for r in range(n_top):
         for kk in range(nn):
             w = coef[r, kk]
             if w != 0.0:
@@ -328,153 +385,134 @@ def tick_pre(tips, jac, pos_des, rot_des, normals, points, use_if, ip, fp, rows,
                     rows[r, col] += w * jac[kk, col]
     for kk in range(nn):
         for col in range(nv):
-            rows[6 + n + kk, col] = jac[kk, col]
-    # -- potentials (_translational_f, _rotational_f) ----------------------------------
+            rows[n_top + kk, col] = jac[kk, col]
+    # -- potentials (potentials.translational, potentials.rotational) ----------------------
     ex, ey, ez = px - pos_des[0], py - pos_des[1], pz - pos_des[2]
-    bx = rot[0] * ex + rot[3] * ey + rot[6] * ez
-    by = rot[1] * ex + rot[4] * ey + rot[7] * ez
-    bz = rot[2] * ex + rot[5] * ey + rot[8] * ez
-    kt = fp[0:9]
-    kx = kt[0] * bx + kt[1] * by + kt[2] * bz
-    ky = kt[3] * bx + kt[4] * by + kt[5] * bz
-    kz = kt[6] * bx + kt[7] * by + kt[8] * bz
-    gx = rot[0] * kx + rot[1] * ky + rot[2] * kz
-    gy = rot[3] * kx + rot[4] * ky + rot[5] * kz
-    gz = rot[6] * kx + rot[7] * ky + rot[8] * kz
+    bx = rot[0, 0] * ex + rot[1, 0] * ey + rot[2, 0] * ez
+    by = rot[0, 1] * ex + rot[1, 1] * ey + rot[2, 1] * ez
+    bz = rot[0, 2] * ex + rot[1, 2] * ey + rot[2, 2] * ez
+    kt = p.k_trans
+    kx = kt[0, 0] * bx + kt[0, 1] * by + kt[0, 2] * bz
+    ky = kt[1, 0] * bx + kt[1, 1] * by + kt[1, 2] * bz
+    kz = kt[2, 0] * bx + kt[2, 1] * by + kt[2, 2] * bz
+    gx = rot[0, 0] * kx + rot[0, 1] * ky + rot[0, 2] * kz
+    gy = rot[1, 0] * kx + rot[1, 1] * ky + rot[1, 2] * kz
+    gz = rot[2, 0] * kx + rot[2, 1] * ky + rot[2, 2] * kz
     v_t = 0.5 * (bx * kx + by * ky + bz * kz)
     gtx, gty, gtz = gy * ez - gz * ey, gz * ex - gx * ez, gx * ey - gy * ex
-    err = np.empty(9)
+    err = np.empty(9)  # R_o^T R_des, row-major
     for i in range(3):
         for j in range(3):
-            err[3 * i + j] = (rot[i] * rot_des[0, j] + rot[3 + i] * rot_des[1, j]
-                              + rot[6 + i] * rot_des[2, j])
-    quat = out[18:22]
+            err[3 * i + j] = (rot[0, i] * rot_des[0, j] + rot[1, i] * rot_des[1, j]
+                              + rot[2, i] * rot_des[2, j])
     _mat2quat(err, quat)
     eta, qx, qy, qz = quat[0], quat[1], quat[2], quat[3]
-    kr = fp[9:18]
-    kx = kr[0] * qx + kr[1] * qy + kr[2] * qz
-    ky = kr[3] * qx + kr[4] * qy + kr[5] * qz
-    kz = kr[6] * qx + kr[7] * qy + kr[8] * qz
+    kr = p.k_rot
+    kx = kr[0, 0] * qx + kr[0, 1] * qy + kr[0, 2] * qz
+    ky = kr[1, 0] * qx + kr[1, 1] * qy + kr[1, 2] * qz
+    kz = kr[2, 0] * qx + kr[2, 1] * qy + kr[2, 2] * qz
     wx = eta * kx + (qy * kz - qz * ky)
     wy = eta * ky + (qz * kx - qx * kz)
     wz = eta * kz + (qx * ky - qy * kx)
     v_r = 2.0 * (qx * kx + qy * ky + qz * kz)
-    grx = -2.0 * (rot[0] * wx + rot[1] * wy + rot[2] * wz)
-    gry = -2.0 * (rot[3] * wx + rot[4] * wy + rot[5] * wz)
-    grz = -2.0 * (rot[6] * wx + rot[7] * wy + rot[8] * wz)
-    out[12], out[13], out[14] = -gx, -gy, -gz
-    out[15], out[16], out[17] = -(gtx + grx), -(gty + gry), -(gtz + grz)
-    wrench = out[o_wr:o_wr + 6]
-    for k in range(6):
-        wrench[k] = out[12 + k]
-    if gcomp:
-        wgx, wgy, wgz = fp[o_w], fp[o_w + 1], fp[o_w + 2]
-        cmx, cmy, cmz = fp[o_com], fp[o_com + 1], fp[o_com + 2]
-        lx = rot[0] * cmx + rot[1] * cmy + rot[2] * cmz
-        ly = rot[3] * cmx + rot[4] * cmy + rot[5] * cmz
-        lz = rot[6] * cmx + rot[7] * cmy + rot[8] * cmz
-        wrench[0] = out[12] + wgx
-        wrench[1] = out[13] + wgy
-        wrench[2] = out[14] + wgz
-        wrench[3] = out[15] + (ly * wgz - lz * wgy)
-        wrench[4] = out[16] + (lz * wgx - lx * wgz)
-        wrench[5] = out[17] + (lx * wgy - ly * wgx)
-    out[o_s] = v_t + v_r
-    out[o_s + 1] = v_c
-    out[o_s + 2] = cond
-    # -- internal forces into z[6 + n:] and out.internal --------------------------------
-    o_z = 6 + n
-    if not use_if:
+    grx = -2.0 * (rot[0, 0] * wx + rot[0, 1] * wy + rot[0, 2] * wz)
+    gry = -2.0 * (rot[1, 0] * wx + rot[1, 1] * wy + rot[1, 2] * wz)
+    grz = -2.0 * (rot[2, 0] * wx + rot[2, 1] * wy + rot[2, 2] * wz)
+    force[0], force[1], force[2] = -gx, -gy, -gz
+    torque[0], torque[1], torque[2] = -(gtx + grx), -(gty + gry), -(gtz + grz)
+    for k in range(3):
+        wrench[k] = force[k]
+        wrench[3 + k] = torque[k]
+    if p.gravity_compensation:
+        wgx, wgy, wgz = p.weight[0], p.weight[1], p.weight[2]
+        cmx, cmy, cmz = p.com[0], p.com[1], p.com[2]
+        lx = rot[0, 0] * cmx + rot[0, 1] * cmy + rot[0, 2] * cmz
+        ly = rot[1, 0] * cmx + rot[1, 1] * cmy + rot[1, 2] * cmz
+        lz = rot[2, 0] * cmx + rot[2, 1] * cmy + rot[2, 2] * cmz
+        wrench[0] = force[0] + wgx
+        wrench[1] = force[1] + wgy
+        wrench[2] = force[2] + wgz
+        wrench[3] = torque[0] + (ly * wgz - lz * wgy)
+        wrench[4] = torque[1] + (lz * wgx - lx * wgz)
+        wrench[5] = torque[2] + (lx * wgy - ly * wgx)
+    out[_O_V_OBJ] = v_t + v_r
+    # -- internal forces: the fingertip forces (tau = J_H^T f_tip) -------------------------
+    tip_forces = np.empty(nn)
+    if not use_normals:  # IPC: the connection springs
         for i in range(n):
             for j in range(3):
-                z[o_z + 3 * i + j] = -(weighted[i, j] - (wmx if j == 0 else
-                                                         (wmy if j == 1 else wmz)))
-            out[o_int + i] = fp[o_kc + i] * (lengths[i] - fp[o_lr + i])
-        return 0
-    if n > 6:
-        return 1
-    grasp = np.empty((6, n))
-    for i in range(n):
-        nx, ny, nz = -normals[i, 0], -normals[i, 1], -normals[i, 2]
-        lx, ly, lz = points[i, 0] - px, points[i, 1] - py, points[i, 2] - pz
-        grasp[0, i] = nx
-        grasp[1, i] = ny
-        grasp[2, i] = nz
-        grasp[3, i] = ly * nz - lz * ny
-        grasp[4, i] = lz * nx - lx * nz
-        grasp[5, i] = lx * ny - ly * nx
-    for r in range(6):
+                tip_forces[3 * i + j] = -(weighted[i, j] - w_mean[j])
+            internal[i] = fingers[i].k_conn * (lengths[i] - fingers[i].l_rest)
+    else:  # IPC-IF (internal_forces.grasp_matrix, null_projector)
+        if n > 6:
+            return _TOO_MANY_FINGERS
+        grasp = np.empty((6, n))
         for i in range(n):
-            if not math.isfinite(grasp[r, i]):
-                return 1
-    s = np.empty(n)
-    vt = np.empty((n, n))
-    if not _svd_rows(grasp, 6, n, s, vt):
-        return 1
-    f = np.empty(n)
-    for i in range(n):
-        f[i] = fp[o_fi + i]
-    if s[0] > 0.0:
-        log_tol = math.log10(rank_tol)
-        s0 = s[0]
-        for r in range(n):
-            ratio = s[r] / s0
-            if ratio < 1e-300:
-                ratio = 1e-300
-            x = math.log10(ratio) - log_tol
-            x = 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
-            w = x * x * (3.0 - 2.0 * x)
-            if w == 0.0:
-                continue
-            cc_ = 0.0
-            for j in range(n):
-                cc_ += vt[r, j] * fp[o_fi + j]
-            cc_ *= w
-            for j in range(n):
-                f[j] -= vt[r, j] * cc_
-    for i in range(n):
-        x = f[i]
-        if 0.0 > x:
-            x = 0.0
-        if tip_limit < x:
-            x = tip_limit
-        f[i] = x
-        out[o_int + i] = x
-    for k in range(6):
-        acc = 0.0
+            nx, ny, nz = -normals[i, 0], -normals[i, 1], -normals[i, 2]
+            lx, ly, lz = points[i, 0] - px, points[i, 1] - py, points[i, 2] - pz
+            grasp[0, i] = nx
+            grasp[1, i] = ny
+            grasp[2, i] = nz
+            grasp[3, i] = ly * nz - lz * ny
+            grasp[4, i] = lz * nx - lx * nz
+            grasp[5, i] = lx * ny - ly * nx
+        for r in range(6):
+            for i in range(n):
+                if not math.isfinite(grasp[r, i]):
+                    return _GRASP_NOT_FINITE
+        s = np.empty(n)
+        vt = np.empty((n, n))
+        if not _svd_rows(grasp, 6, n, s, vt):
+            return _GRASP_NOT_FINITE
+        f = np.empty(n)
         for i in range(n):
-            acc += grasp[k, i] * f[i]
-        wrench[k] -= acc
+            f[i] = fingers[i].f_internal
+        if s[0] > 0.0:  # f = f_s - V^T (w * (V f_s)), w the soft rank weights
+            log_tol = math.log10(p.rank_tol)
+            s0 = s[0]
+            for r in range(n):
+                ratio = s[r] / s0
+                if ratio < 1e-300:
+                    ratio = 1e-300
+                x = math.log10(ratio) - log_tol
+                x = 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
+                w = x * x * (3.0 - 2.0 * x)
+                if w == 0.0:
+                    continue
+                proj = 0.0
+                for j in range(n):
+                    proj += vt[r, j] * fingers[j].f_internal
+                proj *= w
+                for j in range(n):
+                    f[j] -= vt[r, j] * proj
+        tip_limit = p.tip_force_limit
+        for i in range(n):
+            x = f[i]
+            if 0.0 > x:
+                x = 0.0
+            if tip_limit < x:
+                x = tip_limit
+            f[i] = x
+            internal[i] = x
+        for k in range(6):  # the resultant taken back through the frame wrench
+            acc = 0.0
+            for i in range(n):
+                acc += grasp[k, i] * f[i]
+            wrench[k] -= acc
+        for i in range(n):
+            for j in range(3):
+                tip_forces[3 * i + j] = -(normals[i, j] * f[i])
+    # -- M^-1 rows^T (MuJoCo's factorization from the hand-model update) -------------------
+    minv = np.empty((n_top + nn, nv))
+    _mj_solveM(m, d, minv.ctypes, rows.ctypes, n_top + nn)
+    # -- damping from the diagonal generalized inertia -------------------------------------
+    stiffness = np.empty(n_top)
+    _diag_rkrt(rot, p.k_trans, p.k_trans_diagonal, stiffness, 0)
+    _diag_rkrt(rot, p.k_rot, p.k_rot_diagonal, stiffness, 3)
     for i in range(n):
-        for j in range(3):
-            z[o_z + 3 * i + j] = -(normals[i, j] * f[i])
-    return 0
-
-
-@numba.njit(**_JIT)
-def tick_post(rows, minv, jac, q, qd, gravity, use_if, ip, fp, z, tau0, out):
-    """Damping, null space and torques (after minv = M^-1 rows); 0, or 1 = use Python."""
-    n, nv = ip[0], ip[1]
-    kt_diag, kr_diag = ip[7] != 0, ip[8] != 0
-    o_kc = 18
-    o_sc = o_kc + 3 * n
-    torque_limit = fp[o_sc + 2]
-    o_tr = o_sc + 9
-    o_ma = o_tr + 6 + n
-    o_nl = o_ma + 6 + n
-    null_k, null_c3, null_d, alpha = fp[o_nl], fp[o_nl + 1], fp[o_nl + 2], fp[o_nl + 3]
-    o_tau = 22 + n
-    o_ts = o_tau + nv
-    o_wr = o_ts + nv
-    o_s = o_wr + 6
-    rot = out[3:12]
-    # -- damping ----------------------------------------------------------------------
-    kx = np.empty(6 + n)
-    _diag_rkrt(rot, fp, 0, kt_diag, kx, 0)
-    _diag_rkrt(rot, fp, 9, kr_diag, kx, 3)
-    for i in range(n):
-        kx[6 + i] = fp[o_kc + i]
-    for r in range(6 + n):
+        stiffness[6 + i] = fingers[i].k_conn
+    z = np.empty(n_top + nn)  # generalized forces along rows: tau = rows^T z + ...
+    for r in range(n_top):
         im = 0.0
         vel = 0.0
         for col in range(nv):
@@ -482,35 +520,42 @@ def tick_post(rows, minv, jac, q, qd, gravity, use_if, ip, fp, z, tau0, out):
         for col in range(nv):
             vel += rows[r, col] * qd[col]
         if im == 0.0:
-            return 1
-        rad = (1.0 / im + fp[o_ma + r]) * kx[r]
+            return _ZERO_INERTIA
+        if r < 3:
+            added, two_zeta = p.object_mass, 2.0 * p.damping_ratio[0]
+        elif r < 6:
+            added, two_zeta = p.object_inertia, 2.0 * p.damping_ratio[1]
+        else:
+            added, two_zeta = 0.0, 2.0 * p.damping_ratio[2]
+        rad = (1.0 / im + added) * stiffness[r]
         if rad < 0.0:
-            return 1
-        w = out[o_wr + r] if r < 6 else 0.0
-        z[r] = w - (fp[o_tr + r] * math.sqrt(rad)) * vel
-    # -- null space -------------------------------------------------------------------
+            return _NEGATIVE_RADICAND
+        w = wrench[r] if r < 6 else 0.0
+        z[r] = w - (two_zeta * math.sqrt(rad)) * vel
+    # -- null-space coupling, dynamically consistent projection ----------------------------
+    null_k, null_d, alpha = p.null_stiffness, p.null_damping, p.coupling
+    null_c3 = -alpha * null_k
+    tau0 = np.empty(nv)
     ssq = 0.0
     for i in range(n):
-        o = 4 * i
-        res = q[o + 2] - alpha * q[o + 3]
+        j0 = 4 * i
+        res = q[j0 + 2] - alpha * q[j0 + 3]
         ssq += res * res
-        tau0[o] = -0.0 - null_d * qd[o]
-        tau0[o + 1] = -0.0 - null_d * qd[o + 1]
-        tau0[o + 2] = -(null_k * res) - null_d * qd[o + 2]
-        tau0[o + 3] = -(null_c3 * res) - null_d * qd[o + 3]
-    nn = 3 * n
-    o_j = 6 + n
-    amat = np.empty((nn, nn))
-    rhs = np.empty(nn)
+        tau0[j0] = -0.0 - null_d * qd[j0]
+        tau0[j0 + 1] = -0.0 - null_d * qd[j0 + 1]
+        tau0[j0 + 2] = -(null_k * res) - null_d * qd[j0 + 2]
+        tau0[j0 + 3] = -(null_c3 * res) - null_d * qd[j0 + 3]
+    amat = np.empty((nn, nn))  # J_H M^-1 J_H^T
+    rhs = np.empty(nn)  # J_H M^-1 tau0
     for i in range(nn):
         acc_b = 0.0
         for col in range(nv):
-            acc_b += minv[o_j + i, col] * tau0[col]
+            acc_b += minv[n_top + i, col] * tau0[col]
         rhs[i] = acc_b
         for j in range(nn):
             acc = 0.0
             for col in range(nv):
-                acc += minv[o_j + i, col] * jac[j, col]
+                acc += minv[n_top + i, col] * jac[j, col]
             amat[i, j] = acc
     # LU with partial pivoting (dgesv's decision rule), then the triangular solves
     for col in range(nn):
@@ -522,7 +567,7 @@ def tick_post(rows, minv, jac, q, qd, gravity, use_if, ip, fp, z, tau0, out):
                 best = v
                 piv = r
         if best == 0.0 or not math.isfinite(best):
-            return 1
+            return _SINGULAR_PROJECTION
         if piv != col:
             for j in range(nn):
                 t = amat[col, j]
@@ -547,44 +592,38 @@ def tick_post(rows, minv, jac, q, qd, gravity, use_if, ip, fp, z, tau0, out):
     for i in range(nn):
         fin += rhs[i] * rhs[i]
     if not math.isfinite(fin):
-        return 1
+        return _SINGULAR_PROJECTION
     for i in range(nn):
-        z[o_j + i] -= rhs[i]
-    v_n = 0.5 * null_k * ssq
-    # -- torques ------------------------------------------------------------------------
+        z[n_top + i] = tip_forces[i] - rhs[i]
+    # -- torques and saturation --------------------------------------------------------------
     sat = 0.0
-    m_rows = 6 + 4 * n
+    limit = p.torque_limit
     for col in range(nv):
         acc = 0.0
-        for r in range(m_rows):
+        for r in range(n_top + nn):
             acc += rows[r, col] * z[r]
         t = acc + tau0[col]
         t = t + gravity[col]
-        out[o_tau + col] = t
+        tau[col] = t
         x = t
-        if x < -torque_limit:
-            x = -torque_limit
-        if x > torque_limit:
-            x = torque_limit
-        out[o_ts + col] = x
+        if x < -limit:
+            x = -limit
+        if x > limit:
+            x = limit
+        tau_sat[col] = x
         if x != t:
             sat = 1.0
-    pot = out[o_s] if use_if else out[o_s] + out[o_s + 1]
-    out[o_s + 3] = pot + v_n
-    out[o_s + 4] = sat
-    return 0
+    pot = out[_O_V_OBJ] if use_normals else out[_O_V_OBJ] + out[_O_V_CONN]
+    out[_O_POTENTIAL] = pot + 0.5 * null_k * ssq
+    out[_O_SATURATED] = sat
+    return _OK
 
 
 # -- the whole tick in one call: MuJoCo's C API from compiled code -----------------------------
-# IpcController.compute on the compiled path would otherwise be a chain of ~15 Python-level
-# calls (the hand model's mj_kinematics ... mj_jac through the bindings, tick_pre, mj_solveM,
-# tick_post), each ~0.5-2 us of call overhead around microseconds of arithmetic. tick_full
-# makes the same calls in the same order on the same memory from one compiled function: the
-# MuJoCo routines of the library the mujoco package itself loaded, declared with their C
-# signatures from mujoco.h, so the results are bit-identical to the Python-level sequence
-# (tests/unit/test_tick_fused.py). It lives in this file on purpose: numba's cache of a
-# function is invalidated by changes of its own file only, and tick_full calls tick_pre
-# and tick_post.
+# The hand-model update through the bindings is ~10 Python-level calls, each ~0.5-2 us of
+# call overhead around microseconds of arithmetic. tick_full makes the same calls in the same
+# order on the same memory from compiled code: the MuJoCo routines of the library the mujoco
+# package itself loaded, declared with their C signatures from mujoco.h.
 def _library_path() -> str:
     """The MuJoCo shared library inside the installed ``mujoco`` package."""
     here = os.path.dirname(mujoco.__file__)
@@ -607,8 +646,10 @@ def _load_mujoco_library() -> bool:
     return True
 
 
-#: whether tick_full (MuJoCo's C API from compiled code) is available
+#: whether MuJoCo's C API is callable from compiled code (the kernel needs it)
 HAVE_TICK_FULL = _load_mujoco_library()
+if not HAVE_TICK_FULL:  # the controller then runs the specification
+    raise ImportError("MuJoCo's shared library is not resolvable for compiled code")
 
 _vp, _i = types.voidptr, types.intc
 _mj_kinematics = types.ExternalFunction("mj_kinematics", types.void(_vp, _vp))
@@ -627,13 +668,10 @@ _mj_solveM = types.ExternalFunction("mj_solveM", types.void(_vp, _vp, _vp, _vp, 
 
 
 @numba.njit(**_JIT)
-def hand_update(m, d, q, offsets, use_offsets, qpos, qvel, site_xpos, site_idx, site_body,
-                tips, jac, jac_rot, gravity):
-    """HandModel.update(q, offsets=offsets if use_offsets else None) (rotational=False).
-
-    With offsets: HandModel._update_at_points (mj_jac at the offset points, both row
-    blocks); without: HandModel._update (mj_jacSite, no rotational rows).
-    """
+def _hand_update(m, d, fingers, q, offsets, use_offsets, qpos, qvel, site_xpos, tips, jac,
+                 jac_rot, gravity):
+    """HandModel.update(q, offsets=offsets if use_offsets else None): with offsets mj_jac
+    at the offset points (both row blocks), without mj_jacSite (no rotational rows)."""
     n = tips.shape[0]
     for i in range(q.shape[0]):
         qpos[i] = q[i]
@@ -645,79 +683,209 @@ def hand_update(m, d, q, offsets, use_offsets, qpos, qvel, site_xpos, site_idx, 
     _mj_factorM(m, d)
     _mj_rne(m, d, 0, gravity.ctypes)  # with qvel = 0 the bias is gravity alone
     for i in range(n):
-        s = site_idx[i]
+        s = fingers[i].site
         for j in range(3):
             tips[i, j] = site_xpos[s, j]
-    nv = jac.shape[1]
     if use_offsets:
         for i in range(n):
             for j in range(3):
                 tips[i, j] += offsets[i, j]
         for i in range(n):
             _mj_jac(m, d, jac[3 * i:3 * i + 3].ctypes, jac_rot[3 * i:3 * i + 3].ctypes,
-                    tips[i].ctypes, site_body[i])
+                    tips[i].ctypes, fingers[i].body)
     else:
         for i in range(n):
-            _mj_jacSite(m, d, jac[3 * i:3 * i + 3].ctypes, 0, site_idx[i])
-    return nv
+            _mj_jacSite(m, d, jac[3 * i:3 * i + 3].ctypes, 0, fingers[i].site)
 
 
-# One explicit signature: arguments of any other type (another dtype or layout, read-only,
-# not an ndarray) raise TypeError at the call instead of compiling a new specialization;
-# the controller then runs the Python-level sequence, which checks them (_plain) itself.
-_C1, _C2 = "float64[::1]", "float64[:, ::1]"
-_TICK_FULL_SIG = (
-    f"int64(int64, int64, {_C1}, {_C1}, {_C1}, boolean, {_C1}, {_C1}, {_C2}, int64[::1], "
-    f"int32[::1], {_C2}, {_C2}, {_C2}, {_C1}, {_C1}, {_C2}, {_C2}, {_C2}, boolean, boolean, "
-    f"int64[::1], {_C1}, {_C2}, {_C2}, {_C1}, {_C1}, {_C1}, {_C2})")
+def _tick_full(params, fingers, qpos, qvel, site_xpos, tips, jac, jac_rot, gravity, q, qd,
+               pos_des, rot_des, normals, points, use_normals, use_points, out):
+    """tick_spec.control_tick in one call: the hand model at q, then the control law.
 
-
-def _tick_full(m, d, q, qd, neg_tip_radius, use_offsets, qpos, qvel, site_xpos, site_idx,
-              site_body, tips, jac, jac_rot, gravity, pos_des, rot_des, normals, points,
-              use_normals, use_points, ip, fp, rows, minv, z, tau0, out, offsets):
-    """IpcController.compute's compiled tick in one call.
-
-    The hand model update (with ``use_offsets``: at the contact points, offsets = normals
-    * neg_tip_radius per finger, as compute() forms them), tick_pre, mj_solveM, tick_post.
-    ``normals`` / ``points`` are the controller's held normals and contact points, used
-    when ``use_normals`` / ``use_points`` (else the fingertips, as _compute_compiled passes
-    them).
-
-    Returns 0 (``out`` filled); 1 = tick_pre, 2 = tick_post asked for the Python path (the
-    hand model is updated, as after HandModel.update); 3 = an array has an unexpected
-    shape (nothing was done).
+    ``normals`` / ``points`` are read when ``use_normals`` / ``use_points`` (IPC-IF with
+    normals; contact points given), else the fingertips are used. Returns a TickStatus
+    value; on OK, ``out`` holds the results (the layout of :func:`output_slices`).
     """
-    n, nv = ip[0], ip[1]
-    if not (q.shape[0] == nv and qd.shape[0] == nv and tips.shape[0] == n
-            and tips.shape[1] == 3 and jac.shape[0] == 3 * n and jac.shape[1] == nv
+    p = params[0]
+    n, nv = tips.shape[0], jac.shape[1]
+    if not (fingers.shape[0] == n and tips.shape[1] == 3 and jac.shape[0] == 3 * n
             and jac_rot.shape[0] == 3 * n and jac_rot.shape[1] == nv
-            and gravity.shape[0] == nv and tau0.shape[0] == nv and pos_des.shape[0] == 3
-            and rot_des.shape[0] == 3 and rot_des.shape[1] == 3
-            and qpos.shape[0] == nv and qvel.shape[0] == nv and offsets.shape[0] == n
-            and neg_tip_radius.shape[0] == n and site_idx.shape[0] == n
-            and site_body.shape[0] == n and rows.shape[1] == nv and minv.shape[0] ==
-            rows.shape[0] and minv.shape[1] == nv):
-        return 3
+            and gravity.shape[0] == nv and q.shape[0] == nv and qd.shape[0] == nv
+            and qpos.shape[0] >= nv and qvel.shape[0] >= nv and site_xpos.shape[1] == 3
+            and pos_des.shape[0] == 3 and rot_des.shape[0] == 3 and rot_des.shape[1] == 3
+            and out.shape[0] == _O_END + n + 2 * nv and n >= 1):
+        return _SHAPE_MISMATCH
     if use_normals and not (normals.shape[0] == n and normals.shape[1] == 3):
-        return 3
+        return _SHAPE_MISMATCH
     if use_points and not (points.shape[0] == n and points.shape[1] == 3):
-        return 3
+        return _SHAPE_MISMATCH
+    for i in range(n):
+        if not 0 <= fingers[i].site < site_xpos.shape[0]:
+            return _SHAPE_MISMATCH
+    m, d = p.mj_model, p.mj_data
+    use_offsets = use_normals and p.contact_points
+    offsets = np.empty((n, 3))  # n_i (-r_i): site to contact point
     if use_offsets:
         for i in range(n):
             for j in range(3):
-                offsets[i, j] = normals[i, j] * neg_tip_radius[i]
-    hand_update(m, d, q, offsets, use_offsets, qpos, qvel, site_xpos, site_idx, site_body,
-                tips, jac, jac_rot, gravity)
+                offsets[i, j] = normals[i, j] * fingers[i].neg_tip_radius
+    _hand_update(m, d, fingers, q, offsets, use_offsets, qpos, qvel, site_xpos, tips, jac,
+                 jac_rot, gravity)
     nrm = normals if use_normals else tips
     pts = points if use_points else tips
-    if tick_pre(tips, jac, pos_des, rot_des, nrm, pts, use_normals, ip, fp, rows, z, out):
-        return 1
-    _mj_solveM(m, d, minv.ctypes, rows.ctypes, rows.shape[0])
-    if tick_post(rows, minv, jac, q, qd, gravity, use_normals, ip, fp, z, tau0, out):
-        return 2
-    return 0
+    return _control_law(p, fingers, tips, jac, gravity, q, qd, pos_des, rot_des, nrm, pts,
+                        use_normals, m, d, out)
 
 
-# compiled at import (explicit signature; from numba's cache after the first time), and only
-# when the library's symbols can be resolved; None: the controller keeps the two kernels
-tick_full = numba.njit(_TICK_FULL_SIG, **_JIT)(_tick_full) if HAVE_TICK_FULL else None
+# One explicit signature (compiled at import, or loaded from numba's cache): the caller
+# hands over exactly these types (CompiledTick.run), so no call compiles a new
+# specialization. Inputs are read-only views, outputs writeable.
+def _arr(dtype: object, ndim: int, readonly: bool = False) -> types.Array:
+    return types.Array(dtype, ndim, "C", readonly=readonly)
+
+
+_F8 = types.float64
+_TICK_FULL_SIG = types.int64(
+    _arr(from_dtype(PARAMS), 1, True), _arr(from_dtype(FINGER), 1, True),
+    _arr(_F8, 1), _arr(_F8, 1), _arr(_F8, 2, True),  # qpos, qvel, site_xpos (MjData)
+    _arr(_F8, 2), _arr(_F8, 2), _arr(_F8, 2), _arr(_F8, 1),  # tips, jac, jac_rot, gravity
+    _arr(_F8, 1, True), _arr(_F8, 1, True), _arr(_F8, 1, True), _arr(_F8, 2, True),
+    _arr(_F8, 2, True), _arr(_F8, 2, True), types.boolean, types.boolean,
+    _arr(_F8, 1))
+tick_full = numba.njit(_TICK_FULL_SIG, **_JIT)(_tick_full)
+
+
+def _c_float64(x: object, ndim: int) -> NDArray[np.float64] | None:
+    """x as the C-contiguous float64 array the kernel takes (no copy when it is one), or
+    None for anything the specification should see as it is (not a real ndarray of ndim)."""
+    if type(x) is not np.ndarray or x.ndim != ndim or x.dtype.kind not in "fiu":
+        return None
+    return np.ascontiguousarray(x, dtype=np.float64)
+
+
+def _writeable_c_float64(x: object, shape: tuple[int, ...]) -> bool:
+    """x is a writeable C-contiguous float64 ndarray of this shape (the kernel's outputs)."""
+    return (type(x) is np.ndarray and x.shape == shape and x.dtype == np.float64
+            and x.flags.c_contiguous and x.flags.writeable)
+
+
+class CompiledTick:
+    """:func:`tick_full` for one hand model and its prepared constants.
+
+    Args:
+        model: the controller's hand model (its arrays are the kernel's hand terms).
+        params: the tick constants.
+    """
+
+    def __init__(self, model: HandModel, params: TickParams) -> None:
+        self.model = model
+        self.n, self.nv = model.n, model.nv
+        self.params = np.zeros(1, PARAMS)
+        self.fingers = np.zeros(model.n, FINGER)
+        self._hand: tuple[object, ...] = ()
+        self._hand_of: tuple[object, ...] = ()
+        self._desired_of: tuple[object, object] = (None, None)
+        self._desired: tuple[object, object] = (None, None)
+        at = output_slices(self.n, self.nv)
+        self._size = at["all"].stop
+        # the ControlOutput fields: quat_error is the vector part, the scalars in one read
+        at["quat_vector"] = slice(at["quat"].start + 1, at["quat"].stop)
+        at["scalars"] = slice(at["conditioning"].start, at["saturated"].stop)
+        self._at = at
+        self.set_params(params)
+
+    def set_params(self, params: TickParams) -> None:
+        """Pack new tick constants into the records."""
+        p, f = self.params[0], self.fingers
+        p["pairs"] = [*params.pairs[0], *params.pairs[1]]
+        p["if_mode"], p["contact_points"] = params.if_mode, params.contact_points
+        p["gravity_compensation"] = params.gravity_compensation
+        p["k_trans"], p["k_rot"] = params.k_trans, params.k_rot
+        p["k_trans_diagonal"] = _is_diagonal(params.k_trans)
+        p["k_rot_diagonal"] = _is_diagonal(params.k_rot)
+        for name in ("rank_tol", "tip_force_limit", "torque_limit", "weight", "com",
+                     "damping_ratio", "object_mass", "object_inertia", "null_stiffness",
+                     "null_damping", "coupling"):
+            p[name] = getattr(params, name)
+        for name in ("k_conn", "l_rest", "f_internal", "neg_tip_radius"):
+            f[name] = getattr(params, name)
+        self._if_mode = params.if_mode
+        self._hand_of = ()  # re-read the model's addresses and arrays on the next tick
+        self._params_ro = _read_only(self.params)
+        self._fingers_ro = _read_only(self.fingers)
+
+    def _hand_arrays(self) -> tuple[object, ...]:
+        """The hand model's arrays for the kernel, () when they are not what it can write.
+
+        Cached while the model keeps the same MjModel, MjData and arrays.
+        """
+        hm = self.model
+        of = (hm.model, hm.data, hm.tips, hm.jac, hm.jac_rot, hm.gravity)
+        if len(of) == len(self._hand_of) and all(
+                a is b for a, b in zip(of, self._hand_of, strict=True)):
+            return self._hand
+        self._hand_of = of
+        n, nv = self.n, self.nv
+        p, f = self.params[0], self.fingers
+        p["mj_model"], p["mj_data"] = hm.model._address, hm.data._address
+        # the fingertip sites and their bodies, as HandModel finds them
+        sites = [mujoco.mj_name2id(hm.model, mujoco.mjtObj.mjOBJ_SITE, name)
+                 for name in hm.hand.tip_sites]
+        f["site"] = sites
+        f["body"] = [int(hm.model.site_bodyid[s]) for s in sites]
+        # (the bindings' private _address is the only way to the C structs' addresses)
+        qpos, qvel, site_xpos = hm.data.qpos, hm.data.qvel, hm.data.site_xpos
+        ok = (_writeable_c_float64(hm.tips, (n, 3))
+              and _writeable_c_float64(hm.jac, (3 * n, nv))
+              and _writeable_c_float64(hm.jac_rot, (3 * n, nv))
+              and _writeable_c_float64(hm.gravity, (nv,))
+              and _writeable_c_float64(qpos, qpos.shape)
+              and _writeable_c_float64(qvel, qvel.shape)
+              and _writeable_c_float64(site_xpos, site_xpos.shape))
+        self._hand = ((qpos, qvel, site_xpos, hm.tips, hm.jac, hm.jac_rot, hm.gravity)
+                      if ok else ())
+        return self._hand
+
+    def run(self, q: object, qd: object, pos_des: object, rot_des: object,
+            normals: object, points: object) -> tuple[TickStatus, ControlOutput | None]:
+        """One tick (see :func:`tick_spec.control_tick`): (OK, output), or (status, None)
+        when the specification has to run instead (then the hand model may be updated)."""
+        hm, of = self.model, self._hand_of
+        hand = (self._hand if of and hm.tips is of[2] and hm.jac is of[3]
+                and hm.jac_rot is of[4] and hm.gravity is of[5] and hm.data is of[1]
+                and hm.model is of[0] else self._hand_arrays())
+        if pos_des is not self._desired_of[0] or rot_des is not self._desired_of[1]:
+            self._desired_of = (pos_des, rot_des)
+            self._desired = (_c_float64(pos_des, 1), _c_float64(rot_des, 2))
+        pd_c, rd_c = self._desired
+        use_normals = normals is not None and self._if_mode
+        q_c, qd_c = _c_float64(q, 1), _c_float64(qd, 1)
+        nrm = _c_float64(normals, 2) if use_normals else hand[3] if hand else None
+        use_points = use_normals and points is not None
+        pts = _c_float64(points, 2) if use_points else nrm
+        if (not hand or q_c is None or qd_c is None or pd_c is None or rd_c is None
+                or nrm is None or pts is None):
+            return TickStatus.NOT_RUN, None
+        at = self._at
+        out = np.empty(self._size)
+        status = tick_full(self._params_ro, self._fingers_ro, *hand, q_c, qd_c, pd_c, rd_c,
+                           nrm, pts, use_normals, use_points, out)
+        if status != _OK:
+            return TickStatus(status), None
+        conditioning, potential, saturated = out[at["scalars"]].tolist()
+        return TickStatus.OK, ControlOutput(
+            out[at["tau_sat"]], out[at["tau"]], saturated != 0.0, out[at["pos"]],
+            out[at["rot"]].reshape(3, 3), out[at["force"]], out[at["torque"]],
+            out[at["internal"]], out[at["quat_vector"]], potential,
+            "ipc" if self._if_mode and not use_normals else "", conditioning)
+
+
+def _read_only(a: NDArray) -> NDArray:
+    """A read-only view of ``a`` (the kernel's signature takes the records read-only)."""
+    view = a.view()
+    view.flags.writeable = False
+    return view
+
+
+def _is_diagonal(k: NDArray[np.float64]) -> bool:
+    return bool(np.all(k[~np.eye(3, dtype=bool)] == 0.0))

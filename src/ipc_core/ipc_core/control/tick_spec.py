@@ -1,0 +1,260 @@
+"""The specification of one control tick of IPC / IPC-IF (sections 3.3-3.4), in numpy.
+
+:func:`control_tick` composes the public building blocks, each proved on its own (central
+finite differences in ``tests/unit/test_gradients.py``, MuJoCo in ``test_kinematics.py``):
+
+* :func:`~ipc_core.control.virtual_frame.virtual_frame` and
+  :func:`~ipc_core.control.virtual_frame.virtual_frame_jacobians` (3.42-3.46);
+* :func:`~ipc_core.control.potentials.translational`,
+  :func:`~ipc_core.control.potentials.rotational`,
+  :func:`~ipc_core.control.potentials.connection` (3.49-3.51) and
+  :func:`~ipc_core.control.potentials.nullspace_coupling` (the subtask of 3.83);
+* :func:`~ipc_core.control.internal_forces.grasp_matrix` and
+  :func:`~ipc_core.control.internal_forces.null_projector` (3.4.1);
+
+then adds the damping designed from the diagonal generalized inertia (3.87-3.99), the
+dynamically consistent null-space projection (3.81-3.83) and the torque assembly with
+saturation. It is written to be read and extended, not for speed: the compiled kernel
+(:mod:`ipc_core.control.tick_kernel`) evaluates the same law and is tested against this
+function (``tests/unit/test_tick_spec.py``, <= 1e-9 relative on the torques). Where the
+kernel meets a case it does not handle (undefined frame, a singular solve, a non-finite
+grasp matrix ...), the controller runs this function, so that errors and fallbacks are
+always the ones written here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..model.hand_model import HandModel
+from .controller_config import ControllerConfig
+from .internal_forces import grasp_matrix, null_projector
+from .potentials import connection, nullspace_coupling, rotational, translational
+from .virtual_frame import virtual_frame, virtual_frame_jacobians
+
+
+@dataclass
+class ControlOutput:
+    """Everything one tick produced (palm frame).
+
+    Attributes:
+        tau: saturated joint torques (4N,) [N m].
+        tau_unsaturated: before saturation (4N,).
+        saturated: whether any joint hit the torque limit.
+        frame_pos: virtual frame position x_o (3,).
+        frame_rot: virtual frame rotation R_o (3, 3).
+        force: impedance force f_o on the object (3,) [N] (without gravity compensation).
+        torque: impedance torque m_o (3,) [N m].
+        internal: connection spring forces (IPC, positive = squeezing) or projected normal
+            forces (IPC-IF), shape (N,) [N].
+        quat_error: vector part of quat(R_o^T R_des) (3,).
+        potential: designed potential V_o,t + V_o,r + V_conn + V_N.
+        fallback: '' normally; 'ipc' when IPC-IF had no normals and used the springs.
+        conditioning: virtual-frame conditioning in (0, 1].
+    """
+
+    tau: NDArray[np.float64]
+    tau_unsaturated: NDArray[np.float64]
+    saturated: bool
+    frame_pos: NDArray[np.float64]
+    frame_rot: NDArray[np.float64]
+    force: NDArray[np.float64]
+    torque: NDArray[np.float64]
+    internal: NDArray[np.float64]
+    quat_error: NDArray[np.float64]
+    potential: float
+    fallback: str
+    conditioning: float
+
+
+@dataclass(frozen=True)
+class TickParams:
+    """The constants of the tick, prepared once per :class:`ControllerConfig`.
+
+    Attributes:
+        n: number of fingers N.
+        pairs: the virtual frame's finger pairs ((a, b), (c, d)).
+        if_mode: IPC-IF (normal internal forces) rather than IPC (connection springs).
+        contact_points: IPC-IF controls the contact points (fingertip site + normal offset).
+        neg_tip_radius: -r_i per finger (N,): the offset to the contact point is n_i (-r_i).
+        k_trans, k_rot: K_t, K_r in the virtual frame (3, 3).
+        k_conn, l_rest: connection stiffness and rest length per finger (N,).
+        f_internal: desired normal force magnitudes f_s (N,).
+        rank_tol: soft rank tolerance of the grasp matrix.
+        tip_force_limit: clamp of the projected normal forces [N].
+        torque_limit: per-joint saturation [N m].
+        gravity_compensation: add the object's weight to the commanded wrench (3.4.2).
+        weight: -m g, the force that holds the object (3,) [N].
+        com: the object's centre of mass in the virtual frame (3,).
+        damping_ratio: zeta of the (translational, rotational, connection) coordinates.
+        object_mass, object_inertia: added to the generalized inertia of the frame
+            coordinates in the damping design.
+        null_stiffness, null_damping, coupling: K_N, D_N, alpha of the null-space subtask.
+    """
+
+    n: int
+    pairs: tuple[tuple[int, int], tuple[int, int]]
+    if_mode: bool
+    contact_points: bool
+    neg_tip_radius: NDArray[np.float64]
+    k_trans: NDArray[np.float64]
+    k_rot: NDArray[np.float64]
+    k_conn: NDArray[np.float64]
+    l_rest: NDArray[np.float64]
+    f_internal: NDArray[np.float64]
+    rank_tol: float
+    tip_force_limit: float
+    torque_limit: float
+    gravity_compensation: bool
+    weight: NDArray[np.float64]
+    com: NDArray[np.float64]
+    damping_ratio: NDArray[np.float64]
+    object_mass: float
+    object_inertia: float
+    null_stiffness: float
+    null_damping: float
+    coupling: float
+
+    @classmethod
+    def from_config(cls, cfg: ControllerConfig, tip_radius: tuple[float, ...],
+                    pairs: tuple[tuple[int, int], tuple[int, int]]) -> TickParams:
+        """The tick constants of ``cfg`` for a hand with these tip radii and frame pairs."""
+        def vec(x: object) -> NDArray[np.float64]:
+            return np.array(x, dtype=float)
+
+        return cls(
+            n=cfg.n_fingers, pairs=pairs, if_mode=cfg.mode == "ipc_if",
+            contact_points=bool(cfg.contact_point_kinematics),
+            neg_tip_radius=-vec(tip_radius), k_trans=vec(cfg.k_trans), k_rot=vec(cfg.k_rot),
+            k_conn=vec(cfg.k_conn), l_rest=vec(cfg.l_rest), f_internal=vec(cfg.f_internal),
+            rank_tol=float(cfg.grasp_rank_tol), tip_force_limit=float(cfg.tip_force_limit),
+            torque_limit=float(cfg.torque_limit),
+            gravity_compensation=bool(cfg.gravity_compensation),
+            weight=-float(cfg.object_mass) * vec(cfg.gravity), com=vec(cfg.object_com_virtual),
+            damping_ratio=vec(cfg.damping_ratio), object_mass=float(cfg.object_mass),
+            object_inertia=float(cfg.object_inertia),
+            null_stiffness=float(cfg.null_stiffness), null_damping=float(cfg.null_damping),
+            coupling=float(cfg.coupling))
+
+
+def contact_offsets(params: TickParams, normals: NDArray[np.float64] | None
+                    ) -> NDArray[np.float64] | None:
+    """The offsets from the fingertip sites to the contact points, n_i (-r_i) (N, 3), when
+    the tick controls the contact points (IPC-IF with normals), else None."""
+    if not (params.if_mode and params.contact_points and normals is not None):
+        return None
+    return normals * params.neg_tip_radius[:, None]
+
+
+def control_tick(model: HandModel, params: TickParams, q: NDArray[np.float64],
+                 qd: NDArray[np.float64], pos_des: NDArray[np.float64],
+                 rot_des: NDArray[np.float64], normals: NDArray[np.float64] | None = None,
+                 points: NDArray[np.float64] | None = None) -> ControlOutput:
+    """One tick: the hand model at ``q``, then the control law.
+
+    Args:
+        model: the controller's hand model; updated at q (at the contact points when
+            IPC-IF controls them).
+        params: the prepared constants.
+        q: joint angles (4N,) [rad].
+        qd: joint velocities (4N,) [rad/s].
+        pos_des: desired frame position (3,).
+        rot_des: desired frame rotation (3, 3).
+        normals: outward contact normals (N, 3) for IPC-IF, or None (then IPC-IF falls back
+            to the connection springs).
+        points: contact points (N, 3) for the IPC-IF lever arms, or None for the fingertips
+            (the controlled points).
+
+    Returns:
+        The tick's :class:`ControlOutput`.
+
+    Raises:
+        FloatingPointError: the virtual frame is undefined (coincident or parallel tips).
+        ZeroDivisionError: a fingertip at the frame origin (zero connection length), or a
+            frame coordinate without inertia.
+        ValueError: a negative damping radicand (an indefinite inertia or stiffness).
+        numpy.linalg.LinAlgError: a singular null-space projection (J_H M^-1 J_H^T).
+    """
+    n, nv = params.n, model.nv
+    use_normals = params.if_mode and normals is not None
+    q = np.asarray(q, dtype=float)
+    qd = np.asarray(qd, dtype=float)
+    model.update(q, offsets=contact_offsets(params, normals))
+    tips, jac, gravity = model.tips, model.jac, model.gravity
+    blocks = jac.reshape(n, 3, nv)  # J_i, the Jacobian of fingertip i
+
+    # -- virtual frame and its Jacobians (3.42-3.46) -----------------------------------------
+    frame = virtual_frame(tips, params.pairs)
+    j_pos, j_rot = virtual_frame_jacobians(frame, jac, n, params.pairs)
+
+    # -- object-level potentials and the commanded wrench (3.49, 3.50) ---------------------
+    v_t, grad_pos, grad_om_t = translational(frame.pos, frame.rot, pos_des, params.k_trans)
+    v_r, grad_om_r, quat_error = rotational(frame.rot, rot_des, params.k_rot)
+    force = -grad_pos
+    torque = -(grad_om_t + grad_om_r)
+    wrench = np.concatenate([force, torque])
+    if params.gravity_compensation:  # hold the object's weight at its COM (3.4.2)
+        lever = frame.rot @ params.com
+        wrench += np.concatenate([params.weight, np.cross(lever, params.weight)])
+
+    # -- connection springs (3.51): their coordinates are damped in every mode -------------
+    v_conn, grad_tips, lengths, units = connection(tips, params.k_conn, params.l_rest)
+    # J_conn,i = u_i^T (J_i - J_xo): the rate of |x_i - x_o|
+    j_conn = np.einsum("ij,ijk->ik", units, blocks - j_pos)
+
+    # -- internal forces: fingertip forces f_tip, with tau = J_H^T f_tip --------------------
+    if use_normals:  # IPC-IF (3.4.1): normal forces in the null space of G
+        pts = tips if points is None else np.asarray(points, dtype=float)
+        grasp = grasp_matrix(-normals, pts, frame.pos)  # inward normals
+        internal = null_projector(grasp, params.rank_tol) @ params.f_internal
+        internal = np.clip(internal, 0.0, params.tip_force_limit)
+        # what the soft rank decision and the clamp leave as a resultant on the object is
+        # taken back through the frame wrench, so that the squeeze has no resultant at all
+        wrench -= grasp @ internal
+        tip_forces = -normals * internal[:, None]
+        potential = v_t + v_r
+    else:  # IPC: the connection springs (3.51)
+        internal = params.k_conn * (lengths - params.l_rest)
+        tip_forces = -grad_tips
+        potential = v_t + v_r + v_conn
+
+    # -- damping from the diagonal generalized inertia (3.87-3.99) --------------------------
+    # coordinates y = rows theta_dot: x_o (3), omega_o (3), the connection lengths (N)
+    rows = np.vstack([j_pos, j_rot, j_conn])
+    minv_rows = model.solve_mass(rows)  # M^-1 rows^T, row by row
+    inv_mass = np.einsum("ij,ij->i", rows, minv_rows)  # 1 / m_k = j_k M^-1 j_k^T
+    if not np.all(inv_mass != 0.0):
+        raise ZeroDivisionError("damping design: a frame coordinate without inertia")
+    added = np.concatenate([np.full(3, params.object_mass), np.full(3, params.object_inertia),
+                            np.zeros(n)])
+    mass = 1.0 / inv_mass + added
+    rkrt_t = np.einsum("ij,jk,ik->i", frame.rot, params.k_trans, frame.rot)  # diag(R K R^T)
+    rkrt_r = np.einsum("ij,jk,ik->i", frame.rot, params.k_rot, frame.rot)
+    stiffness = np.concatenate([rkrt_t, rkrt_r, params.k_conn])
+    radicand = mass * stiffness
+    if np.any(radicand < 0.0):
+        raise ValueError("damping design: negative m k (indefinite inertia or stiffness)")
+    zeta = np.repeat(params.damping_ratio, (3, 3, n))
+    damping = 2.0 * zeta * np.sqrt(radicand)  # d_k = 2 zeta_k sqrt(m_k k_k)
+    velocity = rows @ qd
+    coord_forces = np.concatenate([wrench, np.zeros(n)]) - damping * velocity
+
+    # -- null-space coupling, dynamically consistent projection (3.81-3.83) ----------------
+    v_null, grad_null = nullspace_coupling(q, params.null_stiffness, params.coupling, n)
+    tau_null = -grad_null - params.null_damping * qd
+    # N tau_null = tau_null - J_H^T Lambda J_H M^-1 tau_null, Lambda = (J_H M^-1 J_H^T)^-1
+    minv_jac = model.solve_mass(jac)
+    lam = np.linalg.solve(minv_jac @ jac.T, minv_jac @ tau_null)
+
+    # -- torques (3.47, 3.73) and saturation ------------------------------------------------
+    tau = rows.T @ coord_forces + jac.T @ (tip_forces.reshape(-1) - lam) + tau_null + gravity
+    tau_sat = np.clip(tau, -params.torque_limit, params.torque_limit)
+    return ControlOutput(
+        tau=tau_sat, tau_unsaturated=tau, saturated=bool(np.any(tau_sat != tau)),
+        frame_pos=frame.pos, frame_rot=frame.rot, force=force, torque=torque,
+        internal=internal, quat_error=np.asarray(quat_error), potential=float(potential + v_null),
+        fallback="ipc" if params.if_mode and normals is None else "",
+        conditioning=float(frame.conditioning))
