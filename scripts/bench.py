@@ -11,13 +11,16 @@ What is measured (time.perf_counter_ns, warm-up first, median and p99 over many 
 
 * ``controller_tick_us``: IpcController.compute (model terms + control law) per mode, on
   realistic states (q, qd, normals, contact points) sampled from a short closed-loop run;
-  ``tick_path`` says which implementation compute() runs ("numba": the compiled kernels of
-  ipc_core.control.tick_kernel, "python": the staged reference); with numba active,
-  ``controller_tick_us_python`` times the reference path too (IPC_CORE_NO_JIT=1 forces it),
-  and ``jit_warm_up_s`` is IpcController.warm_up() (kernel load or compile);
-* ``tick_breakdown_us``: the stages of that tick (hand model, plain and at the contact
-  points as IPC-IF runs it, virtual frame, potentials, internal forces, damping, null space,
-  output), each timed on its own on the same states;
+  ``tick_path`` says which implementation compute() runs ("numba": the compiled kernel
+  ipc_core.control.tick_kernel, "python": the numpy specification
+  ipc_core.control.tick_spec); with numba active, ``controller_tick_us_python`` times the
+  specification path too (IPC_CORE_NO_JIT=1 forces it), and ``jit_warm_up_s`` is
+  IpcController.warm_up() (kernel load or compile);
+* ``tick_breakdown_us``: parts of that tick, each timed on its own on the same states (the
+  hand model through the bindings, plain and at the contact points as IPC-IF runs it; the
+  compiled tick with its output wrapping; the specification), and
+  ``kernel_vs_spec_tau_rel``, the largest relative difference of the kernel's torques from
+  the specification's on those states;
 * ``sim_step_us``: HandSimulation.step with the grasp in contact (closed loop, IPC-IF);
 * ``loop_breakdown_us``: median per-step cost of the closed-loop parts (sim step, contacts,
   normals, controller; ``contacts_normals_run``: the one compiled call from MuJoCo's
@@ -55,8 +58,11 @@ from ipc_core.control import internal_forces as ifm  # noqa: E402
 from ipc_core.control import potentials as pot  # noqa: E402
 from ipc_core.control import virtual_frame as vfm  # noqa: E402
 from ipc_core.control.controller import IpcController  # noqa: E402
+from ipc_core.control.tick_spec import TickParams, control_tick  # noqa: E402
+from ipc_core.jit import load_kernel  # noqa: E402
 from ipc_core.loop.runner import InProcessRunner  # noqa: E402
 from ipc_core.loop.scenario import PoseStep, Scenario, desired_pose  # noqa: E402
+from ipc_core.model.hand_model import HandModel  # noqa: E402
 from ipc_core.model.rotations import mat_to_quat  # noqa: E402
 
 MODES = ("ipc", "ipc_if")
@@ -154,16 +160,16 @@ def bench_ticks(runner: InProcessRunner, states: list[tuple], reps: int, warmup:
 
 def bench_tick_breakdown(runner: InProcessRunner, states: list[tuple], reps: int,
                          warmup: int) -> dict[str, Any]:
-    """Stages of IpcController.compute (ipc_if), each timed alone on the sampled states
-    (the stages of the Python reference path)."""
+    """Parts of IpcController.compute (ipc_if), each timed alone on the sampled states:
+    the hand model through the bindings (plain, and at the contact points as IPC-IF runs
+    it), the compiled tick (tick_kernel.CompiledTick.run: the kernel and its ControlOutput)
+    when numba is there, and the numpy specification (tick_spec.control_tick); also the
+    largest relative difference of the kernel's torques from the specification's."""
     ctl = make_controller(runner, "ipc_if", python=True)
+    hand = runner.hand
     ns = len(states)
     q0, qd0, n0, p0 = states[0]
-    ctl.compute(q0, qd0, n0, p0)
     res: dict[str, Any] = {}
-    stages = all(hasattr(ctl, a) for a in ("_stage_frame", "_stage_potentials",
-                                           "_stage_internal", "_stage_damping",
-                                           "_stage_nullspace", "_stage_output"))
 
     def upd(i: int) -> None:
         ctl.model.update(states[i % ns][0])
@@ -171,38 +177,38 @@ def bench_tick_breakdown(runner: InProcessRunner, states: list[tuple], reps: int
     res["hand_model.update"] = time_calls(upd, reps, warmup)
     if n0 is not None and ctl.config.contact_point_kinematics:
         # what an IPC-IF tick with normals runs: the model at the contact points
-        off0 = np.asarray(n0, dtype=float) * -np.asarray(runner.hand.tip_radius)[:, None]
+        off0 = np.asarray(n0, dtype=float) * -np.asarray(hand.tip_radius)[:, None]
 
         def upd_off(i: int) -> None:
             ctl.model.update(states[i % ns][0], offsets=off0)
 
         res["hand_model.update(offsets)"] = time_calls(upd_off, reps, warmup)
-    if stages:
-        prep = ctl._prep
-        # per state, the inputs of each stage (computed once, untimed)
-        cache = []
-        for q, qd, nrm, pts in states:
-            ctl.compute(q, qd, nrm, pts)
-            ctl.model.update(q)
-            frame = ctl._stage_frame(prep)
-            potv = ctl._stage_potentials(prep, frame)
-            cache.append((q, qd, frame, potv))
-        # each stage reads the hand model of the state it is given: keep it consistent by
-        # timing on the last state's model (the arithmetic cost does not depend on the state)
-        q, qd, frame, potv = cache[-1]
-        ctl.model.update(q)
-        internal = ctl._stage_internal(prep, frame, potv)
-        res["virtual_frame"] = time_calls(lambda i: ctl._stage_frame(prep), reps, warmup)
-        res["potentials"] = time_calls(lambda i: ctl._stage_potentials(prep, frame), reps,
-                                       warmup)
-        res["internal_forces"] = time_calls(lambda i: ctl._stage_internal(prep, frame, potv),
-                                            reps, warmup)
-        res["damping"] = time_calls(lambda i: ctl._stage_damping(prep, frame, potv, qd),
-                                    reps, warmup)
-        res["nullspace"] = time_calls(lambda i: ctl._stage_nullspace(prep, q, qd), reps,
-                                      warmup)
-        res["output"] = time_calls(lambda i: ctl._stage_output(prep, frame, potv, internal,
-                                                                 0.0, ""), reps, warmup)
+    params = TickParams.from_config(ctl.config, hand.tip_radius, ctl.pairs)
+    spec_model = HandModel(hand)
+    pos_des, rot_des = ctl.pos_des, ctl.rot_des
+
+    def spec(i: int) -> Any:
+        q, qd, nrm, pts = states[i % ns]
+        return control_tick(spec_model, params, q, qd, pos_des, rot_des, nrm, pts)
+
+    res["specification"] = time_calls(spec, max(reps // 3, 100), warmup)
+    kernel = load_kernel("control.tick_kernel")
+    if kernel is not None:
+        compiled = kernel.CompiledTick(HandModel(hand), params)
+
+        def fast(i: int) -> Any:
+            q, qd, nrm, pts = states[i % ns]
+            return compiled.run(q, qd, pos_des, rot_des, nrm, pts)[1]
+
+        res["kernel"] = time_calls(fast, reps, warmup)
+        worst = 0.0
+        for i in range(ns):
+            a, b = fast(i), spec(i)
+            if a is None:  # a degenerate state: the specification decides
+                continue
+            worst = max(worst, float(np.max(np.abs(a.tau_unsaturated - b.tau_unsaturated))
+                                     / max(np.max(np.abs(b.tau_unsaturated)), 1e-300)))
+        res["kernel_vs_spec_tau_rel"] = worst
     # the public building blocks, called the way a user would
     hm = ctl.model
     hm.update(q0)
@@ -425,8 +431,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         result["controller_tick_us_python"] = bench_ticks(runner, states, reps, warmup,
                                                           python=True)
     breakdown = bench_tick_breakdown(runner, states, reps, warmup)
-    result["tick_breakdown_us"] = {k: v["median"] for k, v in breakdown.items() if k != "api"}
-    result["tick_breakdown_detail_us"] = {k: v for k, v in breakdown.items() if k != "api"}
+    timed = {k: v for k, v in breakdown.items() if k not in ("api", "kernel_vs_spec_tau_rel")}
+    result["tick_breakdown_us"] = {k: v["median"] for k, v in timed.items()}
+    result["tick_breakdown_detail_us"] = timed
+    if "kernel_vs_spec_tau_rel" in breakdown:
+        result["kernel_vs_spec_tau_rel"] = breakdown["kernel_vs_spec_tau_rel"]
     result["api_us"] = {k: v["median"] for k, v in breakdown["api"].items()}
     loop = bench_loop(args.loop_steps, 200)
     result["sim_step_us"] = loop["stats"]["sim_step"]
@@ -465,9 +474,12 @@ def print_table(res: dict[str, Any]) -> None:
     for mode, st in res.get("controller_tick_us_python", {}).items():
         print(f"  {mode + ' (py)':<10}{st['median']:>10.1f}{st['p99']:>10.1f}"
               f"{st['min']:>10.1f}")
-    print("\ntick breakdown, ipc_if, Python reference stages (each alone, median) [us]")
+    print("\ntick breakdown, ipc_if (each part alone, median) [us]")
     for k, v in res["tick_breakdown_us"].items():
         print(f"  {k:<28}{v:>10.1f}")
+    if "kernel_vs_spec_tau_rel" in res:
+        print(f"  kernel vs specification: max relative tau difference "
+              f"{res['kernel_vs_spec_tau_rel']:.1e}")
     print("\npublic building blocks (median) [us]")
     for k, v in res["api_us"].items():
         print(f"  {k:<28}{v:>10.1f}")

@@ -122,7 +122,7 @@ def test_kernel_equals_specification(hand: HandDescription, sim: HandSimulation,
                 if k % 3:
                     points = pos0 + 0.9 * (ctl.model.tips - pos0) + rng.normal(
                         0.0, 0.002, (hand.n_fingers, 3))
-            status, out = ctl._compiled.run(q, qd, ctl.pos_des, ctl.rot_des, normals,
+            status, out = ctl._kernel.run(q, qd, ctl.pos_des, ctl.rot_des, normals,
                                             points)
             assert status == tick_kernel.TickStatus.OK, status
             use = mode == "ipc_if" and normals is not None
@@ -191,7 +191,7 @@ def test_non_finite_normals_raise_the_specifications_error(hand: HandDescription
     params = TickParams.from_config(cfg, hand.tip_radius, hand.frame_pairs)
     q, qd = sim.initial.q, np.zeros(hand.n_joints)
     normals = np.full((hand.n_fingers, 3), np.nan)
-    status, _ = ctl._compiled.run(q, qd, ctl.pos_des, ctl.rot_des, normals, None)
+    status, _ = ctl._kernel.run(q, qd, ctl.pos_des, ctl.rot_des, normals, None)
     assert status == tick_kernel.TickStatus.GRASP_NOT_FINITE
     errors = []
     for run in (lambda: ctl.compute(q, qd, normals),
@@ -213,12 +213,12 @@ def test_odd_inputs(hand: HandDescription, sim: HandSimulation) -> None:
     qd = np.linspace(-1.0, 1.0, hand.n_joints).astype(np.float32)
     normals = sim.initial.contact_normals.copy()
     normals.flags.writeable = False
-    status, out = ctl._compiled.run(q, qd, ctl.pos_des, ctl.rot_des, normals, None)
+    status, out = ctl._kernel.run(q, qd, ctl.pos_des, ctl.rot_des, normals, None)
     assert status == tick_kernel.TickStatus.OK
     ref = control_tick(HandModel(hand), params, q, qd, ctl.pos_des, ctl.rot_des, normals)
     _assert_close(out, ref)
     _assert_close(ctl.compute(q, qd, normals), ref)
-    status, _ = ctl._compiled.run(q.tolist(), qd, ctl.pos_des, ctl.rot_des, normals, None)
+    status, _ = ctl._kernel.run(q.tolist(), qd, ctl.pos_des, ctl.rot_des, normals, None)
     assert status == tick_kernel.TickStatus.NOT_RUN
     _assert_close(ctl.compute(q.tolist(), qd.tolist(), normals.tolist()), ref)
 

@@ -29,7 +29,7 @@ and the IPC-IF normals held from the last tick that had them.
 from __future__ import annotations
 
 import time
-from types import ModuleType
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,6 +42,9 @@ from ..model.rotations import quat_to_mat
 from .controller_config import ControllerConfig
 from .tick_spec import ControlOutput, TickParams, contact_offsets, control_tick
 from .virtual_frame import virtual_frame
+
+if TYPE_CHECKING:  # (tick_kernel needs numba: imported through load_kernel)
+    from .tick_kernel import CompiledTick
 
 __all__ = ["ControlOutput", "IpcController"]
 
@@ -70,9 +73,9 @@ class IpcController:
         self._params_of: ControllerConfig | None = None
         self._params = self._prepare(config)
         # the compiled tick (None: the specification runs every tick); see tick_kernel.py
-        self._kernel: ModuleType | None = load_kernel("control.tick_kernel")
-        self._compiled = (None if self._kernel is None
-                          else self._kernel.CompiledTick(self.model, self._params))
+        module = load_kernel("control.tick_kernel")
+        self._kernel: CompiledTick | None = (None if module is None
+                                             else module.CompiledTick(self.model, self._params))
 
     @property
     def tick_path(self) -> str:
@@ -178,8 +181,8 @@ class IpcController:
         normals, points = self._last_normals, self._last_points
         if not params.if_mode:
             normals = points = None
-        if self._compiled is not None:
-            status, out = self._compiled.run(q, qd, self.pos_des, self.rot_des, normals,
+        if self._kernel is not None:
+            status, out = self._kernel.run(q, qd, self.pos_des, self.rot_des, normals,
                                              points)
             if out is not None:
                 return out
@@ -191,7 +194,7 @@ class IpcController:
         """The tick constants of ``cfg`` (rebuilt whenever ``config`` is replaced)."""
         self._params = TickParams.from_config(cfg, self.hand.tip_radius, self.pairs)
         self._params_of = cfg
-        compiled = getattr(self, "_compiled", None)
-        if compiled is not None:
-            compiled.set_params(self._params)
+        kernel = getattr(self, "_kernel", None)  # (None while __init__ runs)
+        if kernel is not None:
+            kernel.set_params(self._params)
         return self._params
