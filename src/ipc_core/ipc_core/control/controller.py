@@ -144,7 +144,7 @@ class IpcController:
         Pass the contact normals that :meth:`compute` will get, so that with contact-point
         kinematics (IPC-IF) the frame is built from the same points as in the control law.
         """
-        params = self._prepare(self.config)
+        params = self._params if self._params_of is self.config else self._prepare(self.config)
         normals = None if normals_out is None else np.asarray(normals_out, dtype=float)
         self.model.update(q, offsets=contact_offsets(params, normals))
         vf = virtual_frame(self.model.tips, self.pairs)

@@ -739,7 +739,7 @@ def _tick_full(params, fingers, qpos, qvel, site_xpos, tips, jac, jac_rot, gravi
 
 # One explicit signature (compiled at import, or loaded from numba's cache): the caller
 # hands over exactly these types (CompiledTick.run), so no call compiles a new
-# specialization. Inputs are read-only views, outputs writeable.
+# specialization. Inputs may be read-only (writeable arrays convert), outputs are written.
 def _arr(dtype: object, ndim: int, readonly: bool = False) -> types.Array:
     return types.Array(dtype, ndim, "C", readonly=readonly)
 
@@ -755,12 +755,17 @@ _TICK_FULL_SIG = types.int64(
 tick_full = numba.njit(_TICK_FULL_SIG, **_JIT)(_tick_full)
 
 
+_FLOAT64 = np.dtype(np.float64)
+
+
 def _c_float64(x: object, ndim: int) -> NDArray[np.float64] | None:
     """x as the C-contiguous float64 array the kernel takes (no copy when it is one), or
     None for anything the specification should see as it is (not a real ndarray of ndim)."""
-    if type(x) is not np.ndarray or x.ndim != ndim or x.dtype.kind not in "fiu":
+    if type(x) is not np.ndarray or x.ndim != ndim:
         return None
-    return np.ascontiguousarray(x, dtype=np.float64)
+    if x.dtype is _FLOAT64 and x.flags.c_contiguous:
+        return x
+    return np.ascontiguousarray(x, dtype=np.float64) if x.dtype.kind in "fiu" else None
 
 
 def _writeable_c_float64(x: object, shape: tuple[int, ...]) -> bool:
@@ -785,7 +790,6 @@ class CompiledTick:
         self._hand: tuple[object, ...] = ()
         self._hand_of: tuple[object, ...] = ()
         self._desired_of: tuple[object, object] = (None, None)
-        self._desired: tuple[object, object] = (None, None)
         at = output_slices(self.n, self.nv)
         self._size = at["all"].stop
         # the ControlOutput fields: quat_error is the vector part, the scalars in one read
@@ -811,29 +815,21 @@ class CompiledTick:
             f[name] = getattr(params, name)
         self._if_mode = params.if_mode
         self._hand_of = ()  # re-read the model's addresses and arrays on the next tick
-        self._params_ro = _read_only(self.params)
-        self._fingers_ro = _read_only(self.fingers)
 
     def _hand_arrays(self) -> tuple[object, ...]:
-        """The hand model's arrays for the kernel, () when they are not what it can write.
-
-        Cached while the model keeps the same MjModel, MjData and arrays.
-        """
+        """The hand model's arrays for the kernel, () when they are not what it can write;
+        also (re)reads the MuJoCo addresses, sites and bodies into the records."""
         hm = self.model
-        of = (hm.model, hm.data, hm.tips, hm.jac, hm.jac_rot, hm.gravity)
-        if len(of) == len(self._hand_of) and all(
-                a is b for a, b in zip(of, self._hand_of, strict=True)):
-            return self._hand
-        self._hand_of = of
+        self._hand_of = (hm.model, hm.data, hm.tips, hm.jac, hm.jac_rot, hm.gravity)
         n, nv = self.n, self.nv
         p, f = self.params[0], self.fingers
+        # (the bindings' private _address is the only way to the C structs' addresses)
         p["mj_model"], p["mj_data"] = hm.model._address, hm.data._address
         # the fingertip sites and their bodies, as HandModel finds them
         sites = [mujoco.mj_name2id(hm.model, mujoco.mjtObj.mjOBJ_SITE, name)
                  for name in hm.hand.tip_sites]
         f["site"] = sites
         f["body"] = [int(hm.model.site_bodyid[s]) for s in sites]
-        # (the bindings' private _address is the only way to the C structs' addresses)
         qpos, qvel, site_xpos = hm.data.qpos, hm.data.qvel, hm.data.site_xpos
         ok = (_writeable_c_float64(hm.tips, (n, 3))
               and _writeable_c_float64(hm.jac, (3 * n, nv))
@@ -850,14 +846,17 @@ class CompiledTick:
             normals: object, points: object) -> tuple[TickStatus, ControlOutput | None]:
         """One tick (see :func:`tick_spec.control_tick`): (OK, output), or (status, None)
         when the specification has to run instead (then the hand model may be updated)."""
-        hm, of = self.model, self._hand_of
+        hm, of = self.model, self._hand_of  # the arrays of the last tick, while unchanged
         hand = (self._hand if of and hm.tips is of[2] and hm.jac is of[3]
                 and hm.jac_rot is of[4] and hm.gravity is of[5] and hm.data is of[1]
                 and hm.model is of[0] else self._hand_arrays())
-        if pos_des is not self._desired_of[0] or rot_des is not self._desired_of[1]:
-            self._desired_of = (pos_des, rot_des)
-            self._desired = (_c_float64(pos_des, 1), _c_float64(rot_des, 2))
-        pd_c, rd_c = self._desired
+        if pos_des is self._desired_of[0] and rot_des is self._desired_of[1]:
+            pd_c, rd_c = pos_des, rot_des  # (the set-point mostly stays the same arrays)
+        else:
+            pd_c, rd_c = _c_float64(pos_des, 1), _c_float64(rot_des, 2)
+            # remembered only when no copy was made (the kernel then reads their values)
+            self._desired_of = ((pos_des, rot_des) if pd_c is pos_des and rd_c is rot_des
+                                else (None, None))
         use_normals = normals is not None and self._if_mode
         q_c, qd_c = _c_float64(q, 1), _c_float64(qd, 1)
         nrm = _c_float64(normals, 2) if use_normals else hand[3] if hand else None
@@ -868,7 +867,7 @@ class CompiledTick:
             return TickStatus.NOT_RUN, None
         at = self._at
         out = np.empty(self._size)
-        status = tick_full(self._params_ro, self._fingers_ro, *hand, q_c, qd_c, pd_c, rd_c,
+        status = tick_full(self.params, self.fingers, *hand, q_c, qd_c, pd_c, rd_c,
                            nrm, pts, use_normals, use_points, out)
         if status != _OK:
             return TickStatus(status), None
@@ -878,13 +877,6 @@ class CompiledTick:
             out[at["rot"]].reshape(3, 3), out[at["force"]], out[at["torque"]],
             out[at["internal"]], out[at["quat_vector"]], potential,
             "ipc" if self._if_mode and not use_normals else "", conditioning)
-
-
-def _read_only(a: NDArray) -> NDArray:
-    """A read-only view of ``a`` (the kernel's signature takes the records read-only)."""
-    view = a.view()
-    view.flags.writeable = False
-    return view
 
 
 def _is_diagonal(k: NDArray[np.float64]) -> bool:
