@@ -13,23 +13,27 @@ solve, so the observed differences are of the order of 1e-13.
 from __future__ import annotations
 
 import dataclasses
+import subprocess
+import sys
+import textwrap
 
 import numpy as np
 import pytest
 
-pytest.importorskip("numba")
+from ipc_core.control.controller import ControlOutput, IpcController
+from ipc_core.control.tick_spec import TickParams, control_tick
+from ipc_core.jit import load_kernel
+from ipc_core.loop.runner import InProcessRunner, controller_config_for
+from ipc_core.loop.scenario import scenario_by_name
+from ipc_core.model.hand_description import HandDescription
+from ipc_core.model.hand_model import HandModel
+from ipc_core.model.objects import ObjectSpec
+from ipc_core.model.rotations import axis_angle_to_mat, mat_to_quat
+from ipc_core.sim.simulation import HandSimulation
 
-from ipc_core.control.controller import ControlOutput, IpcController  # noqa: E402
-from ipc_core.control.tick_spec import TickParams, control_tick  # noqa: E402
-from ipc_core.loop.runner import InProcessRunner, controller_config_for  # noqa: E402
-from ipc_core.loop.scenario import scenario_by_name  # noqa: E402
-from ipc_core.model.hand_description import HandDescription  # noqa: E402
-from ipc_core.model.hand_model import HandModel  # noqa: E402
-from ipc_core.model.objects import ObjectSpec  # noqa: E402
-from ipc_core.model.rotations import axis_angle_to_mat, mat_to_quat  # noqa: E402
-from ipc_core.sim.simulation import HandSimulation  # noqa: E402
-
-tick_kernel = pytest.importorskip("ipc_core.control.tick_kernel")
+tick_kernel = load_kernel("control.tick_kernel")
+requires_kernel = pytest.mark.skipif(tick_kernel is None, reason="no compiled tick (numba, "
+                                     "MuJoCo's library or IPC_CORE_NO_JIT)")
 
 REL_TOL = 1e-9
 
@@ -87,6 +91,7 @@ def _random_config(hand: HandDescription, sim: HandSimulation, rng: np.random.Ge
     return controller_config_for(hand, ObjectSpec(), sim.initial, **{**gains, **fixed})
 
 
+@requires_kernel
 @pytest.mark.parametrize("mode", ["ipc", "ipc_if"])
 @pytest.mark.parametrize("gravity_compensation", [False, True])
 @pytest.mark.parametrize("contact_point_kinematics", [False, True])
@@ -143,6 +148,7 @@ def test_kernel_equals_specification(hand: HandDescription, sim: HandSimulation,
     assert worst <= REL_TOL
 
 
+@requires_kernel
 def test_controller_holds_normals_like_the_specification(hand: HandDescription,
                                                          sim: HandSimulation,
                                                          monkeypatch: pytest.MonkeyPatch
@@ -167,6 +173,7 @@ def test_controller_holds_normals_like_the_specification(hand: HandDescription,
         assert a.fallback == ("ipc" if normals is None and fast._last_normals is None else "")
 
 
+@requires_kernel
 def test_degenerate_frame_is_the_specifications_error(hand: HandDescription,
                                                       sim: HandSimulation) -> None:
     """Parallel pairs: the kernel returns FRAME_UNDEFINED, the specification raises."""
@@ -182,6 +189,7 @@ def test_degenerate_frame_is_the_specifications_error(hand: HandDescription,
         control_tick(model, bad, q, qd, np.zeros(3), np.eye(3))
 
 
+@requires_kernel
 def test_non_finite_normals_raise_the_specifications_error(hand: HandDescription,
                                                            sim: HandSimulation) -> None:
     """NaN normals: the kernel declines (GRASP_NOT_FINITE), compute() raises exactly what
@@ -203,6 +211,7 @@ def test_non_finite_normals_raise_the_specifications_error(hand: HandDescription
     assert errors[0] == errors[1]
 
 
+@requires_kernel
 def test_odd_inputs(hand: HandDescription, sim: HandSimulation) -> None:
     """Non-contiguous, float32 and read-only arrays run on the kernel (converted, as the
     specification converts them); lists run the specification."""
@@ -245,6 +254,7 @@ def test_warm_up_keeps_state(hand: HandDescription, sim: HandSimulation) -> None
     assert np.array_equal(ctl.rot_des, np.eye(3))
 
 
+@requires_kernel
 def test_closed_loop_with_and_without_jit(monkeypatch: pytest.MonkeyPatch) -> None:
     scenario = dataclasses.replace(scenario_by_name("rotz"), duration=0.5)
     trajectories = {}
@@ -259,3 +269,21 @@ def test_closed_loop_with_and_without_jit(monkeypatch: pytest.MonkeyPatch) -> No
     diff = float(np.max(np.abs(trajectories["numba"] - trajectories["python"])))
     print(f"closed loop rotz 0.5 s: max |object_pos numba - python| = {diff:.3e} m")
     assert diff < 1e-6
+
+
+def test_without_numba_the_specification_runs() -> None:
+    """numba not importable: the controller runs the specification (a fresh interpreter)."""
+    code = textwrap.dedent("""
+        import sys
+        sys.modules["numba"] = None  # import numba raises ImportError
+        import numpy as np
+        from ipc_core.loop.runner import InProcessRunner
+        r = InProcessRunner(config_overrides={"mode": "ipc_if"})
+        ctl = r.controller
+        out = ctl.compute(r.sim.q, r.sim.qd, r.sim.initial.contact_normals)
+        print(ctl.tick_path, bool(np.all(np.isfinite(out.tau))), out.fallback == "")
+    """)
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, check=False)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split() == ["python", "True", "True"]

@@ -646,9 +646,10 @@ def _load_mujoco_library() -> bool:
     return True
 
 
-#: whether MuJoCo's C API is callable from compiled code (the kernel needs it)
+#: MuJoCo's C API is callable from compiled code: True whenever this module imports (the
+#: kernel needs it; other compiled modules calling MuJoCo, e.g. loop.runner_kernel, check it)
 HAVE_TICK_FULL = _load_mujoco_library()
-if not HAVE_TICK_FULL:  # the controller then runs the specification
+if not HAVE_TICK_FULL:  # load_kernel then returns None: the controller runs the specification
     raise ImportError("MuJoCo's shared library is not resolvable for compiled code")
 
 _vp, _i = types.voidptr, types.intc
