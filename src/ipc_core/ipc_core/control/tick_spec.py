@@ -246,11 +246,13 @@ def control_tick(model: HandModel, params: TickParams, q: NDArray[np.float64],
     v_null, grad_null = nullspace_coupling(q, params.null_stiffness, params.coupling, n)
     tau_null = -grad_null - params.null_damping * qd
     # N tau_null = tau_null - J_H^T Lambda J_H M^-1 tau_null, Lambda = (J_H M^-1 J_H^T)^-1
-    minv_jac = model.solve_mass(jac)
+    minv_jac = model.solve_mass(jac)  # M^-1 J_H^T, row by row
     lam = np.linalg.solve(minv_jac @ jac.T, minv_jac @ tau_null)
+    tau_null_projected = tau_null - jac.T @ lam
 
     # -- torques (3.47, 3.73) and saturation ------------------------------------------------
-    tau = rows.T @ coord_forces + jac.T @ (tip_forces.reshape(-1) - lam) + tau_null + gravity
+    tau = (rows.T @ coord_forces + jac.T @ tip_forces.reshape(-1) + tau_null_projected
+           + gravity)
     tau_sat = np.clip(tau, -params.torque_limit, params.torque_limit)
     return ControlOutput(
         tau=tau_sat, tau_unsaturated=tau, saturated=bool(np.any(tau_sat != tau)),
