@@ -24,6 +24,9 @@ the specification otherwise, and also whenever the kernel returns a status other
 (a degenerate case), so that the specification raises or handles it. This class adds what
 lies around one tick: the prepared constants of the current configuration, the desired pose
 and the IPC-IF normals held from the last tick that had them.
+
+To change the control law, change the specification first (its building blocks keep their
+own tests), then the kernel, until ``tests/unit/test_tick_spec.py`` passes again.
 """
 
 from __future__ import annotations
