@@ -796,7 +796,9 @@ class CompiledTick:
         # the ControlOutput fields: quat_error is the vector part, the scalars in one read
         at["quat_vector"] = slice(at["quat"].start + 1, at["quat"].stop)
         at["scalars"] = slice(at["conditioning"].start, at["saturated"].stop)
-        self._at = at
+        self._views = tuple(at[name] for name in (
+            "tau_sat", "tau", "pos", "rot", "force", "torque", "internal", "quat_vector",
+            "scalars"))
         self.set_params(params)
 
     def set_params(self, params: TickParams) -> None:
@@ -866,17 +868,16 @@ class CompiledTick:
         if (not hand or q_c is None or qd_c is None or pd_c is None or rd_c is None
                 or nrm is None or pts is None):
             return TickStatus.NOT_RUN, None
-        at = self._at
         out = np.empty(self._size)
         status = tick_full(self.params, self.fingers, *hand, q_c, qd_c, pd_c, rd_c,
                            nrm, pts, use_normals, use_points, out)
         if status != _OK:
             return TickStatus(status), None
-        conditioning, potential, saturated = out[at["scalars"]].tolist()
+        tau_sat, tau, pos, rot, force, torque, internal, quat_vector, scalars = self._views
+        conditioning, potential, saturated = out[scalars].tolist()
         return TickStatus.OK, ControlOutput(
-            out[at["tau_sat"]], out[at["tau"]], saturated != 0.0, out[at["pos"]],
-            out[at["rot"]].reshape(3, 3), out[at["force"]], out[at["torque"]],
-            out[at["internal"]], out[at["quat_vector"]], potential,
+            out[tau_sat], out[tau], saturated != 0.0, out[pos], out[rot].reshape(3, 3),
+            out[force], out[torque], out[internal], out[quat_vector], potential,
             "ipc" if self._if_mode and not use_normals else "", conditioning)
 
 
