@@ -33,7 +33,7 @@ from ..model.hand_model import HandModel
 from .controller_config import ControllerConfig
 from .internal_forces import grasp_matrix, null_projector
 from .potentials import connection, nullspace_coupling, rotational, translational
-from .virtual_frame import virtual_frame, virtual_frame_jacobians
+from .virtual_frame import skew, virtual_frame, virtual_frame_jacobians
 
 
 @dataclass
@@ -198,7 +198,7 @@ def control_tick(model: HandModel, params: TickParams, q: NDArray[np.float64],
     wrench = np.concatenate([force, torque])
     if params.gravity_compensation:  # hold the object's weight at its COM (3.4.2)
         lever = frame.rot @ params.com
-        wrench += np.concatenate([params.weight, np.cross(lever, params.weight)])
+        wrench += np.concatenate([params.weight, skew(lever) @ params.weight])
 
     # -- connection springs (3.51): their coordinates are damped in every mode -------------
     v_conn, grad_tips, lengths, units = connection(tips, params.k_conn, params.l_rest)
