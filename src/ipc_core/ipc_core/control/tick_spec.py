@@ -182,6 +182,8 @@ def control_tick(model: HandModel, params: TickParams, q: NDArray[np.float64],
     use_normals = params.if_mode and normals is not None
     q = np.asarray(q, dtype=float)
     qd = np.asarray(qd, dtype=float)
+    if use_normals:
+        normals = np.asarray(normals, dtype=float)
     model.update(q, offsets=contact_offsets(params, normals))
     tips, jac, gravity = model.tips, model.jac, model.gravity
     blocks = jac.reshape(n, 3, nv)  # J_i, the Jacobian of fingertip i
