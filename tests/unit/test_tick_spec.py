@@ -187,6 +187,12 @@ def test_degenerate_frame_is_the_specifications_error(hand: HandDescription,
     assert status == tick_kernel.TickStatus.FRAME_UNDEFINED and out is None
     with pytest.raises(FloatingPointError, match="virtual frame undefined"):
         control_tick(model, bad, q, qd, np.zeros(3), np.eye(3))
+    # through compute(): the kernel declines, the specification raises its error
+    ctl = IpcController(hand, cfg)
+    ctl._params = bad
+    ctl._kernel.set_params(bad)
+    with pytest.raises(FloatingPointError, match="virtual frame undefined"):
+        ctl.compute(q, qd)
 
 
 @requires_kernel
