@@ -620,10 +620,10 @@ def _control_law(p, fingers, tips, jac, gravity, q, qd, pos_des, rot_des, normal
 
 
 # -- the whole tick in one call: MuJoCo's C API from compiled code -----------------------------
-# The hand-model update through the bindings is ~10 Python-level calls, each ~0.5-2 us of
-# call overhead around microseconds of arithmetic. tick_full makes the same calls in the same
-# order on the same memory from compiled code: the MuJoCo routines of the library the mujoco
-# package itself loaded, declared with their C signatures from mujoco.h.
+# Through the bindings, the hand-model update is a chain of Python-level calls whose call
+# overhead outweighs their arithmetic. tick_full makes the same calls in the same order on
+# the same memory from compiled code: the MuJoCo routines of the library the mujoco package
+# itself loaded, declared with their C signatures from mujoco.h.
 def _library_path() -> str:
     """The MuJoCo shared library inside the installed ``mujoco`` package."""
     here = os.path.dirname(mujoco.__file__)
@@ -738,6 +738,8 @@ def _tick_full(params, fingers, qpos, qvel, site_xpos, tips, jac, jac_rot, gravi
                         use_normals, m, d, out)
 
 
+# Everything tick_full calls lives in this file: numba's cache of a function is invalidated
+# by changes of its own file only.
 # One explicit signature (compiled at import, or loaded from numba's cache): the caller
 # hands over exactly these types (CompiledTick.run), so no call compiles a new
 # specialization. Inputs may be read-only (writeable arrays convert), outputs are written.
