@@ -25,7 +25,7 @@ from ipc_core.control.tick_spec import TickParams, control_tick
 from ipc_core.jit import load_kernel
 from ipc_core.loop.runner import InProcessRunner, controller_config_for
 from ipc_core.loop.scenario import scenario_by_name
-from ipc_core.model.hand_description import HandDescription
+from ipc_core.model.hand_description import HandDescription, thesis_hand
 from ipc_core.model.hand_model import HandModel
 from ipc_core.model.objects import ObjectSpec
 from ipc_core.model.rotations import axis_angle_to_mat, mat_to_quat
@@ -91,29 +91,21 @@ def _random_config(hand: HandDescription, sim: HandSimulation, rng: np.random.Ge
     return controller_config_for(hand, ObjectSpec(), sim.initial, **{**gains, **fixed})
 
 
-@requires_kernel
-@pytest.mark.parametrize("mode", ["ipc", "ipc_if"])
-@pytest.mark.parametrize("gravity_compensation", [False, True])
-@pytest.mark.parametrize("contact_point_kinematics", [False, True])
-def test_kernel_equals_specification(hand: HandDescription, sim: HandSimulation, mode: str,
-                                     gravity_compensation: bool,
-                                     contact_point_kinematics: bool) -> None:
-    """Random states (q, qd, set-point, normals, contact points) and random gains; IPC-IF
-    ticks with normals and points, with normals only, and without (held normals / springs)."""
-    rng = np.random.default_rng(31 + 4 * (mode == "ipc_if") + 2 * gravity_compensation
-                                + contact_point_kinematics)
+def _compare_on_random_states(hand: HandDescription, sim: HandSimulation,
+                              rng: np.random.Generator, configs: int, ticks: int,
+                              **fixed: object) -> tuple[float, int]:
+    """Kernel against specification for ``configs`` random gain sets, ``ticks`` random
+    states each (IPC-IF: with normals and points, normals only, none); returns the worst
+    relative difference and the number of saturated ticks."""
     q0, n0 = sim.initial.q, sim.initial.contact_normals
     spec_model = HandModel(hand)
-    statuses = {"ok": 0, "ticks": 0, "saturated": 0}
-    worst = 0.0
-    for _ in range(8):
-        cfg = _random_config(hand, sim, rng, mode=mode,
-                             gravity_compensation=gravity_compensation,
-                             contact_point_kinematics=contact_point_kinematics)
+    worst, saturated = 0.0, 0
+    for _ in range(configs):
+        cfg = _random_config(hand, sim, rng, **fixed)
         ctl = IpcController(hand, cfg)
         assert ctl.tick_path == "numba"
         params = TickParams.from_config(cfg, hand.tip_radius, hand.frame_pairs)
-        for k in range(30):
+        for k in range(ticks):
             q = q0 + rng.normal(0.0, 0.05, q0.shape)
             qd = rng.normal(0.0, 1.0, q0.shape)
             pos0, rot0 = ctl.current_frame(q)
@@ -127,10 +119,9 @@ def test_kernel_equals_specification(hand: HandDescription, sim: HandSimulation,
                 if k % 3:
                     points = pos0 + 0.9 * (ctl.model.tips - pos0) + rng.normal(
                         0.0, 0.002, (hand.n_fingers, 3))
-            status, out = ctl._kernel.run(q, qd, ctl.pos_des, ctl.rot_des, normals,
-                                            points)
+            status, out = ctl._kernel.run(q, qd, ctl.pos_des, ctl.rot_des, normals, points)
             assert status == tick_kernel.TickStatus.OK, status
-            use = mode == "ipc_if" and normals is not None
+            use = cfg.mode == "ipc_if" and normals is not None
             ref = control_tick(spec_model, params, q, qd, ctl.pos_des, ctl.rot_des,
                                normals if use else None, points if use else None)
             worst = max(worst, _assert_close(out, ref, float(np.max(cfg.f_internal))))
@@ -138,13 +129,39 @@ def test_kernel_equals_specification(hand: HandDescription, sim: HandSimulation,
             for name in ("tips", "jac", "gravity"):
                 np.testing.assert_allclose(getattr(ctl.model, name),
                                            getattr(spec_model, name), rtol=0, atol=1e-12)
-            statuses["ticks"] += 1
-            statuses["ok"] += status == tick_kernel.TickStatus.OK
-            statuses["saturated"] += out.saturated
+            saturated += out.saturated
+    return worst, saturated
+
+
+@requires_kernel
+@pytest.mark.parametrize("mode", ["ipc", "ipc_if"])
+@pytest.mark.parametrize("gravity_compensation", [False, True])
+@pytest.mark.parametrize("contact_point_kinematics", [False, True])
+def test_kernel_equals_specification(hand: HandDescription, sim: HandSimulation, mode: str,
+                                     gravity_compensation: bool,
+                                     contact_point_kinematics: bool) -> None:
+    """Random states (q, qd, set-point, normals, contact points) and random gains; IPC-IF
+    ticks with normals and points, with normals only, and without (held normals / springs)."""
+    rng = np.random.default_rng(31 + 4 * (mode == "ipc_if") + 2 * gravity_compensation
+                                + contact_point_kinematics)
+    configs, ticks = 8, 30
+    worst, saturated = _compare_on_random_states(
+        hand, sim, rng, configs, ticks, mode=mode, gravity_compensation=gravity_compensation,
+        contact_point_kinematics=contact_point_kinematics)
     print(f"{mode} gc={gravity_compensation} cpk={contact_point_kinematics}: worst relative "
-          f"difference {worst:.2e} over {statuses['ticks']} ticks "
-          f"({statuses['saturated']} saturated)")
-    assert 0 < statuses["saturated"] < statuses["ticks"]  # both branches of the clamp
+          f"difference {worst:.2e} over {configs * ticks} ticks ({saturated} saturated)")
+    assert 0 < saturated < configs * ticks  # both branches of the clamp
+    assert worst <= REL_TOL
+
+
+@requires_kernel
+@pytest.mark.parametrize("mode", ["ipc", "ipc_if"])
+def test_kernel_equals_specification_three_fingers(mode: str) -> None:
+    """The kernel is written for any number of fingers: the thesis hand with three."""
+    hand = thesis_hand(3)
+    sim = HandSimulation(hand, ObjectSpec())
+    worst, _ = _compare_on_random_states(hand, sim, np.random.default_rng(7), 3, 20,
+                                         mode=mode, gravity_compensation=True)
     assert worst <= REL_TOL
 
 
