@@ -85,7 +85,7 @@ _SINGULAR_PROJECTION = int(TickStatus.SINGULAR_PROJECTION)
 PARAMS = np.dtype([
     ("mj_model", "i8"), ("mj_data", "i8"),  # MjModel / MjData addresses
     ("pairs", "i8", (4,)),  # a, b, c, d
-    ("if_mode", "?"), ("contact_points", "?"), ("gravity_compensation", "?"),
+    ("contact_points", "?"), ("gravity_compensation", "?"),  # (the mode: tick_full's use_normals)
     ("k_trans", "f8", (3, 3)), ("k_rot", "f8", (3, 3)),
     ("k_trans_diagonal", "?"), ("k_rot_diagonal", "?"),
     ("rank_tol", "f8"), ("tip_force_limit", "f8"), ("torque_limit", "f8"),
@@ -807,7 +807,7 @@ class CompiledTick:
         """Pack new tick constants into the records."""
         p, f = self.params[0], self.fingers
         p["pairs"] = [*params.pairs[0], *params.pairs[1]]
-        p["if_mode"], p["contact_points"] = params.if_mode, params.contact_points
+        p["contact_points"] = params.contact_points
         p["gravity_compensation"] = params.gravity_compensation
         p["k_trans"], p["k_rot"] = params.k_trans, params.k_rot
         p["k_trans_diagonal"] = _is_diagonal(params.k_trans)
