@@ -20,9 +20,10 @@ What is measured (time.perf_counter_ns, warm-up first, median and p99 over many 
   output), each timed on its own on the same states;
 * ``sim_step_us``: HandSimulation.step with the grasp in contact (closed loop, IPC-IF);
 * ``loop_breakdown_us``: median per-step cost of the closed-loop parts (sim step, contacts,
-  normals, controller; ``contacts_normals_run``: the one compiled call from MuJoCo's
-  contact arrays to the normals that run() makes instead of contacts + normals when numba
-  is there; and the rest = scenario + recording, from the measured run);
+  normals, controller; ``contacts_normals_run``: the contacts cloud to the normals and
+  per-finger sums (HandSimulation.contact_rows + NormalExtractor.from_rows) that run()
+  makes instead of contacts + normals; and the rest = scenario + recording, from the
+  measured run);
 * ``inprocess_rtf``: simulated seconds per wall second of InProcessRunner.run.
 
 The machine is typically shared and noisy: compare medians, not single runs.
@@ -58,6 +59,7 @@ from ipc_core.control.controller import IpcController  # noqa: E402
 from ipc_core.loop.runner import InProcessRunner  # noqa: E402
 from ipc_core.loop.scenario import PoseStep, Scenario, desired_pose  # noqa: E402
 from ipc_core.model.rotations import mat_to_quat  # noqa: E402
+from ipc_core.sim.normals import SUM_ROWS  # noqa: E402
 
 MODES = ("ipc", "ipc_if")
 
@@ -245,20 +247,13 @@ def bench_loop(steps: int, warmup_steps: int) -> dict[str, Any]:
     clock = time.perf_counter_ns
     parts: dict[str, list[int]] = {"sim_step": [], "contacts": [], "normals": [],
                                    "controller": []}
-    # what run() does instead of contacts() + from_contacts() when the kernels are there:
-    # one compiled call from MuJoCo's contact arrays to the normals (and per-finger sums),
-    # timed on a second extractor (same inputs, same results)
-    try:
-        from ipc_core.sim import loop_kernel
-    except ImportError:
-        loop_kernel = None  # type: ignore[assignment]
-    one_call = (loop_kernel is not None and getattr(sim, "_kernel", None) is not None
-                and getattr(ext, "_kernel", None) is not None)
-    if one_call:
-        parts["contacts_normals_run"] = []
-        ext2 = type(ext)(ext.config, runner.obj, runner.hand.tip_radius)
-        totals = np.zeros(2 * runner.hand.n_fingers)
-        data = sim.data
+    # what run() does instead of contacts() + from_contacts(): the contacts cloud to the
+    # normals and the per-finger sums (sim.contact_rows, ext.from_rows), timed on a second
+    # extractor (same inputs, same results)
+    one_call = True
+    parts["contacts_normals_run"] = []
+    ext2 = type(ext)(ext.config, runner.obj, runner.hand.tip_radius)
+    totals = np.zeros((SUM_ROWS, runner.hand.n_fingers))
     ncon = []
     for k in range(warmup_steps + steps):
         valid = bool(res.valid.all())
@@ -272,12 +267,8 @@ def bench_loop(steps: int, warmup_steps: int) -> dict[str, Any]:
         t3 = clock()
         res = ext.from_contacts(contacts, sim.time)
         t4 = clock()
-        if one_call and data.ncon:
-            con = data.contact
-            loop_kernel.contacts_to_normals(
-                con.geom, con.pos, con.frame, con.efc_address, con.dim, data.efc_force,
-                sim.object_geom, sim._hand_geoms, sim._geom_finger, sim.time,
-                float(ext2.config.hold_time), ext2._normals, ext2._points, ext2._seen, totals)
+        if one_call:
+            ext2.from_rows(sim.contact_rows(), sim.time, totals)
         t5 = clock()
         if k >= warmup_steps:
             parts["controller"].append(t1 - t0)

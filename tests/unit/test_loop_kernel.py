@@ -1,4 +1,4 @@
-"""The compiled contact processing (ipc_core.sim.loop_kernel) equals the reference paths exactly.
+"""The compiled contact processing (ipc_core.sim.contact_kernels) equals the references exactly.
 
 * HandSimulation.contacts (efc_force slices) == contacts_reference (one mj_contactForce per
   contact), bit for bit, on real MuJoCo contact states: grasps of a sphere (the object is
@@ -117,16 +117,19 @@ def test_contacts_equal_mj_contact_force_other_condim(hand: HandDescription,
 def test_contact_without_constraint_rows_has_zero_force(sim: HandSimulation) -> None:
     """A contact inside the margin but beyond the gap has efc_address = -1: zero force,
     as mj_contactForce returns (here forced by a copy of the real state's arrays)."""
-    from ipc_core.sim import loop_kernel
+    from ipc_core.io.cloud_layout import contacts_from_rows
+    from ipc_core.sim import contact_kernels
 
     sim.reset()
     con = sim.data.contact
     assert sim.data.ncon >= 4
     adr = con.efc_address.copy()
     adr[1] = -1
-    pts, nrm, f_n, f_t1, f_t2, finger = loop_kernel.contacts_elliptic(
+    c = contacts_from_rows(contact_kernels.contact_rows(
         con.geom, con.pos, con.frame, adr, con.dim, sim.data.efc_force, sim.object_geom,
-        sim._hand_geoms, sim._geom_finger)
+        sim._hand_geoms, sim._geom_finger))
+    pts, nrm, f_n, f_t1, f_t2, finger = (c.points, c.normals, c.force_normal, c.force_t1,
+                                         c.force_t2, c.finger)
     ref = sim.contacts_reference()
     assert _same(pts, ref.points) and _same(nrm, ref.normals) and _same(finger, ref.finger)
     keep = np.arange(len(ref)) != 1

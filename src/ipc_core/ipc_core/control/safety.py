@@ -113,14 +113,17 @@ class TipForceReport:
         return tuple(int(i) for i in np.flatnonzero(self.scale < 1.0))
 
 
+# The fingertip-force limit: _tip_forces_numpy (a batched solve, lstsq for a singular
+# finger) is the reference; _tip_force_norms_kernel (a 3x3 Cholesky per finger, built on
+# _tip_forces_kernel) the kernel, equal to it within 1e-9 relative
+# (tests/unit/test_input_checks.py). The kernel returns NaN for a singular finger, where the
+# reference's least-squares force is used instead.
+
+
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def _tip_forces_kernel(active: NDArray[np.float64], jac: NDArray[np.float64]
                        ) -> NDArray[np.float64]:
-    """F_i = (J_i J_i^T)^-1 J_i active_i per finger (3x3 Cholesky); NaN row if singular.
-
-    The controller runs this every tick: the batched numpy solve costs ~40 us of Python
-    and dispatch for twelve numbers.
-    """
+    """F_i = (J_i J_i^T)^-1 J_i active_i per finger (3x3 Cholesky); NaN row if singular."""
     n, nj = active.shape
     out = np.empty((n, 3))
     a = np.empty((3, 3))
@@ -167,45 +170,31 @@ def _tip_forces_kernel(active: NDArray[np.float64], jac: NDArray[np.float64]
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")
-def _tip_force_norms(active: NDArray[np.float64], jac: NDArray[np.float64]
-                     ) -> NDArray[np.float64]:
-    """|F_i| of :func:`_tip_forces_kernel` (NaN for a singular finger)."""
-    f = _tip_forces_kernel(active, jac)
-    out = np.empty(f.shape[0])
-    for i in range(f.shape[0]):
-        out[i] = np.sqrt(f[i, 0] * f[i, 0] + f[i, 1] * f[i, 1] + f[i, 2] * f[i, 2])
-    return out
-
-
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _tip_force_norms_biased(tau: NDArray[np.float64], bias: NDArray[np.float64],
-                            jac: NDArray[np.float64], n_fingers: int) -> NDArray[np.float64]:
-    """:func:`_tip_force_norms` of ``(tau - bias)`` split per finger."""
+def _tip_force_norms_kernel(tau: NDArray[np.float64], bias: NDArray[np.float64],
+                            jac: NDArray[np.float64], n_fingers: int,
+                            out: NDArray[np.float64]) -> float:
+    """|F_i| of ``tau - bias`` split per finger into ``out`` (n_fingers,), NaN for a
+    singular finger; returns their largest, NaN if any is NaN (as numpy's max)."""
     nj = tau.shape[0] // n_fingers
     active = np.empty((n_fingers, nj))
     for i in range(n_fingers):
         for k in range(nj):
             active[i, k] = tau[i * nj + k] - bias[i * nj + k]
-    return _tip_force_norms(active, jac)
-
-
-@numba.njit(cache=True, nogil=True, error_model="numpy")
-def _tip_force_peak_biased(tau: NDArray[np.float64], bias: NDArray[np.float64],
-                           jac: NDArray[np.float64], n_fingers: int) -> float:
-    """``_tip_force_norms_biased(...).max()`` (NaN if any norm is NaN, as numpy's max)."""
-    mag = _tip_force_norms_biased(tau, bias, np.ascontiguousarray(jac), n_fingers)
-    peak = mag[0]
-    for i in range(1, mag.shape[0]):
-        if math.isnan(mag[i]) or math.isnan(peak):
+    f = _tip_forces_kernel(active, jac)
+    peak = -math.inf
+    for i in range(n_fingers):
+        out[i] = np.sqrt(f[i, 0] * f[i, 0] + f[i, 1] * f[i, 1] + f[i, 2] * f[i, 2])
+        if math.isnan(out[i]) or math.isnan(peak):
             peak = math.nan
-        elif mag[i] > peak:
-            peak = mag[i]
+        elif out[i] > peak:
+            peak = out[i]
     return peak
 
 
 def _tip_forces_numpy(active: NDArray[np.float64], jac: NDArray[np.float64]
                       ) -> NDArray[np.float64]:
-    """Reference of :func:`_tip_forces_kernel` (batched solve; lstsq for singular)."""
+    """F_i = (J_i^T)^+ active_i per finger: (J J^T)^-1 J active_i for a full-rank 3 x nj
+    block, the least-squares solution when a finger is singular (the reference)."""
     n_fingers, nj = active.shape
     idx = np.arange(n_fingers)
     blocks = jac.reshape(n_fingers, 3, n_fingers, nj)[idx, :, idx]
@@ -220,13 +209,23 @@ def _tip_forces_numpy(active: NDArray[np.float64], jac: NDArray[np.float64]
 _USE_KERNEL = os.environ.get("IPC_CORE_NO_JIT", "") in ("", "0")
 
 
+def _kernel_applies(tau: object, bias: object, jac: object, n_fingers: int) -> bool:
+    """The kernel is on and the arrays have the typing it is compiled for (float64
+    ndarrays, jac C-contiguous (3N, 4N)), checked before the call."""
+    if not (_USE_KERNEL and all(type(a) is np.ndarray and a.dtype == np.float64
+                                for a in (tau, bias, jac))):
+        return False
+    n = tau.shape[0]  # type: ignore[union-attr]
+    return (tau.ndim == 1 and bias.shape == (n,)  # type: ignore[union-attr]
+            and jac.shape == (3 * n_fingers, n)  # type: ignore[union-attr]
+            and jac.flags.c_contiguous and n % n_fingers == 0)  # type: ignore[union-attr]
+
+
 def warm_up() -> None:
     """Load (or compile, the first time on a machine) the tip-force kernel, so that the
     first controller tick does not pay it inside hand_sim's command timeout."""
     if _USE_KERNEL:
-        _tip_force_norms(np.ones((1, 3)), np.eye(3))
-        _tip_force_norms_biased(np.ones(3), np.zeros(3), np.eye(3), 1)
-        _tip_force_peak_biased(np.ones(3), np.zeros(3), np.eye(3), 1)
+        _tip_force_norms_kernel(np.ones(3), np.zeros(3), np.eye(3), 1, np.empty(1))
 
 
 def tip_force_peak(tau: NDArray[np.float64], jac: NDArray[np.float64], n_fingers: int,
@@ -237,9 +236,8 @@ def tip_force_peak(tau: NDArray[np.float64], jac: NDArray[np.float64], n_fingers
     For the controller node's every tick: when the peak is within the limit (the usual
     case) the torques are untouched and the report is not needed; otherwise it calls
     :func:`limit_tip_forces`. Without the kernel it is that function's ``force.max()``."""
-    if _USE_KERNEL and type(tau) is np.ndarray and type(bias) is np.ndarray \
-            and type(jac) is np.ndarray:
-        return _tip_force_peak_biased(tau, bias, jac, n_fingers)
+    if _kernel_applies(tau, bias, jac, n_fingers):
+        return _tip_force_norms_kernel(tau, bias, jac, n_fingers, np.empty(n_fingers))
     return float(limit_tip_forces(tau, jac, n_fingers, math.inf, bias).force.max())
 
 
@@ -255,26 +253,18 @@ def limit_tip_forces(tau: NDArray[np.float64], jac: NDArray[np.float64], n_finge
         bias: torques excluded from the force and not scaled (the hand's gravity), (4N,).
     """
     t = np.asarray(tau, dtype=float)
-    if _USE_KERNEL and bias is not None:
-        # the usual case in as few Python-level numpy calls as possible (the controller
-        # node runs this every tick, cold)
-        mag = _tip_force_norms_biased(t, np.asarray(bias, dtype=float),
-                                      np.ascontiguousarray(jac, dtype=float), n_fingers)
-        if mag.max() <= limit:
-            return TipForceReport(t, mag, np.ones(n_fingers))  # untouched (bit-exact)
     b = np.zeros_like(t) if bias is None else np.asarray(bias, dtype=float)
-    nj = t.size // n_fingers
-    active = (t - b).reshape(n_fingers, nj)
-    # F = (J^T)^+ tau_i = (J J^T)^-1 J tau_i for a full-rank 3 x nj J; lstsq when a finger
-    # is singular (the compiled kernel returns NaN there and hands over to the reference)
-    if _USE_KERNEL:
-        mag = _tip_force_norms(active, np.ascontiguousarray(jac, dtype=float))
-        if mag.max() <= limit:
+    jac = np.ascontiguousarray(jac, dtype=float)
+    mag = None
+    if _kernel_applies(t, b, jac, n_fingers):
+        mag = np.empty(n_fingers)
+        if _tip_force_norms_kernel(t, b, jac, n_fingers, mag) <= limit:
             return TipForceReport(t, mag, np.ones(n_fingers))  # untouched (bit-exact)
         if np.isnan(mag).any():
-            force = _tip_forces_numpy(active, jac)
-            mag = np.sqrt((force * force).sum(axis=1))
-    else:
+            mag = None  # a singular finger: the reference's least-squares force
+    nj = t.size // n_fingers
+    active = (t - b).reshape(n_fingers, nj)
+    if mag is None:
         force = _tip_forces_numpy(active, jac)
         mag = np.sqrt((force * force).sum(axis=1))
     scale = np.ones(n_fingers)

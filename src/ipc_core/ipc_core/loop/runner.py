@@ -28,8 +28,8 @@ from ..model.mjcf import ContactParams
 from ..model.objects import ObjectSpec
 from ..model.rotations import mat_to_quat
 from ..sim.disturbance import WrenchProfile
-from ..sim.normals import NormalExtractor, NormalsConfig
-from ..sim.simulation import _ELLIPTIC, HandSimulation
+from ..sim.normals import SUM_COUNT, SUM_NORMAL, SUM_ROWS, NormalExtractor, NormalsConfig
+from ..sim.simulation import HandSimulation
 from .scenario import Scenario, desired_pose
 
 
@@ -170,21 +170,17 @@ class InProcessRunner:
         desired_quat_arr = np.zeros(4)
         compensation = False
         # compiled recording (None: the Python lists below); bit-identical rows, tested
-        row_kernel, loop_kern = load_kernel("loop.runner_kernel"), load_kernel("sim.loop_kernel")
+        row_kernel = load_kernel("loop.runner_kernel")
         gravity_f = float(sim.object_gravity)
         applied: bytes | None = None  # the wrench in xfrc_applied (bytes: exact, -0.0 too)
         no_wrench = (np.asarray(scenario.wrench(0.0), dtype=float)
                      if type(scenario.wrench) is WrenchProfile and scenario.wrench.kind == "none"
                      else None)
         ext = self.extractor
-        data = sim.data
-        hold_time = float(ext.config.hold_time)
-        # the one-call contact path needs both compiled paths, and sim.contacts and
-        # ext.from_contacts not replaced (by a subclass, or on the instance, e.g. a spy)
-        one_call = (loop_kern is not None and not geometry and sim._kernel is not None
-                    and ext._kernel is not None and ext.config.noise_std <= 0.0
-                    and sim.model.opt.cone == _ELLIPTIC
-                    and _is_method(sim.contacts, HandSimulation.contacts)
+        sums = np.empty((SUM_ROWS, n))
+        # the contacts cloud path gives what contacts() and from_contacts() give; it is
+        # taken unless they are replaced (by a subclass, or on the instance, e.g. a spy)
+        one_call = (not geometry and _is_method(sim.contacts, HandSimulation.contacts)
                     and _is_method(ext.from_contacts, NormalExtractor.from_contacts))
         for k in range(steps):
             t = sim.time
@@ -237,32 +233,23 @@ class InProcessRunner:
                     + out.internal.tolist() + out.tau.tolist() + ql[:nj])
             sim.step(out.tau)
             normals, points, valid = latest  # the normals of state k for tick k+1
-            fresh = None
-            if one_call and data.ncon:
-                # contacts -> per-finger sums and normals in one compiled call: the same
-                # kernels sim.contacts() and extractor.from_contacts() run, so the same
-                # values and extractor state (no Contacts object in between)
-                con = data.contact
-                ok, p_new, n_new, v_new = loop_kern.contacts_to_normals(
-                    con.geom, con.pos, con.frame, con.efc_address, con.dim, data.efc_force,
-                    sim.object_geom, sim._hand_geoms, sim._geom_finger, sim.time, hold_time,
-                    ext._normals, ext._points, ext._seen, buf[k, post:])
-                if ok:  # else a zero normal sum: the paths below raise what they raise
-                    fresh = (n_new, p_new, v_new)
-            if fresh is None:
+            if one_call:
+                # the contacts cloud -> normals and per-finger sums (a compiled call each
+                # when the kernels apply; no Contacts object in between)
+                res = ext.from_rows(sim.contact_rows(), sim.time, sums)
+                buf[k, post:post + n] = sums[SUM_NORMAL]
+                buf[k, post + n:] = sums[SUM_COUNT]
+                fresh = (res.normals, res.points, res.valid)
+            else:
                 contacts = sim.contacts()
-                if loop_kern is not None:
-                    loop_kern.finger_totals(contacts.finger, contacts.force_normal,
-                                            buf[k, post:])
-                else:
-                    force_sum = [0.0] * n
-                    count = [0.0] * n
-                    for f, fn in zip(contacts.finger.tolist(),
-                                     contacts.force_normal.tolist(), strict=True):
-                        if 0 <= f < n:
-                            force_sum[f] += fn
-                            count[f] += 1.0
-                    buf[k, post:] = force_sum + count
+                force_sum = [0.0] * n
+                count = [0.0] * n
+                for f, fn in zip(contacts.finger.tolist(),
+                                 contacts.force_normal.tolist(), strict=True):
+                    if 0 <= f < n:
+                        force_sum[f] += fn
+                        count[f] += 1.0
+                buf[k, post:] = force_sum + count
                 if geometry:
                     fresh = self._normals()
                 else:
@@ -274,7 +261,6 @@ class InProcessRunner:
                 # the callback may change the simulation: re-read what is cached above
                 gravity_f = float(sim.object_gravity)
                 applied = None
-                one_call = one_call and sim.model.opt.cone == _ELLIPTIC
         rec: dict[str, NDArray[np.float64]] = {}
         col = 0
         for key, w in layout:

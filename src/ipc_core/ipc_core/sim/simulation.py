@@ -4,6 +4,12 @@ Torque (motor) actuation, an external wrench on the object's centre of mass, obj
 switchable at run time (through MuJoCo's per-body gravity compensation, which cancels gravity
 on the object exactly while the hand keeps its own), and contact extraction in the message
 layout of ``/hand_sim/contacts``.
+
+Contact extraction: :meth:`HandSimulation.contacts_reference` (one ``mj_contactForce`` per
+contact, any friction cone) is the specification; ``contact_kernels.contact_rows`` is its
+kernel for the elliptic cone, bit-identical (``tests/unit/test_loop_kernel.py``), which
+:meth:`HandSimulation.contact_rows` and :meth:`HandSimulation.contacts` run when it is
+loaded and the model's cone is elliptic.
 """
 
 from __future__ import annotations
@@ -13,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ModelError
-from ..io.cloud_layout import contact_rows
+from ..io.cloud_layout import contact_rows, contacts_from_rows
 from ..io.contacts import Contacts
 from ..jit import load_kernel
 from ..model.grasp import GraspSpec, InitialGrasp, solve_initial_grasp
@@ -71,17 +77,13 @@ class HandSimulation:
         self._ctrl = self.data.ctrl
         self._xfrc = self.data.xfrc_applied
         self._prepared = False  # mj_step1 of the next step already done (prepare_step)
-        # the compiled contact extraction (None: the reference path); see loop_kernel.py
-        self._kernel = load_kernel("sim.loop_kernel")
+        # the compiled contact extraction (None: the reference path); see contact_kernels.py
+        self._kernel = load_kernel("sim.contact_kernels")
         self.reset()
         if self._kernel is not None:
             # load (or compile, ~1.5 s the first time on a checkout) the kernel now, not in
             # the first contacts() call (e.g. inside the hand_sim node's lockstep start-up)
-            con = self.data.contact
-            for kern in (self._kernel.contacts_elliptic, self._kernel.contact_rows_elliptic):
-                kern(con.geom, con.pos, con.frame, con.efc_address, con.dim,
-                     self.data.efc_force, self.object_geom, self._hand_geoms,
-                     self._geom_finger)
+            self._compiled_rows()
 
     # -- state ------------------------------------------------------------------------------
     def reset(self) -> None:
@@ -180,35 +182,29 @@ class HandSimulation:
         return 0.5 * float(self.data.qvel @ mv)
 
     # -- contacts ---------------------------------------------------------------------------
+    def _compiled_rows(self) -> NDArray[np.float64]:
+        """contact_rows by the kernel (only when it is loaded and the cone elliptic)."""
+        d = self.data
+        con = d.contact
+        return self._kernel.contact_rows(  # type: ignore[union-attr]
+            con.geom, con.pos, con.frame, con.efc_address, con.dim, d.efc_force,
+            self.object_geom, self._hand_geoms, self._geom_finger)
+
     def contacts(self) -> Contacts:
         """Contacts between the object and the hand at the current state."""
-        d = self.data
-        ncon = d.ncon
-        if ncon == 0:
+        if self.data.ncon == 0:
             return Contacts.empty()
-        kern = self._kernel
-        if kern is not None and self.model.opt.cone == _ELLIPTIC:
-            # the compiled equivalent of contacts_reference (bit-identical, loop_kernel.py)
-            con = d.contact
-            points, normals, f_n, f_t1, f_t2, finger = kern.contacts_elliptic(
-                con.geom, con.pos, con.frame, con.efc_address, con.dim, d.efc_force,
-                self.object_geom, self._hand_geoms, self._geom_finger)
-            return Contacts(points=points, normals=normals, force_normal=f_n, force_t1=f_t1,
-                            force_t2=f_t2, finger=finger)
+        if self._kernel is not None and self.model.opt.cone == _ELLIPTIC:
+            return contacts_from_rows(self._compiled_rows())
         return self.contacts_reference()
 
     def contact_rows(self) -> NDArray[np.float64]:
-        """:meth:`contacts` as (K, 10) float64 rows: points, normals, force_normal,
-        force_t1, force_t2, finger; the ``cloud_layout.CONTACT_FIELDS`` order, the array
-        ``cloud_layout.pack_contacts`` makes (hand_sim publishes its bytes every state:
-        one compiled call instead of the Contacts fields and the packing)."""
-        d = self.data
-        kern = self._kernel
-        if d.ncon and kern is not None and self.model.opt.cone == _ELLIPTIC:
-            con = d.contact
-            return kern.contact_rows_elliptic(
-                con.geom, con.pos, con.frame, con.efc_address, con.dim, d.efc_force,
-                self.object_geom, self._hand_geoms, self._geom_finger)
+        """:meth:`contacts` as (K, CONTACT_WIDTH) float64 rows in the
+        ``cloud_layout.CONTACT_FIELDS`` order: the array ``cloud_layout.contact_rows``
+        makes, what hand_sim publishes and ``NormalExtractor.from_rows`` takes (one
+        compiled call when the kernel applies)."""
+        if self.data.ncon and self._kernel is not None and self.model.opt.cone == _ELLIPTIC:
+            return self._compiled_rows()
         return contact_rows(self.contacts())
 
     def contacts_reference(self) -> Contacts:
