@@ -20,10 +20,9 @@ What is measured (time.perf_counter_ns, warm-up first, median and p99 over many 
   output), each timed on its own on the same states;
 * ``sim_step_us``: HandSimulation.step with the grasp in contact (closed loop, IPC-IF);
 * ``loop_breakdown_us``: median per-step cost of the closed-loop parts (sim step, contacts,
-  normals, controller; ``contacts_normals_run``: the contacts cloud to the normals and
-  per-finger sums (HandSimulation.contact_rows + NormalExtractor.from_rows) that run()
-  makes instead of contacts + normals; and the rest = scenario + recording, from the
-  measured run);
+  normals, controller; ``contacts_normals_run``: contacts to the normals and the
+  per-finger sums in one call (NormalExtractor.from_simulation), what run() does instead
+  of contacts + normals; and the rest = scenario + recording, from the measured run);
 * ``inprocess_rtf``: simulated seconds per wall second of InProcessRunner.run.
 
 The machine is typically shared and noisy: compare medians, not single runs.
@@ -247,8 +246,8 @@ def bench_loop(steps: int, warmup_steps: int) -> dict[str, Any]:
     clock = time.perf_counter_ns
     parts: dict[str, list[int]] = {"sim_step": [], "contacts": [], "normals": [],
                                    "controller": []}
-    # what run() does instead of contacts() + from_contacts(): the contacts cloud to the
-    # normals and the per-finger sums (sim.contact_rows, ext.from_rows), timed on a second
+    # what run() does instead of contacts() + from_contacts(): the contacts to the normals
+    # and the per-finger sums (ext.from_simulation), timed on a second
     # extractor (same inputs, same results)
     one_call = True
     parts["contacts_normals_run"] = []
@@ -268,7 +267,7 @@ def bench_loop(steps: int, warmup_steps: int) -> dict[str, Any]:
         res = ext.from_contacts(contacts, sim.time)
         t4 = clock()
         if one_call:
-            ext2.from_rows(sim.contact_rows(), sim.time, totals)
+            ext2.from_simulation(sim, totals)
         t5 = clock()
         if k >= warmup_steps:
             parts["controller"].append(t1 - t0)

@@ -234,9 +234,9 @@ class InProcessRunner:
             sim.step(out.tau)
             normals, points, valid = latest  # the normals of state k for tick k+1
             if one_call:
-                # the contacts cloud -> normals and per-finger sums (a compiled call each
-                # when the kernels apply; no Contacts object in between)
-                res = ext.from_rows(sim.contact_rows(), sim.time, sums)
+                # contacts -> normals and per-finger sums (one compiled call when the
+                # kernels apply; no Contacts object in between)
+                res = ext.from_simulation(sim, sums)
                 buf[k, post:post + n] = sums[SUM_NORMAL]
                 buf[k, post + n:] = sums[SUM_COUNT]
                 fresh = (res.normals, res.points, res.valid)

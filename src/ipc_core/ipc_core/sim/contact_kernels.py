@@ -11,10 +11,11 @@ Each idea, its reference (the specification) -> its kernel:
 * normals cloud, check and unpack: ``input_checks.check_normals`` and
   ``cloud_layout.unpack_normals`` -> :func:`normals_cloud`.
 
-Two compositions of those kernels save the Python calls between them on the hot paths:
+Compositions of those kernels save the Python calls between them on the hot paths:
 :func:`normals_from_rows` (the surface_normals node: check, normals, packed normals cloud,
-friction sums) and :func:`normals_and_sums` (``NormalExtractor.from_rows``: normals and
-sums of one contacts cloud, for the in-process runner).
+friction sums), :func:`normals_and_sums` (``NormalExtractor.from_rows``: normals and sums
+of one contacts cloud) and :func:`normals_from_contacts` (``NormalExtractor.
+from_simulation``, the in-process runner: extraction, normals and sums).
 
 Tolerance: **bit-identical** to the references (``tests/unit/test_loop_kernel.py`` and
 ``test_contact_kernels.py`` compare bytes, on real MuJoCo contact states and on random
@@ -290,6 +291,15 @@ def normals_and_sums(rows, stamp, hold_time, nrm_state, pts_state, seen, sums):
     if res[0]:
         finger_sums(rows, sums)
     return res
+
+
+@numba.njit(**_JIT)
+def normals_from_contacts(geom, pos, frame, efc_address, dim, efc_force, obj, hand, finger_of,
+                          stamp, hold_time, nrm_state, pts_state, seen, sums):
+    """:func:`contact_rows` then :func:`normals_and_sums` (``NormalExtractor.
+    from_simulation``: MuJoCo's contact arrays to the normals and sums in one call)."""
+    rows = contact_rows(geom, pos, frame, efc_address, dim, efc_force, obj, hand, finger_of)
+    return normals_and_sums(rows, stamp, hold_time, nrm_state, pts_state, seen, sums)
 
 
 @numba.njit(**_JIT)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from types import ModuleType
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,6 +35,9 @@ from ..jit import load_kernel
 from ..model.objects import ObjectSpec
 from ..model.rotations import quat_to_mat
 from ..validation import fail, positive
+
+if TYPE_CHECKING:
+    from .simulation import HandSimulation
 
 SOURCES = ("contacts", "geometry")
 
@@ -142,6 +146,7 @@ class NormalExtractor:
         self._kernel = (load_kernel("sim.contact_kernels") if config.source == "contacts"
                         else None)
         self._sums = np.empty((SUM_ROWS, n))
+        self._hold_time = float(config.hold_time)
         if self._kernel is not None:
             # load (or compile) it now rather than in the first call; no contacts change
             # no state
@@ -184,8 +189,8 @@ class NormalExtractor:
                 and _plain(contacts.normals, (k, 3), np.float64)
                 and _plain(contacts.points, (k, 3), np.float64) and type(stamp) is float):
             ok, pts, nrm, valid = kern.finger_normals(
-                finger, f_n, contacts.normals, contacts.points, stamp,
-                float(self.config.hold_time), self._normals, self._points, self._seen)
+                finger, f_n, contacts.normals, contacts.points, stamp, self._hold_time,
+                self._normals, self._points, self._seen)
             if ok:
                 return FingerNormals(pts, nrm, valid, stamp)
         return self.from_contacts_reference(contacts, stamp)
@@ -199,7 +204,7 @@ class NormalExtractor:
         if (kern is not None and _rows(rows) and type(stamp) is float
                 and (sums is None or _plain(sums, self._sums.shape, np.float64))):
             ok, pts, nrm, valid = kern.normals_and_sums(
-                rows, stamp, float(self.config.hold_time), self._normals, self._points,
+                rows, stamp, self._hold_time, self._normals, self._points,
                 self._seen, self._sums if sums is None else sums)
             if ok:
                 return FingerNormals(pts, nrm, valid, stamp)
@@ -207,6 +212,23 @@ class NormalExtractor:
         if sums is not None:
             sums[:] = finger_sums(rows, self.config.n_fingers)
         return res
+
+    def from_simulation(self, sim: HandSimulation, sums: NDArray[np.float64] | None = None
+                        ) -> FingerNormals:
+        """``from_rows(sim.contact_rows(), sim.time, sums)``: the normals (and sums) of the
+        simulation's current contacts, in one compiled call from MuJoCo's contact arrays
+        when both kernels apply."""
+        kern = self._compiled()
+        stamp = sim.time
+        args = None if kern is None else sim.contact_arrays()
+        if sums is None:
+            sums = self._sums
+        if args is not None and _plain(sums, self._sums.shape, np.float64):
+            ok, pts, nrm, valid = kern.normals_from_contacts(  # type: ignore[union-attr]
+                *args, stamp, self._hold_time, self._normals, self._points, self._seen, sums)
+            if ok:
+                return FingerNormals(pts, nrm, valid, stamp)
+        return self.from_rows(sim.contact_rows(), stamp, sums)
 
     def from_contacts_reference(self, contacts: Contacts, stamp: float) -> FingerNormals:
         """:meth:`from_contacts` in numpy: the specification the kernel is tested against

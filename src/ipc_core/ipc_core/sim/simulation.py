@@ -14,6 +14,8 @@ loaded and the model's cone is elliptic.
 
 from __future__ import annotations
 
+from typing import Any
+
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
@@ -71,11 +73,16 @@ class HandSimulation:
         self._hand_list: list[bool] = self._hand_geoms.tolist()
         self._finger_list: list[int] = self._geom_finger.tolist()
         # cached views of MjData arrays (each attribute access of the bindings builds a new
-        # array object; the views stay valid for the lifetime of self.data)
+        # array object; the views stay valid for the lifetime of self.data), returned by the
+        # properties below
         self._qpos_all = self.data.qpos
         self._qvel_all = self.data.qvel
+        o = self._obj_qpos
+        self._q, self._qd = self._qpos_all[:self.nu], self._qvel_all[:self.nu]
+        self._obj_pos, self._obj_quat = self._qpos_all[o:o + 3], self._qpos_all[o + 3:o + 7]
         self._ctrl = self.data.ctrl
         self._xfrc = self.data.xfrc_applied
+        self._opt = self.model.opt
         self._prepared = False  # mj_step1 of the next step already done (prepare_step)
         # the compiled contact extraction (None: the reference path); see contact_kernels.py
         self._kernel = load_kernel("sim.contact_kernels")
@@ -83,7 +90,7 @@ class HandSimulation:
         if self._kernel is not None:
             # load (or compile, ~1.5 s the first time on a checkout) the kernel now, not in
             # the first contacts() call (e.g. inside the hand_sim node's lockstep start-up)
-            self._compiled_rows()
+            self.contact_rows()
 
     # -- state ------------------------------------------------------------------------------
     def reset(self) -> None:
@@ -100,11 +107,11 @@ class HandSimulation:
 
     @property
     def q(self) -> NDArray[np.float64]:
-        return self._qpos_all[: self.nu]
+        return self._q
 
     @property
     def qd(self) -> NDArray[np.float64]:
-        return self._qvel_all[: self.nu]
+        return self._qd
 
     @property
     def applied_torque(self) -> NDArray[np.float64]:
@@ -113,11 +120,11 @@ class HandSimulation:
 
     @property
     def object_pos(self) -> NDArray[np.float64]:
-        return self._qpos_all[self._obj_qpos:self._obj_qpos + 3]
+        return self._obj_pos
 
     @property
     def object_quat(self) -> NDArray[np.float64]:
-        return self._qpos_all[self._obj_qpos + 3:self._obj_qpos + 7]
+        return self._obj_quat
 
     @property
     def object_gravity(self) -> bool:
@@ -182,20 +189,22 @@ class HandSimulation:
         return 0.5 * float(self.data.qvel @ mv)
 
     # -- contacts ---------------------------------------------------------------------------
-    def _compiled_rows(self) -> NDArray[np.float64]:
-        """contact_rows by the kernel (only when it is loaded and the cone elliptic)."""
+    def contact_arrays(self) -> tuple[Any, ...] | None:
+        """The arguments of ``contact_kernels.contact_rows`` at the current state (MuJoCo's
+        contact arrays, the object geom, the hand and finger tables of the geoms), or None
+        when the kernel does not apply (not loaded, a pyramidal cone, no contact)."""
         d = self.data
+        if self._kernel is None or not d.ncon or self._opt.cone != _ELLIPTIC:
+            return None
         con = d.contact
-        return self._kernel.contact_rows(  # type: ignore[union-attr]
-            con.geom, con.pos, con.frame, con.efc_address, con.dim, d.efc_force,
-            self.object_geom, self._hand_geoms, self._geom_finger)
+        return (con.geom, con.pos, con.frame, con.efc_address, con.dim, d.efc_force,
+                self.object_geom, self._hand_geoms, self._geom_finger)
 
     def contacts(self) -> Contacts:
         """Contacts between the object and the hand at the current state."""
-        if self.data.ncon == 0:
-            return Contacts.empty()
-        if self._kernel is not None and self.model.opt.cone == _ELLIPTIC:
-            return contacts_from_rows(self._compiled_rows())
+        args = self.contact_arrays()
+        if args is not None:
+            return contacts_from_rows(self._kernel.contact_rows(*args))  # type: ignore[union-attr]
         return self.contacts_reference()
 
     def contact_rows(self) -> NDArray[np.float64]:
@@ -203,8 +212,9 @@ class HandSimulation:
         ``cloud_layout.CONTACT_FIELDS`` order: the array ``cloud_layout.contact_rows``
         makes, what hand_sim publishes and ``NormalExtractor.from_rows`` takes (one
         compiled call when the kernel applies)."""
-        if self.data.ncon and self._kernel is not None and self.model.opt.cone == _ELLIPTIC:
-            return self._compiled_rows()
+        args = self.contact_arrays()
+        if args is not None:
+            return self._kernel.contact_rows(*args)  # type: ignore[union-attr]
         return contact_rows(self.contacts())
 
     def contacts_reference(self) -> Contacts:
