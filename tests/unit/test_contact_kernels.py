@@ -1,4 +1,6 @@
-"""The compiled contacts-cloud check and force sums against the numpy reference."""
+"""The compiled contacts-cloud kernels (ipc_core.sim.contact_kernels) against their numpy
+references, on random clouds: the cloud checks (the same verdict as check_contacts /
+check_normals), the per-finger sums, the normals of a cloud (bit for bit)."""
 
 from __future__ import annotations
 
@@ -6,7 +8,12 @@ import numpy as np
 import pytest
 
 from ipc_core.control.safety import friction_margin, margin_from_sums
-from ipc_core.io.cloud_layout import CONTACT_FIELDS, unpack_contacts
+from ipc_core.io.cloud_layout import (
+    CONTACT_FIELDS,
+    CONTACT_FINGER,
+    CONTACT_FORCE_NORMAL,
+    unpack_contacts,
+)
 from ipc_core.io.input_checks import InputBounds, check_contacts
 
 kern = pytest.importorskip("ipc_core.sim.contact_kernels")
@@ -173,3 +180,56 @@ def test_normals_cloud_ignores_the_normal_of_an_invalid_finger() -> None:
     rows[2, 3:6] = 0.0
     assert kern.normals_cloud(rows, B.coordinate, B.unit_tol)[0]
     assert check_normals(*unpack_normals(rows.tobytes(), N), B).ok
+
+
+def _ragged_cloud(rng: np.random.Generator, k: int) -> np.ndarray:
+    """A cloud with fingers outside [0, N) too, and zero, negative and tiny forces."""
+    rows = _cloud(rng, k)
+    rows[:, CONTACT_FINGER] = rng.integers(-2, N + 2, k)
+    fn = rows[:, CONTACT_FORCE_NORMAL]
+    fn[rng.random(k) < 0.2] = 0.0
+    fn[rng.random(k) < 0.1] = -1e-3
+    fn[rng.random(k) < 0.1] = 1e-12
+    return rows
+
+
+def test_finger_sums_kernel_equals_reference_bit_for_bit() -> None:
+    """contact_kernels.finger_sums == normals.finger_sums (np.bincount), bytes equal."""
+    from ipc_core.sim.normals import SUM_ROWS, finger_sums
+
+    rng = np.random.default_rng(7)
+    for k in (0, 1, 3, 8, 20):
+        for _ in range(30):
+            rows = _ragged_cloud(rng, k)
+            got = np.full((SUM_ROWS, N), 7.0)
+            kern.finger_sums(rows, got)
+            want = finger_sums(rows, N)
+            assert got.tobytes() == want.tobytes(), (k, got, want)
+            # the node's pair: the rows friction_margin sums
+            sn, st = kern.finger_force_sums(rows, N)
+            assert sn.tobytes() == want[2].tobytes() and st.tobytes() == want[3].tobytes()
+
+
+def test_from_rows_kernel_equals_reference_bit_for_bit() -> None:
+    """NormalExtractor.from_rows (the compiled normals_and_sums) == its reference path
+    (from_contacts_reference of the unpacked cloud, normals.finger_sums), over a run of
+    random clouds: results, sums and the extractor state."""
+    from ipc_core.sim.normals import SUM_ROWS, NormalExtractor, NormalsConfig
+
+    rng = np.random.default_rng(8)
+    cfg = NormalsConfig(n_fingers=N, hold_time=0.002)
+    fast, ref = NormalExtractor(cfg), NormalExtractor(cfg)
+    assert fast._kernel is not None
+    ref._kernel = None
+    s_fast, s_ref = np.empty((SUM_ROWS, N)), np.empty((SUM_ROWS, N))
+    for step in range(300):
+        rows = _ragged_cloud(rng, int(rng.integers(0, 8)))
+        stamp = step * 0.001
+        a = fast.from_rows(rows, stamp, s_fast)
+        b = ref.from_rows(rows, stamp, s_ref)
+        for name in ("points", "normals", "valid"):
+            x, y = getattr(a, name), getattr(b, name)
+            assert x.dtype == y.dtype and x.tobytes() == y.tobytes(), (step, name)
+        assert s_fast.tobytes() == s_ref.tobytes(), step
+    for attr in ("_normals", "_points", "_seen"):
+        assert getattr(fast, attr).tobytes() == getattr(ref, attr).tobytes(), attr

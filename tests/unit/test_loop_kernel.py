@@ -214,3 +214,76 @@ def test_contact_rows_without_the_kernel_pack_the_reference(hand: HandDescriptio
     assert plain.contact_rows().tobytes() == pack_contacts(plain.contacts_reference())
     assert plain.contact_rows().tobytes() == sim.contact_rows().tobytes()
     sim.reset()  # the session's shared simulation, back to the initial grasp
+
+
+def test_contact_rows_kernel_equals_reference_on_random_contact_arrays(
+        sim: HandSimulation, rng: np.random.Generator) -> None:
+    """contact_kernels.contact_rows == cloud_layout.contact_rows(contacts_reference()), bit
+    for bit, on MuJoCo contact arrays overwritten with random values: positions, frames and
+    forces, swapped geom pairs (the object as geom2), pairs that are not object-hand, and
+    contacts without constraint rows. Both read the same MjData."""
+    from ipc_core.io.cloud_layout import contact_rows
+
+    hand_geom = int(np.flatnonzero(sim._hand_geoms)[0])
+    checked = 0
+    try:
+        for _ in range(40):
+            sim.reset()
+            d = sim.data
+            con = d.contact
+            ncon = d.ncon
+            assert ncon >= 4
+            con.pos[:] = rng.normal(size=(ncon, 3))
+            con.frame[:] = rng.normal(size=(ncon, 9))
+            d.efc_force[:] = rng.normal(size=d.efc_force.shape) * 10.0
+            geom = con.geom.copy()
+            swap = rng.random(ncon) < 0.4
+            geom[swap] = geom[swap][:, ::-1]
+            other = rng.random(ncon) < 0.15  # a hand-hand pair: not an object contact
+            geom[other] = hand_geom
+            con.geom[:] = geom
+            adr = con.efc_address.copy()
+            adr[rng.random(ncon) < 0.15] = -1
+            con.efc_address[:] = adr
+            got = sim.contact_rows()
+            want = contact_rows(sim.contacts_reference())
+            assert got.shape == want.shape and got.tobytes() == want.tobytes()
+            checked += got.shape[0]
+    finally:
+        sim.reset()
+    assert checked > 40 * 2
+
+
+def test_from_simulation_equals_contacts_then_from_contacts(hand: HandDescription) -> None:
+    """NormalExtractor.from_simulation (one compiled call) == from_contacts_reference of
+    contacts_reference() and normals.finger_sums of its rows, bit for bit, over a disturbed
+    run (contacts come and go, normals held)."""
+    from ipc_core.io.cloud_layout import contact_rows
+    from ipc_core.sim.normals import SUM_ROWS, finger_sums
+
+    runner = InProcessRunner(hand, ObjectSpec(), config_overrides={"mode": "ipc_if"})
+    sim = runner.sim
+    cfg = NormalsConfig(n_fingers=hand.n_fingers, hold_time=0.002)
+    fast, ref = NormalExtractor(cfg), NormalExtractor(cfg)
+    sums = np.empty((SUM_ROWS, hand.n_fingers))
+    orig_step = sim.step
+    seen = {"steps": 0}
+
+    def step(tau: np.ndarray) -> None:
+        orig_step(tau)
+        got = fast.from_simulation(sim, sums)
+        c = sim.contacts_reference()
+        _assert_normals_equal(got, ref.from_contacts_reference(c, sim.time))
+        assert sums.tobytes() == finger_sums(contact_rows(c), hand.n_fingers).tobytes()
+        seen["steps"] += 1
+
+    sim.step = step  # type: ignore[method-assign]
+    try:
+        push = WrenchProfile(kind="impulse", wrench=(0.0, 0.0, -3.0, 0.0, 0.1, 0.0),
+                             start=0.02, duration=0.03)
+        runner.run(Scenario("cmp", 0.08, (PoseStep(0.01, rotation=(0.0, 0.0, 0.5)),),
+                            wrench=push))
+    finally:
+        del sim.step
+    assert seen["steps"] > 50
+    assert _same(fast._seen, ref._seen) and _same(fast._normals, ref._normals)

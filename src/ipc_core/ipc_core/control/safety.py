@@ -6,6 +6,9 @@
   fingertip force it commands, ``F_i = (J_i^T)^+ tau_i`` (the least-squares force whose
   Jacobian-transpose map is tau_i), stays below ``tip_force_limit`` (DLR Hand II: 30 N).
   The hand's own gravity torques (``bias``) are excluded from the force and kept unscaled.
+  Its reference is a batched numpy solve; the one kernel (numba, a 3x3 Cholesky per finger)
+  agrees within 1e-9 relative and :func:`tip_force_peak` is its one-call form for every
+  tick. The kernel runs when the inputs have its compiled typing (checked first).
 * :func:`friction_margin`: per finger, the friction-cone margin ``mu |f_n| - |f_t|`` of the
   measured contact forces and the utilisation ratio ``|f_t| / (mu |f_n|)`` (>= 1: slipping).
 * :func:`hold_torque`: the fallback command that holds the joints (gravity + PD).

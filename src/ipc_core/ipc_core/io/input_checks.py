@@ -8,6 +8,12 @@ event at a system boundary, not a programming error.
 Bounds are configurable (:class:`InputBounds`); the defaults are "absurd" limits that no
 sane sensor or controller produces for the thesis hand (units: rad, rad/s, N m, N, length
 unit of the hand), so that they catch garbage without clipping real data.
+
+:func:`check_contacts` and :func:`check_normals` are the references of the compiled cloud
+checks ``contact_kernels.cloud_fast_ok`` and ``contact_kernels.normals_cloud``, which the
+nodes run first: a kernel only answers "valid" (the same verdict as the reference on every
+cloud of ``tests/unit/test_contact_kernels.py``); for anything else the node runs the
+reference here, which names the field and the reason.
 """
 
 from __future__ import annotations
