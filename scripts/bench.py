@@ -247,9 +247,8 @@ def bench_loop(steps: int, warmup_steps: int) -> dict[str, Any]:
     parts: dict[str, list[int]] = {"sim_step": [], "contacts": [], "normals": [],
                                    "controller": []}
     # what run() does instead of contacts() + from_contacts(): the contacts to the normals
-    # and the per-finger sums (ext.from_simulation), timed on a second
-    # extractor (same inputs, same results)
-    one_call = True
+    # and the per-finger sums (ext.from_simulation), timed on a second extractor (same
+    # inputs, same results)
     parts["contacts_normals_run"] = []
     ext2 = type(ext)(ext.config, runner.obj, runner.hand.tip_radius)
     totals = np.zeros((SUM_ROWS, runner.hand.n_fingers))
@@ -266,16 +265,14 @@ def bench_loop(steps: int, warmup_steps: int) -> dict[str, Any]:
         t3 = clock()
         res = ext.from_contacts(contacts, sim.time)
         t4 = clock()
-        if one_call:
-            ext2.from_simulation(sim, totals)
+        ext2.from_simulation(sim, totals)
         t5 = clock()
         if k >= warmup_steps:
             parts["controller"].append(t1 - t0)
             parts["sim_step"].append(t2 - t1)
             parts["contacts"].append(t3 - t2)
             parts["normals"].append(t4 - t3)
-            if one_call:
-                parts["contacts_normals_run"].append(t5 - t4)
+            parts["contacts_normals_run"].append(t5 - t4)
             ncon.append(len(contacts))
     stats = {k: _stats(v) for k, v in parts.items()}
     return {"stats": stats, "mean_contacts": float(np.mean(ncon)) if ncon else 0.0}

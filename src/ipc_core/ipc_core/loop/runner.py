@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from ..control.controller import IpcController
 from ..control.controller_config import ControllerConfig
 from ..control.virtual_frame import virtual_frame
+from ..io.cloud_layout import contact_rows
 from ..jit import load_kernel
 from ..model.dh_kinematics import hand_tips_and_jacobian
 from ..model.grasp import GraspSpec, InitialGrasp
@@ -28,7 +29,14 @@ from ..model.mjcf import ContactParams
 from ..model.objects import ObjectSpec
 from ..model.rotations import mat_to_quat
 from ..sim.disturbance import WrenchProfile
-from ..sim.normals import SUM_COUNT, SUM_NORMAL, SUM_ROWS, NormalExtractor, NormalsConfig
+from ..sim.normals import (
+    SUM_COUNT,
+    SUM_NORMAL,
+    SUM_ROWS,
+    NormalExtractor,
+    NormalsConfig,
+    finger_sums,
+)
 from ..sim.simulation import HandSimulation
 from .scenario import Scenario, desired_pose
 
@@ -237,24 +245,17 @@ class InProcessRunner:
                 # contacts -> normals and per-finger sums (one compiled call when the
                 # kernels apply; no Contacts object in between)
                 res = ext.from_simulation(sim, sums)
-                buf[k, post:post + n] = sums[SUM_NORMAL]
-                buf[k, post + n:] = sums[SUM_COUNT]
                 fresh = (res.normals, res.points, res.valid)
             else:
                 contacts = sim.contacts()
-                force_sum = [0.0] * n
-                count = [0.0] * n
-                for f, fn in zip(contacts.finger.tolist(),
-                                 contacts.force_normal.tolist(), strict=True):
-                    if 0 <= f < n:
-                        force_sum[f] += fn
-                        count[f] += 1.0
-                buf[k, post:] = force_sum + count
+                sums[:] = finger_sums(contact_rows(contacts), n)
                 if geometry:
                     fresh = self._normals()
                 else:
                     res = ext.from_contacts(contacts, sim.time)
                     fresh = (res.normals, res.points, res.valid)
+            buf[k, post:post + n] = sums[SUM_NORMAL]
+            buf[k, post + n:] = sums[SUM_COUNT]
             latest = fresh
             if progress is not None:
                 progress(k, steps)
