@@ -218,13 +218,13 @@ class NormalExtractor:
         """``from_rows(sim.contact_rows(), sim.time, sums)``: the normals (and sums) of the
         simulation's current contacts, in one compiled call from MuJoCo's contact arrays
         when both kernels apply."""
-        kern = self._compiled()
         stamp = sim.time
-        args = None if kern is None else sim.contact_arrays()
+        args = None if self._compiled() is None else sim.contact_arrays()
         if sums is None:
             sums = self._sums
-        if args is not None and _plain(sums, self._sums.shape, np.float64):
-            ok, pts, nrm, valid = kern.normals_from_contacts(  # type: ignore[union-attr]
+        if args is not None and (sums is self._sums
+                                 or _plain(sums, self._sums.shape, np.float64)):
+            ok, pts, nrm, valid = self._kernel.normals_from_contacts(  # type: ignore[union-attr]
                 *args, stamp, self._hold_time, self._normals, self._points, self._seen, sums)
             if ok:
                 return FingerNormals(pts, nrm, valid, stamp)

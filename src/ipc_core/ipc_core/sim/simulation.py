@@ -89,8 +89,14 @@ class HandSimulation:
         self.reset()
         if self._kernel is not None:
             # load (or compile, ~1.5 s the first time on a checkout) the kernel now, not in
-            # the first contacts() call (e.g. inside the hand_sim node's lockstep start-up)
-            self.contact_rows()
+            # the first contacts() call (e.g. inside the hand_sim node's lockstep start-up),
+            # for both typings of MuJoCo's contact arrays: strided views of the contact
+            # structs, and contiguous ones when a single contact makes them so
+            args = self.contact_arrays()
+            if args is not None:
+                self._kernel.contact_rows(*args)
+                self._kernel.contact_rows(*(np.ascontiguousarray(a[:1]) for a in args[:6]),
+                                          *args[6:])
 
     # -- state ------------------------------------------------------------------------------
     def reset(self) -> None:
