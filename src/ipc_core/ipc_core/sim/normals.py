@@ -219,12 +219,14 @@ class NormalExtractor:
         simulation's current contacts, in one compiled call from MuJoCo's contact arrays
         when both kernels apply."""
         stamp = sim.time
-        args = None if self._compiled() is None else sim.contact_arrays()
+        kern = self._kernel
+        args = (sim.contact_arrays() if kern is not None and self.config.noise_std <= 0.0
+                else None)
         if sums is None:
             sums = self._sums
         if args is not None and (sums is self._sums
                                  or _plain(sums, self._sums.shape, np.float64)):
-            ok, pts, nrm, valid = self._kernel.normals_from_contacts(  # type: ignore[union-attr]
+            ok, pts, nrm, valid = kern.normals_from_contacts(  # type: ignore[union-attr]
                 *args, stamp, self._hold_time, self._normals, self._points, self._seen, sums)
             if ok:
                 return FingerNormals(pts, nrm, valid, stamp)
