@@ -17,9 +17,11 @@ friction sums), :func:`normals_and_sums` (``NormalExtractor.from_rows``: normals
 of one contacts cloud) and :func:`normals_from_contacts` (``NormalExtractor.
 from_simulation``, the in-process runner: extraction, normals and sums).
 
-Tolerance: **bit-identical** to the references (``tests/unit/test_loop_kernel.py`` and
-``test_contact_kernels.py`` compare bytes, on real MuJoCo contact states and on random
-clouds). That holds because every value is copied, multiplied by exactly +-1.0 where the
+Tolerance: every value is **bit-identical** to the reference's (``tests/unit/
+test_loop_kernel.py`` and ``test_contact_kernels.py`` compare bytes, on real and randomized
+MuJoCo contact states and on random clouds), and a cloud check gives the reference's
+verdict (its "no" only hands the cloud to the reference, for the field and the reason).
+The values are equal because every value is copied, multiplied by exactly +-1.0 where the
 reference does, or made by the same IEEE operations in the same order (numba without
 fastmath neither reassociates nor contracts to FMA; ``np.bincount`` sums in input order).
 ``mj_contactForce`` with an elliptic cone is a copy of ``efc_force[efc_address:
