@@ -15,8 +15,11 @@ from ipc_core.io.cloud_layout import (
     unpack_contacts,
 )
 from ipc_core.io.input_checks import InputBounds, check_contacts
+from ipc_core.jit import jit_disabled
 
 kern = pytest.importorskip("ipc_core.sim.contact_kernels")
+# the extractor runs its reference only with IPC_CORE_NO_JIT: no compiled path to compare
+needs_jit = pytest.mark.skipif(jit_disabled(), reason="IPC_CORE_NO_JIT is set")
 B = InputBounds()
 N = 4
 
@@ -67,6 +70,7 @@ def test_a_bad_value_leaves_the_fast_path_and_the_reference_rejects_it(col: int,
     assert not _reference_ok(rows)
 
 
+@needs_jit
 def test_fused_normals_equal_the_node_path_bit_for_bit() -> None:
     """normals_from_rows = check + from_contacts + pack_normals + force sums, over a run of
     clouds where fingers come and go (held normals, then invalid), on read-only bytes; the
@@ -210,6 +214,7 @@ def test_finger_sums_kernel_equals_reference_bit_for_bit() -> None:
             assert sn.tobytes() == want[2].tobytes() and st.tobytes() == want[3].tobytes()
 
 
+@needs_jit
 def test_from_rows_kernel_equals_reference_bit_for_bit() -> None:
     """NormalExtractor.from_rows (the compiled normals_and_sums) == its reference path
     (from_contacts_reference of the unpacked cloud, normals.finger_sums), over a run of
