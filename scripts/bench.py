@@ -23,9 +23,9 @@ What is measured (time.perf_counter_ns, warm-up first, median and p99 over many 
   the specification's on those states;
 * ``sim_step_us``: HandSimulation.step with the grasp in contact (closed loop, IPC-IF);
 * ``loop_breakdown_us``: median per-step cost of the closed-loop parts (sim step, contacts,
-  normals, controller; ``contacts_normals_run``: the one compiled call from MuJoCo's
-  contact arrays to the normals that run() makes instead of contacts + normals when numba
-  is there; and the rest = scenario + recording, from the measured run);
+  normals, controller; ``contacts_normals_run``: contacts to the normals and the
+  per-finger sums in one call (NormalExtractor.from_simulation), what run() does instead
+  of contacts + normals; and the rest = scenario + recording, from the measured run);
 * ``inprocess_rtf``: simulated seconds per wall second of InProcessRunner.run.
 
 The machine is typically shared and noisy: compare medians, not single runs.
@@ -55,6 +55,7 @@ from ipc_core.loop.runner import InProcessRunner
 from ipc_core.loop.scenario import PoseStep, Scenario, desired_pose
 from ipc_core.model.hand_model import HandModel
 from ipc_core.model.rotations import mat_to_quat
+from ipc_core.sim.normals import SUM_ROWS
 
 MODES = ("ipc", "ipc_if")
 
@@ -242,20 +243,12 @@ def bench_loop(steps: int, warmup_steps: int) -> dict[str, Any]:
     clock = time.perf_counter_ns
     parts: dict[str, list[int]] = {"sim_step": [], "contacts": [], "normals": [],
                                    "controller": []}
-    # what run() does instead of contacts() + from_contacts() when the kernels are there:
-    # one compiled call from MuJoCo's contact arrays to the normals (and per-finger sums),
-    # timed on a second extractor (same inputs, same results)
-    try:
-        from ipc_core.sim import loop_kernel
-    except ImportError:
-        loop_kernel = None  # type: ignore[assignment]
-    one_call = (loop_kernel is not None and getattr(sim, "_kernel", None) is not None
-                and getattr(ext, "_kernel", None) is not None)
-    if one_call:
-        parts["contacts_normals_run"] = []
-        ext2 = type(ext)(ext.config, runner.obj, runner.hand.tip_radius)
-        totals = np.zeros(2 * runner.hand.n_fingers)
-        data = sim.data
+    # what run() does instead of contacts() + from_contacts(): the contacts to the normals
+    # and the per-finger sums (ext.from_simulation), timed on a second extractor (same
+    # inputs, same results)
+    parts["contacts_normals_run"] = []
+    ext2 = type(ext)(ext.config, runner.obj, runner.hand.tip_radius)
+    totals = np.zeros((SUM_ROWS, runner.hand.n_fingers))
     ncon = []
     for k in range(warmup_steps + steps):
         valid = bool(res.valid.all())
@@ -269,20 +262,14 @@ def bench_loop(steps: int, warmup_steps: int) -> dict[str, Any]:
         t3 = clock()
         res = ext.from_contacts(contacts, sim.time)
         t4 = clock()
-        if one_call and data.ncon:
-            con = data.contact
-            loop_kernel.contacts_to_normals(
-                con.geom, con.pos, con.frame, con.efc_address, con.dim, data.efc_force,
-                sim.object_geom, sim._hand_geoms, sim._geom_finger, sim.time,
-                float(ext2.config.hold_time), ext2._normals, ext2._points, ext2._seen, totals)
+        ext2.from_simulation(sim, totals)
         t5 = clock()
         if k >= warmup_steps:
             parts["controller"].append(t1 - t0)
             parts["sim_step"].append(t2 - t1)
             parts["contacts"].append(t3 - t2)
             parts["normals"].append(t4 - t3)
-            if one_call:
-                parts["contacts_normals_run"].append(t5 - t4)
+            parts["contacts_normals_run"].append(t5 - t4)
             ncon.append(len(contacts))
     stats = {k: _stats(v) for k, v in parts.items()}
     return {"stats": stats, "mean_contacts": float(np.mean(ncon)) if ncon else 0.0}

@@ -4,16 +4,24 @@ Torque (motor) actuation, an external wrench on the object's centre of mass, obj
 switchable at run time (through MuJoCo's per-body gravity compensation, which cancels gravity
 on the object exactly while the hand keeps its own), and contact extraction in the message
 layout of ``/hand_sim/contacts``.
+
+Contact extraction: :meth:`HandSimulation.contacts_reference` (one ``mj_contactForce`` per
+contact, any friction cone) is the specification; ``contact_kernels.contact_rows`` is its
+kernel for the elliptic cone, bit-identical (``tests/unit/test_loop_kernel.py``), which
+:meth:`HandSimulation.contact_rows` and :meth:`HandSimulation.contacts` run when it is
+loaded and the model's cone is elliptic.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ModelError
-from ..io.cloud_layout import contact_rows
+from ..io.cloud_layout import contact_rows, contacts_from_rows
 from ..io.contacts import Contacts
 from ..jit import load_kernel
 from ..model.grasp import GraspSpec, InitialGrasp, solve_initial_grasp
@@ -65,23 +73,30 @@ class HandSimulation:
         self._hand_list: list[bool] = self._hand_geoms.tolist()
         self._finger_list: list[int] = self._geom_finger.tolist()
         # cached views of MjData arrays (each attribute access of the bindings builds a new
-        # array object; the views stay valid for the lifetime of self.data)
+        # array object; the views stay valid for the lifetime of self.data), returned by the
+        # properties below
         self._qpos_all = self.data.qpos
         self._qvel_all = self.data.qvel
+        o = self._obj_qpos
+        self._q, self._qd = self._qpos_all[:self.nu], self._qvel_all[:self.nu]
+        self._obj_pos, self._obj_quat = self._qpos_all[o:o + 3], self._qpos_all[o + 3:o + 7]
         self._ctrl = self.data.ctrl
         self._xfrc = self.data.xfrc_applied
+        self._opt = self.model.opt
         self._prepared = False  # mj_step1 of the next step already done (prepare_step)
-        # the compiled contact extraction (None: the reference path); see loop_kernel.py
-        self._kernel = load_kernel("sim.loop_kernel")
+        # the compiled contact extraction (None: the reference path); see contact_kernels.py
+        self._kernel = load_kernel("sim.contact_kernels")
         self.reset()
         if self._kernel is not None:
             # load (or compile, ~1.5 s the first time on a checkout) the kernel now, not in
-            # the first contacts() call (e.g. inside the hand_sim node's lockstep start-up)
-            con = self.data.contact
-            for kern in (self._kernel.contacts_elliptic, self._kernel.contact_rows_elliptic):
-                kern(con.geom, con.pos, con.frame, con.efc_address, con.dim,
-                     self.data.efc_force, self.object_geom, self._hand_geoms,
-                     self._geom_finger)
+            # the first contacts() call (e.g. inside the hand_sim node's lockstep start-up),
+            # for both typings of MuJoCo's contact arrays: strided views of the contact
+            # structs, and contiguous ones when a single contact makes them so
+            args = self.contact_arrays()
+            if args is not None:
+                self._kernel.contact_rows(*args)
+                self._kernel.contact_rows(*(np.ascontiguousarray(a[:1]) for a in args[:6]),
+                                          *args[6:])
 
     # -- state ------------------------------------------------------------------------------
     def reset(self) -> None:
@@ -98,11 +113,11 @@ class HandSimulation:
 
     @property
     def q(self) -> NDArray[np.float64]:
-        return self._qpos_all[: self.nu]
+        return self._q
 
     @property
     def qd(self) -> NDArray[np.float64]:
-        return self._qvel_all[: self.nu]
+        return self._qd
 
     @property
     def applied_torque(self) -> NDArray[np.float64]:
@@ -111,11 +126,11 @@ class HandSimulation:
 
     @property
     def object_pos(self) -> NDArray[np.float64]:
-        return self._qpos_all[self._obj_qpos:self._obj_qpos + 3]
+        return self._obj_pos
 
     @property
     def object_quat(self) -> NDArray[np.float64]:
-        return self._qpos_all[self._obj_qpos + 3:self._obj_qpos + 7]
+        return self._obj_quat
 
     @property
     def object_gravity(self) -> bool:
@@ -180,35 +195,32 @@ class HandSimulation:
         return 0.5 * float(self.data.qvel @ mv)
 
     # -- contacts ---------------------------------------------------------------------------
+    def contact_arrays(self) -> tuple[Any, ...] | None:
+        """The arguments of ``contact_kernels.contact_rows`` at the current state (MuJoCo's
+        contact arrays, the object geom, the hand and finger tables of the geoms), or None
+        when the kernel does not apply (not loaded, a pyramidal cone, no contact)."""
+        d = self.data
+        if self._kernel is None or not d.ncon or self._opt.cone != _ELLIPTIC:
+            return None
+        con = d.contact
+        return (con.geom, con.pos, con.frame, con.efc_address, con.dim, d.efc_force,
+                self.object_geom, self._hand_geoms, self._geom_finger)
+
     def contacts(self) -> Contacts:
         """Contacts between the object and the hand at the current state."""
-        d = self.data
-        ncon = d.ncon
-        if ncon == 0:
-            return Contacts.empty()
-        kern = self._kernel
-        if kern is not None and self.model.opt.cone == _ELLIPTIC:
-            # the compiled equivalent of contacts_reference (bit-identical, loop_kernel.py)
-            con = d.contact
-            points, normals, f_n, f_t1, f_t2, finger = kern.contacts_elliptic(
-                con.geom, con.pos, con.frame, con.efc_address, con.dim, d.efc_force,
-                self.object_geom, self._hand_geoms, self._geom_finger)
-            return Contacts(points=points, normals=normals, force_normal=f_n, force_t1=f_t1,
-                            force_t2=f_t2, finger=finger)
+        args = self.contact_arrays()
+        if args is not None:
+            return contacts_from_rows(self._kernel.contact_rows(*args))  # type: ignore[union-attr]
         return self.contacts_reference()
 
     def contact_rows(self) -> NDArray[np.float64]:
-        """:meth:`contacts` as (K, 10) float64 rows: points, normals, force_normal,
-        force_t1, force_t2, finger; the ``cloud_layout.CONTACT_FIELDS`` order, the array
-        ``cloud_layout.pack_contacts`` makes (hand_sim publishes its bytes every state:
-        one compiled call instead of the Contacts fields and the packing)."""
-        d = self.data
-        kern = self._kernel
-        if d.ncon and kern is not None and self.model.opt.cone == _ELLIPTIC:
-            con = d.contact
-            return kern.contact_rows_elliptic(
-                con.geom, con.pos, con.frame, con.efc_address, con.dim, d.efc_force,
-                self.object_geom, self._hand_geoms, self._geom_finger)
+        """:meth:`contacts` as (K, CONTACT_WIDTH) float64 rows in the
+        ``cloud_layout.CONTACT_FIELDS`` order: the array ``cloud_layout.contact_rows``
+        makes, what hand_sim publishes and ``NormalExtractor.from_rows`` takes (one
+        compiled call when the kernel applies)."""
+        args = self.contact_arrays()
+        if args is not None:
+            return self._kernel.contact_rows(*args)  # type: ignore[union-attr]
         return contact_rows(self.contacts())
 
     def contacts_reference(self) -> Contacts:
