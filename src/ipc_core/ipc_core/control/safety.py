@@ -8,7 +8,8 @@
   The hand's own gravity torques (``bias``) are excluded from the force and kept unscaled.
 * :func:`friction_margin`: per finger, the friction-cone margin ``mu |f_n| - |f_t|`` of the
   measured contact forces and the utilisation ratio ``|f_t| / (mu |f_n|)`` (>= 1: slipping).
-* :func:`hold_torque`: the fallback command that holds the joints (gravity + PD).
+* :func:`hold_torque`: the command that holds the joints (gravity + PD), of the
+  controller's hold fallback and of the simulator's command watchdog.
 * :func:`inertia_condition`: condition number of a symmetric inertia matrix.
 """
 
@@ -332,9 +333,29 @@ def margin_from_sums(sum_n: NDArray[np.float64], sum_t: NDArray[np.float64], mu:
 
 def hold_torque(q: NDArray[np.float64], qd: NDArray[np.float64], q_hold: NDArray[np.float64],
                 gravity: NDArray[np.float64], kp: float, kd: float,
-                limit: float) -> NDArray[np.float64]:
-    """tau = g(q) + kp (q_hold - q) - kd qd, clipped to the torque limit."""
-    tau = np.asarray(gravity, float) + kp * (np.asarray(q_hold) - q) - kd * np.asarray(qd)
+                limit: float, feedforward: NDArray[np.float64] | None = None
+                ) -> NDArray[np.float64]:
+    """The hold law: ``tau = g(q) [+ tau_ff] + kp (q_hold - q) - kd qd``, clipped.
+
+    The one law of both holds: the controller's fallback (``gravity`` the hand model's
+    gravity torques, no feed-forward) and the simulator's command watchdog (``gravity``
+    MuJoCo's bias forces, ``feedforward`` the last command's grasp forces, so a held
+    object stays squeezed). Non-finite components are zeroed before the clip.
+
+    Args:
+        q: joint angles (4N,).
+        qd: joint velocities (4N,).
+        q_hold: the joint angles to hold (4N,).
+        gravity: gravity (or bias) torques at q (4N,).
+        kp: stiffness [N m/rad].
+        kd: damping [N m s/rad].
+        limit: torque limit [N m].
+        feedforward: torques added unchanged before the PD terms (4N,), or None.
+    """
+    base = np.asarray(gravity, float)
+    if feedforward is not None:
+        base = base + np.asarray(feedforward, float)
+    tau = base + kp * (np.asarray(q_hold) - q) - kd * np.asarray(qd)
     tau = np.where(np.isfinite(tau), tau, 0.0)
     return np.clip(tau, -limit, limit)
 

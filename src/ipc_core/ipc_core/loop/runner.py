@@ -1,23 +1,27 @@
-"""In-process closed loop: simulation + normal extractor + controller, no ROS.
+"""In-process closed loop: the simulation loop, the normals extractor and the controller loop.
 
-The loop order is the same as the ROS graph's in lockstep mode, so both give the same
-trajectory: at tick k the controller sees state k and the normals extracted from the contacts
-published with state k-1 (MuJoCo's contacts of the step that produced state k-1; state 0's
-for ticks 0 and 1), i.e. a one-deep queue of normals: the surface-normal extractor runs one
-step behind, off the critical path, as a sensor pipeline with latency would deliver them;
-then the simulator steps with the torques.
+A short driver of :class:`~ipc_core.loop.simulation_loop.SimulationLoop` and
+:class:`~ipc_core.loop.controller_loop.ControllerLoop`, the objects the ``hand_sim`` and
+``ipc_controller`` nodes run, in the ROS graph's lockstep order, so both backends give the
+same trajectory, fallbacks included: state k goes to the controller loop, whose tick uses
+the normals extracted from the contacts of state k-1 (state 0's for ticks 0 and 1: a
+one-deep queue of normals, the extractor running one step behind, off the critical path, as
+a sensor pipeline with latency would deliver them); then the simulation steps with the
+command, and the normals of the new state are extracted (the scenario's normals dropouts
+applied, as the ``surface_normals`` node does) and offered to the controller loop. Stamps
+are the graph's integer nanoseconds (:func:`~ipc_core.loop.simulation_loop.stamp_ns_of`).
 """
 
 from __future__ import annotations
 
-import bisect
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..control.controller import IpcController
+from ..control.controller import ControlOutput, IpcController
 from ..control.controller_config import ControllerConfig
 from ..control.virtual_frame import virtual_frame
 from ..jit import load_kernel
@@ -27,10 +31,11 @@ from ..model.hand_description import HandDescription, thesis_hand
 from ..model.mjcf import ContactParams
 from ..model.objects import ObjectSpec
 from ..model.rotations import mat_to_quat
-from ..sim.disturbance import WrenchProfile
 from ..sim.normals import NormalExtractor, NormalsConfig
 from ..sim.simulation import _ELLIPTIC, HandSimulation
-from .scenario import Scenario, desired_pose
+from .controller_loop import ControllerLoop, ControllerLoopConfig
+from .scenario import Scenario, apply_dropout
+from .simulation_loop import SimulationLoop, SimulationLoopConfig, stamp_ns_of
 
 
 def object_com_in_virtual_frame(hand: HandDescription, initial: InitialGrasp,
@@ -96,6 +101,10 @@ RECORDED = {
     "compensation": 1, "saturated": 1,
 }
 
+#: per-step policy flags (1.0 = on): the controller loop's fallbacks after the tick, and the
+#: tip-force limit scaling the tick's command
+FLAGS = ("hold", "normals_held", "ipc_springs", "contact_lost", "tip_force_limited")
+
 
 def _is_method(bound: Any, function: Any) -> bool:
     """``bound`` is ``function`` bound to an instance (not an override or a replacement)."""
@@ -113,12 +122,15 @@ class InProcessRunner:
         normals: normal extractor settings (default: from contacts).
         record_energy: also record the kinetic energy (costs one mass-matrix product a step).
         contact: contact model settings of the simulation (default: ContactParams()).
+        loop_config: the controller loop's policy settings (default: the hand's, the
+            ``ipc_controller`` node's defaults); its scenario is replaced by the run's.
     """
 
     def __init__(self, hand: HandDescription | None = None, obj: ObjectSpec | None = None,
                  config_overrides: dict[str, Any] | None = None,
                  grasp: GraspSpec | None = None, normals: NormalsConfig | None = None,
-                 record_energy: bool = False, contact: ContactParams | None = None) -> None:
+                 record_energy: bool = False, contact: ContactParams | None = None,
+                 loop_config: ControllerLoopConfig | None = None) -> None:
         self.hand = hand or thesis_hand()
         self.obj = obj or ObjectSpec()
         self.sim = HandSimulation(self.hand, self.obj, grasp, contact)
@@ -128,6 +140,10 @@ class InProcessRunner:
         ncfg = normals or NormalsConfig(n_fingers=self.hand.n_fingers)
         self.extractor = NormalExtractor(ncfg, self.obj, self.hand.tip_radius)
         self.record_energy = record_energy
+        self.loop_config = loop_config or ControllerLoopConfig.for_hand(self.hand)
+        #: the loops of the last run (their health counters: the run's fallbacks, events)
+        self.controller_loop: ControllerLoop | None = None
+        self.simulation_loop: SimulationLoop | None = None
 
     def _normals(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
         sim = self.sim
@@ -136,15 +152,18 @@ class InProcessRunner:
             res = self.extractor.from_geometry(sim.object_pos, sim.object_quat, tips, sim.time)
         else:
             res = self.extractor.from_contacts(sim.contacts(), sim.time)
-        return res.normals, res.points, res.valid
+        return res.points, res.normals, res.valid
 
     def run(self, scenario: Scenario, progress: Any = None) -> Recording:
         """Run the scenario from the initial grasp; returns the recording."""
         sim, ctl = self.sim, self.controller
         sim.reset()
         self.extractor.reset()
-        ctl.reset()
-        ctl.set_config(self.config)
+        loop = ControllerLoop(self.hand, self.config, replace(self.loop_config,
+                                                              scenario=scenario), ctl)
+        sim_loop = SimulationLoop(sim, SimulationLoopConfig(scenario=scenario))
+        self.controller_loop, self.simulation_loop = loop, sim_loop
+        health = loop.health
         n, nj = self.hand.n_fingers, self.hand.n_joints
         steps = int(round(scenario.duration / self.hand.timestep))
         # one row per step: the columns of every recorded series, in the order of ``layout``
@@ -153,29 +172,22 @@ class InProcessRunner:
         width = sum(w for _, w in layout)
         post = width - 2 * n  # contact_force, contact_count: filled in after the step
         buf = np.zeros((steps, width))
-        normals, points, valid = self._normals()
-        # one-deep queue: tick k uses the normals of state max(k-1, 0); `latest` is state k's
-        latest = (normals, points, valid)
-        pos0, rot0 = ctl.current_frame(sim.q.copy(), normals if valid.all() else None)
+        flags = np.zeros((steps, len(FLAGS)))
+        fallback_flags = FLAGS[:-1]
+        dropouts = bool(scenario.normals_dropouts)
+        ns = stamp_ns_of(sim.time)
+        latest = self._normals()
+        if dropouts:
+            latest = (*latest[:2], apply_dropout(latest[2], scenario.dropped_fingers(ns * 1e-9)))
+        loop.offer_normals(ns, latest)
         geometry = self.extractor.config.source == "geometry"
         qpos = sim.data.qpos
         obj = sim._obj_qpos
-        # pose_offset(t) only changes when t passes one of the (sorted) step times
-        fast_pose = type(scenario).pose_offset is Scenario.pose_offset
-        step_times = [s.time for s in scenario.pose_steps]
-        active = -2
-        last_offset: tuple[float, ...] | None = None
         desired_rot: Any = None
         desired_quat: list[float] = []
         desired_quat_arr = np.zeros(4)
-        compensation = False
         # compiled recording (None: the Python lists below); bit-identical rows, tested
         row_kernel, loop_kern = load_kernel("loop.runner_kernel"), load_kernel("sim.loop_kernel")
-        gravity_f = float(sim.object_gravity)
-        applied: bytes | None = None  # the wrench in xfrc_applied (bytes: exact, -0.0 too)
-        no_wrench = (np.asarray(scenario.wrench(0.0), dtype=float)
-                     if type(scenario.wrench) is WrenchProfile and scenario.wrench.kind == "none"
-                     else None)
         ext = self.extractor
         data = sim.data
         hold_time = float(ext.config.hold_time)
@@ -188,55 +200,43 @@ class InProcessRunner:
                     and _is_method(ext.from_contacts, NormalExtractor.from_contacts))
         for k in range(steps):
             t = sim.time
-            index = bisect.bisect_right(step_times, t) if fast_pose else -1
-            if index != active or not fast_pose:
-                active = index
-                translation, rotation = scenario.pose_offset(t)
-                offset = (*translation, *rotation)
-                if offset != last_offset:
-                    pos_d, rot_d = desired_pose(pos0, rot0, translation, rotation)
-                    ctl.set_desired(pos_d, mat_to_quat(rot_d))
-                    last_offset = offset
-            if scenario.gravity_on_at is not None and t >= scenario.gravity_on_at - 1e-12:
-                if not sim.object_gravity:
-                    sim.set_object_gravity(True)
-                    gravity_f = float(sim.object_gravity)
-            if (scenario.compensation_on_at is not None and not compensation
-                    and t >= scenario.compensation_on_at - 1e-12):
-                compensation = True
-                ctl.set_config(ctl.config.with_changes(gravity_compensation=True))
-            # a 'none' profile is zeros at every t (one array, only read below)
-            wrench = no_wrench if no_wrench is not None \
-                else np.asarray(scenario.wrench(t), dtype=float)
-            wrench_bytes = wrench.tobytes()
-            if wrench_bytes != applied:  # mostly constant: set only when it changes
-                sim.set_external_wrench(wrench[:3], wrench[3:])
-                applied = wrench_bytes
-            all_valid = False not in valid.tolist()  # valid.all(), without a numpy call
-            out = ctl.compute(sim.q, sim.qd, normals if all_valid else None,
-                              points if all_valid else None)
+            wrench = sim_loop.events()
+            res = loop.step(ns, sim.q, sim.qd)
+            out = res.output
+            if out is None:  # the law raised: the hold's command, NaN for the law's figures
+                out = _undefined_output(res.tau, n)
             # record the state the controller saw and what it commanded
             if ctl.rot_des is not desired_rot:
                 desired_rot = ctl.rot_des
                 desired_quat_arr = mat_to_quat(desired_rot)
                 desired_quat = desired_quat_arr.tolist()
             kinetic = sim.kinetic_energy() if self.record_energy else 0.0
+            gravity_f = float(sim.object_gravity)
+            compensation = float(loop.compensation_switched)
             row = buf[k, :post]
             if row_kernel is None or row_kernel.record_row(
                     row, t, qpos, obj, nj, out.frame_pos, out.frame_rot, ctl.pos_des,
                     desired_quat_arr, out.force, out.torque, out.quat_error, out.potential,
-                    kinetic, wrench, gravity_f, float(compensation), float(out.saturated),
-                    out.internal, out.tau) != post:
+                    kinetic, wrench, gravity_f, compensation, float(out.saturated),
+                    out.internal, res.tau) != post:
                 ql = qpos.tolist()
                 row[:] = (
                     [t] + ql[obj:obj + 7] + out.frame_pos.tolist()
                     + mat_to_quat(out.frame_rot).tolist() + ctl.pos_des.tolist()
                     + desired_quat + out.force.tolist() + out.torque.tolist()
                     + out.quat_error.tolist() + [out.potential, kinetic] + wrench.tolist()
-                    + [gravity_f, float(compensation), float(out.saturated)]
-                    + out.internal.tolist() + out.tau.tolist() + ql[:nj])
-            sim.step(out.tau)
-            normals, points, valid = latest  # the normals of state k for tick k+1
+                    + [gravity_f, compensation, float(out.saturated)]
+                    + out.internal.tolist() + res.tau.tolist() + ql[:nj])
+            if health.any_active or res.tip_force_limited:
+                fbs = health.fallbacks
+                for j, name in enumerate(fallback_flags):
+                    fb = fbs.get(name)
+                    if fb is not None and fb.active:
+                        flags[k, j] = 1.0
+                flags[k, -1] = float(res.tip_force_limited)
+            sim_loop.step(res.tau)
+            loop.after_tick(res)
+            ns = stamp_ns_of(sim.time)
             fresh = None
             if one_call and data.ncon:
                 # contacts -> per-finger sums and normals in one compiled call: the same
@@ -248,7 +248,7 @@ class InProcessRunner:
                     sim.object_geom, sim._hand_geoms, sim._geom_finger, sim.time, hold_time,
                     ext._normals, ext._points, ext._seen, buf[k, post:])
                 if ok:  # else a zero normal sum: the paths below raise what they raise
-                    fresh = (n_new, p_new, v_new)
+                    fresh = (p_new, n_new, v_new)
             if fresh is None:
                 contacts = sim.contacts()
                 if loop_kern is not None:
@@ -266,14 +266,15 @@ class InProcessRunner:
                 if geometry:
                     fresh = self._normals()
                 else:
-                    res = ext.from_contacts(contacts, sim.time)
-                    fresh = (res.normals, res.points, res.valid)
-            latest = fresh
+                    fres = ext.from_contacts(contacts, sim.time)
+                    fresh = (fres.points, fres.normals, fres.valid)
+            if dropouts:
+                fresh = (*fresh[:2], apply_dropout(fresh[2], scenario.dropped_fingers(ns * 1e-9)))
+            loop.offer_normals(ns, fresh)
             if progress is not None:
                 progress(k, steps)
-                # the callback may change the simulation: re-read what is cached above
-                gravity_f = float(sim.object_gravity)
-                applied = None
+                # the callback may change the simulation: re-apply the events' effects
+                sim_loop.forget_applied()
                 one_call = one_call and sim.model.opt.cone == _ELLIPTIC
         rec: dict[str, NDArray[np.float64]] = {}
         col = 0
@@ -282,6 +283,18 @@ class InProcessRunner:
             col += w
         for key in ("t", "potential", "kinetic", "object_gravity", "compensation", "saturated"):
             rec[key] = rec[key][:, 0]
-        meta = {"scenario": scenario.name, "mode": ctl.config.mode, "hand": self.hand.name,
-                "object": self.obj.shape, "timestep": self.hand.timestep}
+        for j, key in enumerate(FLAGS):
+            rec[key] = flags[:, j].copy()
+        meta = {"scenario": scenario.name, "mode": loop.config.mode, "hand": self.hand.name,
+                "object": self.obj.shape, "timestep": self.hand.timestep,
+                "fallback_activations": {k: f.activations
+                                         for k, f in health.fallbacks.items()},
+                "events": dict(health.events)}
         return Recording(rec, meta)
+
+
+def _undefined_output(tau: NDArray[np.float64], n: int) -> ControlOutput:
+    """A ControlOutput of NaN figures around the hold's command (the law raised)."""
+    nan3 = np.full(3, np.nan)
+    return ControlOutput(tau, tau, False, nan3, np.full((3, 3), np.nan), nan3, nan3,
+                         np.full(n, np.nan), nan3, math.nan, "hold", math.nan)

@@ -1,4 +1,5 @@
-"""Scenarios: what happens when during a run (desired-pose steps, wrenches, gravity switches).
+"""Scenarios: what happens when during a run (desired-pose steps, wrenches, gravity switches,
+normals dropouts).
 
 A scenario is data, shared by the in-process runner and the ROS launcher, so both backends run
 exactly the same experiment. Pose steps are absolute offsets from the initial virtual frame
@@ -33,6 +34,30 @@ class PoseStep:
 
 
 @dataclass(frozen=True)
+class NormalsDropout:
+    """From ``start`` for ``duration`` seconds, finger ``finger``'s normal is reported invalid.
+
+    A sensor failure played by the normals stage (the runner's extractor step and the
+    ``surface_normals`` node alike), so the controller's degradation (normals held, then the
+    IPC springs) is exercised identically in both backends.
+    """
+
+    finger: int
+    start: float
+    duration: float
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.finger, int) and self.finger >= 0):
+            raise fail("NormalsDropout", "finger", self.finger, "an int >= 0")
+        positive("NormalsDropout", "start", self.start, allow_zero=True)
+        positive("NormalsDropout", "duration", self.duration)
+
+    def covers(self, t: float) -> bool:
+        """Whether the normals of the state at time ``t`` are dropped."""
+        return self.start <= t < self.start + self.duration
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One experiment.
 
@@ -43,6 +68,7 @@ class Scenario:
         wrench: external wrench profile on the object.
         gravity_on_at: time object gravity is switched on [s], None = never.
         compensation_on_at: time gravity compensation is switched on [s], None = never.
+        normals_dropouts: fingers whose normal the normals stage reports invalid, and when.
     """
 
     name: str
@@ -51,6 +77,7 @@ class Scenario:
     wrench: WrenchProfile = field(default_factory=WrenchProfile)
     gravity_on_at: float | None = None
     compensation_on_at: float | None = None
+    normals_dropouts: tuple[NormalsDropout, ...] = ()
 
     def __post_init__(self) -> None:
         positive("Scenario", "duration", self.duration)
@@ -70,10 +97,36 @@ class Scenario:
                 translation, rotation = np.asarray(s.translation), np.asarray(s.rotation)
         return translation, rotation
 
+    def dropped_fingers(self, t: float) -> tuple[int, ...]:
+        """The fingers whose normal is dropped at time ``t`` (usually none)."""
+        if not self.normals_dropouts:
+            return ()
+        return tuple(sorted({d.finger for d in self.normals_dropouts if d.covers(t)}))
+
     def event_times(self) -> list[float]:
         times = [s.time for s in self.pose_steps]
         times += [t for t in (self.gravity_on_at, self.compensation_on_at) if t is not None]
+        for d in self.normals_dropouts:
+            times += [d.start, d.start + d.duration]
         return sorted(times)
+
+
+def apply_dropout(valid: NDArray[np.bool_], fingers: tuple[int, ...]) -> NDArray[np.bool_]:
+    """``valid`` with the ``fingers`` cleared (a new array; ``valid`` itself when none)."""
+    if not fingers:
+        return valid
+    out = np.array(valid, dtype=bool)
+    out[[f for f in fingers if f < out.shape[0]]] = False
+    return out
+
+
+def parse_dropouts(flat: list[float]) -> tuple[NormalsDropout, ...]:
+    """[finger, start, duration] * k -> NormalsDropouts (a ROS parameter's flat layout)."""
+    if len(flat) % 3:
+        raise fail("normals_dropouts", "length", len(flat),
+                   "a multiple of 3 (finger, start, duration)")
+    return tuple(NormalsDropout(int(flat[i]), float(flat[i + 1]), float(flat[i + 2]))
+                 for i in range(0, len(flat), 3))
 
 
 def desired_pose(pos0: NDArray[np.float64], rot0: NDArray[np.float64],
@@ -102,6 +155,12 @@ def builtin_scenarios(length_unit: float = 1.0) -> dict[str, Scenario]:
         "staircase": Scenario("staircase", 0.2 + 6 * staircase.staircase_axis_time + 0.3,
                               wrench=staircase),
         "gravity": Scenario("gravity", 2.5, gravity_on_at=0.3, compensation_on_at=1.3),
+        # the fallbacks: finger 0's normal dropped for 50 steps of the thesis hand (the
+        # start lies between two steps, so exactly 50 states are hit), then a pose step
+        # large enough to saturate the joint torques
+        "fallbacks": Scenario(
+            "fallbacks", 0.5, (PoseStep(0.3, translation=(1.5 * tr, 0.0, 0.0)),),
+            normals_dropouts=(NormalsDropout(0, 0.1001, 50 * 0.65625e-3),)),
     }
 
 

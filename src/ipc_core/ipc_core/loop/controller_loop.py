@@ -1,0 +1,445 @@
+"""The controller's per-tick policy, message-free: one :meth:`ControllerLoop.step` per state.
+
+The in-process runner and the ``ipc_controller`` node run this same object, so the two
+backends agree by construction, fallbacks included. One tick, for the joint state stamped
+``ns`` (sim time in integer nanoseconds, the stamp a ROS message carries):
+
+1. **Reset detection**: a stamp older than the last answered one means the simulator was
+   reset: the normals, the initial frame and the desired pose are forgotten.
+2. **Normals latency**: the tick uses the normals of the previous state (the state's own
+   at the first tick), offered with :meth:`ControllerLoop.offer_normals`; the latest
+   earlier cloud if that one is missing.
+3. **Scenario playback** at ``t = ns * 1e-9``: the desired pose (initial virtual frame +
+   the scenario's offset, until :meth:`ControllerLoop.set_desired` overrides it) and the
+   gravity-compensation switch.
+4. **Normals degradation** (IPC-IF): fresh normals; else the last valid ones
+   (``normals_held``, ``contact_lost`` naming the invalid fingers) for ``normals_max_age``;
+   then the IPC springs (``ipc_springs``: the controller forgets the held normals).
+5. **The control law** (:class:`~ipc_core.control.controller.IpcController`).
+6. **Safety**: the hold fallback (:func:`~ipc_core.control.safety.hold_torque`) when the
+   law raises, its output is not finite, the virtual frame is near-singular or cond(M) is
+   too large; the torque saturation report; the fingertip-force limit.
+
+:meth:`ControllerLoop.after_tick` does the work that may wait until the command is out
+(the cond(M) check every ``inertia_check_every`` ticks, whose hold applies from the next
+tick). Fallback transitions and warnings go to :attr:`ControllerLoop.health` and to an
+optional ``notify(level, key, text)`` callback (the node's logger); no clock is read.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from ..control.controller import ControlOutput, IpcController
+from ..control.controller_config import ControllerConfig
+from ..control.safety import (
+    hold_torque,
+    inertia_condition,
+    limit_tip_forces,
+    saturate_torques,
+    tip_force_peak,
+)
+from ..errors import IpcError
+from ..io.health import Health
+from ..model.hand_description import HandDescription
+from ..model.rotations import mat_to_quat
+from ..validation import fail, positive
+from .scenario import Scenario, desired_pose
+
+__all__ = ["ControllerLoopConfig", "ControllerLoop", "TickResult", "Normals",
+           "default_tip_force_limit"]
+
+#: (points (N, 3), outward normals (N, 3), valid (N,)) of one normals cloud
+Normals = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]
+Notify = Callable[[str, str, str], None]
+
+_TIME_EPS = 1e-12  # an event at t fires at the state stamped t (float rounding of t)
+
+
+def default_tip_force_limit(hand: HandDescription) -> float:
+    """The fingertip force limit [N] of a hand: the DLR Hand II's 30 N, else 1000 (thesis
+    units: far above any grasp force, a guard against absurd commands)."""
+    return 30.0 if hand.name == "dlr_hand2" else 1000.0
+
+
+@dataclass(frozen=True)
+class ControllerLoopConfig:
+    """The policy settings of :class:`ControllerLoop` (validated).
+
+    Attributes:
+        scenario: the pose steps and the compensation switch to play (the rest of a
+            scenario belongs to the simulation and the normals stage).
+        normals_max_age: IPC-IF: hold the last valid normals at most this long [sim s],
+            then fall back to the IPC springs, > 0.
+        hold_kp: hold-fallback stiffness [N m/rad], >= 0.
+        hold_kd: hold-fallback damping [N m s/rad], >= 0.
+        tip_force_limit: fingertip force limit [N], > 0 (inf = off).
+        min_frame_conditioning: hold when the virtual frame's conditioning is below, [0, 1).
+        max_inertia_condition: hold when cond(M) exceeds this, > 1.
+        inertia_check_every: ticks between two cond(M) checks (an eigen-decomposition),
+            >= 1.
+    """
+
+    scenario: Scenario = field(default_factory=lambda: Scenario("topic", 1.0))
+    normals_max_age: float = 0.5
+    hold_kp: float = 50.0
+    hold_kd: float = 2.0
+    tip_force_limit: float = 1000.0
+    min_frame_conditioning: float = 0.02
+    max_inertia_condition: float = 1.0e6
+    inertia_check_every: int = 10
+
+    def __post_init__(self) -> None:
+        o = "ControllerLoopConfig"
+        if not isinstance(self.scenario, Scenario):
+            raise fail(o, "scenario", self.scenario, "a Scenario")
+        positive(o, "normals_max_age", self.normals_max_age)
+        positive(o, "hold_kp", self.hold_kp, allow_zero=True)
+        positive(o, "hold_kd", self.hold_kd, allow_zero=True)
+        if not self.tip_force_limit > 0:
+            raise fail(o, "tip_force_limit", self.tip_force_limit, "> 0 (inf = off)")
+        if not 0.0 <= self.min_frame_conditioning < 1.0:
+            raise fail(o, "min_frame_conditioning", self.min_frame_conditioning, "in [0, 1)")
+        if not (math.isfinite(self.max_inertia_condition) and self.max_inertia_condition > 1):
+            raise fail(o, "max_inertia_condition", self.max_inertia_condition, "finite, > 1")
+        if not (isinstance(self.inertia_check_every, int) and self.inertia_check_every >= 1):
+            raise fail(o, "inertia_check_every", self.inertia_check_every, "an int >= 1")
+
+    @classmethod
+    def for_hand(cls, hand: HandDescription, **changes: object) -> ControllerLoopConfig:
+        """The defaults for ``hand`` (its fingertip force limit), with ``changes``."""
+        base: dict[str, object] = {"tip_force_limit": default_tip_force_limit(hand)}
+        base.update(changes)
+        return cls(**base)  # type: ignore[arg-type]
+
+
+class TickResult(NamedTuple):
+    """What one :meth:`ControllerLoop.step` commanded and why (a tuple: made every tick).
+
+    Attributes:
+        tau: the command, hand order (4N,).
+        output: the control law's output (None when the law raised: the hold commanded).
+        hold: the hold fallback commanded ``tau``.
+        saturated: the control law's torques hit the torque limit.
+        tip_force_limited: the fingertip-force limit scaled a finger's torques.
+        normals: the normals cloud the tick used (None: none available).
+    """
+
+    tau: NDArray[np.float64]
+    output: ControlOutput | None
+    hold: bool
+    saturated: bool
+    tip_force_limited: bool
+    normals: Normals | None
+
+
+class ControllerLoop:
+    """The controller's policy around :class:`IpcController` (see the module docstring).
+
+    Args:
+        hand: the hand.
+        config: the control law's configuration (gains, mode, limits).
+        loop_config: the policy settings.
+        controller: the controller to drive (default: a new one for ``config``).
+        health: the counters to report fallbacks and events to (default: a new one).
+        notify: ``notify(level, key, text)`` for warnings ("warning") and fallback ends
+            ("info"); ``key`` names the throttling class. None = silent.
+    """
+
+    def __init__(self, hand: HandDescription, config: ControllerConfig,
+                 loop_config: ControllerLoopConfig | None = None,
+                 controller: IpcController | None = None, health: Health | None = None,
+                 notify: Notify | None = None) -> None:
+        self.hand = hand
+        self.loop_config = loop_config or ControllerLoopConfig.for_hand(hand)
+        self.base_config = config
+        self.config = config
+        self.controller = controller or IpcController(hand, config)
+        self.controller.set_config(config)
+        self.health = health or Health("ipc_controller")
+        self.notify = notify
+        self.ticks = 0
+        self.last_conditioning = math.nan
+        self.last_tip_force = 0.0
+        self._peak_of: NDArray[np.float64] | None = None
+        self._mass = np.zeros((hand.n_joints, hand.n_joints))
+        self._zeros = np.zeros(hand.n_joints)
+        self._normals: dict[int, Normals] = {}
+        self._set_scenario(self.loop_config.scenario)
+        self._need = -1
+        self.reset()
+
+    # -- configuration -------------------------------------------------------------------
+    def _set_scenario(self, scenario: Scenario) -> None:
+        self._scenario = scenario
+        self._pose_times = sorted(s.time for s in scenario.pose_steps)
+        # a Scenario subclass may vary the offset between steps: evaluate it every tick
+        self._pose_every_tick = type(scenario).pose_offset is not Scenario.pose_offset
+
+    def set_config(self, config: ControllerConfig) -> None:
+        """New gains (validated by the controller); raises IpcError if refused. A reset
+        restores the gravity-compensation switch of the configuration the loop began with
+        (the scenario switches it on during a run)."""
+        self.controller.set_config(config)
+        self.config = config
+
+    def set_loop_config(self, loop_config: ControllerLoopConfig) -> None:
+        self.loop_config = loop_config
+        self._set_scenario(loop_config.scenario)
+
+    # -- run state ---------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the run: normals, initial frame, desired pose, holds (a simulator reset)."""
+        self.controller.reset()
+        self.frame0: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+        self._last_offset: tuple[float, ...] | None = None
+        self._pose_index = -2
+        self.topic_desired = False
+        self._compensation = False
+        self._normals.clear()
+        self._q_hold: NDArray[np.float64] | None = None
+        self._normals_ok_ns = -1
+        self.last_answered = -1
+        self._prev_ns = -1
+        self._expected = -1
+        base = self.base_config.gravity_compensation
+        if self.config.gravity_compensation != base:
+            self.config = self.config.with_changes(gravity_compensation=base)
+            self.controller.set_config(self.config)
+
+    def _fallback(self, name: str, active: bool, reason: str = "") -> None:
+        if self.health.set_fallback(name, active, reason) and self.notify is not None:
+            if active:
+                n = self.health.fallbacks[name].activations
+                self.notify("warning", f"fb:{name}",
+                            f"fallback {name} active: {reason} (activation {n})")
+            else:
+                self.notify("info", f"fb_end:{name}", f"fallback {name} ended")
+
+    def _warn(self, key: str, text: str) -> None:
+        if self.notify is not None:
+            self.notify("warning", key, text)
+
+    # -- inputs ------------------------------------------------------------------------------
+    def offer_normals(self, ns: int, normals: Normals) -> None:
+        """The normals cloud of the state stamped ``ns`` (points, normals, valid)."""
+        store = self._normals
+        store[ns] = normals
+        if len(store) > 8:
+            del store[min(store)]
+
+    def has_normals(self, ns: int) -> bool:
+        return ns in self._normals
+
+    def set_desired(self, pos: NDArray[np.float64], quat: NDArray[np.float64]) -> None:
+        """A desired pose from outside: it overrides the scenario's pose steps from now on."""
+        self.controller.set_desired(pos, quat)
+        self.topic_desired = True
+
+    def expect(self, ns: int) -> tuple[int, bool]:
+        """Register the state stamped ``ns`` before its tick.
+
+        Returns:
+            (the stamp of the normals its tick uses, whether a simulator reset was
+            detected: ``ns`` older than the last answered state).
+        """
+        was_reset = False
+        if 0 <= ns < self.last_answered:
+            fresh = {k: v for k, v in self._normals.items() if k <= ns}  # the new run's
+            self.health.event("sim_reset_detected")
+            self.reset()
+            self._normals.update(fresh)
+            was_reset = True
+        prev = self._prev_ns
+        self._need = ns if prev < 0 or prev > ns else prev
+        self._prev_ns = ns
+        self._expected = ns
+        return self._need, was_reset
+
+    # -- the tick ------------------------------------------------------------------------------
+    def step(self, ns: int, q: NDArray[np.float64], qd: NDArray[np.float64]) -> TickResult:
+        """One tick for the joint state (q, qd) stamped ``ns`` [sim ns]; see the module
+        docstring. Calls :meth:`expect` if it was not called for ``ns``."""
+        if self._expected != ns:
+            self.expect(ns)
+        self._expected = -1
+        ctl = self.controller
+        t = ns * 1e-9
+        need = self._need
+        store = self._normals
+        nrm = store.get(need)
+        used = need
+        if nrm is None and store:
+            older = [k for k in store if k <= need]
+            used = max(older) if older else -1
+            nrm = store[used] if older else None
+        if self.frame0 is None:
+            self.frame0 = ctl.current_frame(
+                q.copy(), nrm[1] if nrm is not None and nrm[2].all() else None)
+        if not self.topic_desired:
+            self._play_pose(t)
+        sc = self._scenario
+        if (sc.compensation_on_at is not None and not self._compensation
+                and t >= sc.compensation_on_at - _TIME_EPS):
+            self._compensation = True
+            self.config = self.config.with_changes(gravity_compensation=True)
+            ctl.set_config(self.config)
+        fresh = nrm is not None and False not in nrm[2].tolist()
+        if self.config.mode == "ipc_if":
+            fresh = self._degrade(ns, nrm, fresh, used, need)
+        out = None
+        why = ""
+        try:
+            out = ctl.compute(q, qd, nrm[1], nrm[0]) if fresh else ctl.compute(q, qd, None, None)
+        except (FloatingPointError, np.linalg.LinAlgError, IpcError, ValueError) as exc:
+            why = f"control law undefined ({type(exc).__name__}: {exc})"
+        result = self._safe(q, qd, out, why, nrm)
+        self.last_answered = ns
+        self.ticks += 1
+        for k in [k for k in store if k < ns]:
+            del store[k]
+        return result
+
+    def _play_pose(self, t: float) -> None:
+        """The scenario's desired pose at t (evaluated when t crosses a pose step)."""
+        index = bisect.bisect_right(self._pose_times, t)
+        if index == self._pose_index and not self._pose_every_tick:
+            return
+        self._pose_index = index
+        translation, rotation = self._scenario.pose_offset(t)
+        offset = (*translation, *rotation)
+        if offset != self._last_offset:
+            assert self.frame0 is not None
+            pos_d, rot_d = desired_pose(self.frame0[0], self.frame0[1], translation, rotation)
+            self.controller.set_desired(pos_d, mat_to_quat(rot_d))
+            self._last_offset = offset
+
+    def _degrade(self, ns: int, nrm: Normals | None, valid: bool, used: int, need: int
+                 ) -> bool:
+        """IPC-IF degradation: fresh normals; else the last ones (lost contact or missing
+        normals) for normals_max_age; then the IPC springs (the controller forgets them).
+
+        ``used`` is the stamp of the cloud ``nrm`` (``need`` the one wanted); the age that
+        counts is that of the last valid cloud used. Returns whether ``nrm`` is to be passed
+        to the control law."""
+        if valid:
+            self._normals_ok_ns = used
+            if self.health.any_active:
+                self._fallback("ipc_springs", False)
+                self._fallback("contact_lost", False)
+                if used == need:
+                    self._fallback("normals_held", False)
+            if used == need:
+                return True
+        if nrm is not None and not nrm[2].all():
+            lost = [int(i) for i in np.flatnonzero(~nrm[2])]
+            self._fallback("contact_lost", True, f"no valid normal for fingers {lost}")
+        if self._normals_ok_ns < 0:
+            if not valid:
+                self._fallback("ipc_springs", True, "no valid normals received yet")
+            return valid
+        max_age_ns = int(self.loop_config.normals_max_age * 1e9)
+        if ns - self._normals_ok_ns > max_age_ns:
+            self.controller.reset()
+            self._fallback("normals_held", False)
+            self._fallback("ipc_springs", True, f"no fresh normals for more than "
+                           f"{max_age_ns * 1e-9:g}s")
+            return False
+        self._fallback("normals_held", True, f"using normals of "
+                       f"t={self._normals_ok_ns * 1e-9:.6f}s or older")
+        return valid
+
+    def _safe(self, q: NDArray[np.float64], qd: NDArray[np.float64],
+              out: ControlOutput | None, why: str, nrm: Normals | None) -> TickResult:
+        """Limits and fallbacks on the control law's output (hand order)."""
+        ctl = self.controller
+        lc = self.loop_config
+        limit = self.config.torque_limit
+        if out is not None:
+            self.last_conditioning = float(out.conditioning)
+            if out.conditioning < lc.min_frame_conditioning:
+                why = (f"virtual frame near-singular (conditioning {out.conditioning:.3g} < "
+                       f"{lc.min_frame_conditioning:g})")
+            # x . 0 is 0 for finite x and NaN for inf or NaN: the test of all
+            # components in one BLAS call (np.isfinite(x).all() is two numpy calls)
+            elif not math.isfinite(out.tau_unsaturated @ self._zeros):
+                why = "control law output not finite"
+        if not why and self.health.any_active:
+            fb = self.health.fallbacks.get("inertia_ill_conditioned")
+            if fb is not None and fb.active:
+                why = "inertia matrix badly conditioned"
+        if why or out is None:
+            if self._q_hold is None:
+                self._q_hold = q.copy()
+            self._fallback("hold", True, why)
+            try:
+                ctl.model.update(q)
+                grav = ctl.model.gravity
+            except (FloatingPointError, ValueError, IpcError):
+                grav = np.zeros_like(q)
+            tau = hold_torque(q, qd, self._q_hold, grav, lc.hold_kp, lc.hold_kd, limit)
+            self._peak_of = tau
+            return TickResult(tau, out, True, False, False, nrm)
+        if self._q_hold is not None or self.health.any_active:
+            self._q_hold = None
+            self._fallback("hold", False)
+        tau = out.tau
+        self._peak_of = out.tau_unsaturated
+        if out.saturated:
+            rep = saturate_torques(out.tau_unsaturated, limit)
+            self.health.event("torque_saturated")
+            self._warn("sat", f"torque saturated at {limit:g} on joints "
+                       f"{[self.hand.joint_names[j] for j in rep.joints]} (peak "
+                       f"{rep.peak:.4g})")
+        limited = False
+        tip_limit = lc.tip_force_limit
+        if math.isfinite(tip_limit):
+            model = ctl.model
+            peak = tip_force_peak(tau, model.jac, self.hand.n_fingers, model.gravity)
+            self.last_tip_force = peak
+            if not peak <= tip_limit:
+                rep_f = limit_tip_forces(tau, model.jac, self.hand.n_fingers, tip_limit,
+                                         model.gravity)
+                self.last_tip_force = float(rep_f.force.max())
+                if rep_f.tau is not tau:  # limited (untouched returns the same array)
+                    tau = rep_f.tau
+                    limited = True
+                    self.health.event("tip_force_limited")
+                    self._warn("tip", f"fingertip force limited to {tip_limit:g} N on "
+                               f"fingers {list(rep_f.limited)} (asked "
+                               f"{float(rep_f.force.max()):.4g} N)")
+        return TickResult(tau, out, False, bool(out.saturated), limited, nrm)
+
+    def after_tick(self, result: TickResult) -> None:
+        """The work that may follow the command: cond(M) every ``inertia_check_every``
+        ticks of a computed output (its hold applies from the next tick)."""
+        if result.output is None or self.ticks % self.loop_config.inertia_check_every:
+            return
+        model = self.controller.model
+        mujoco.mj_fullM(model.model, model.data, self._mass)
+        cond = inertia_condition(self._mass)
+        limit = self.loop_config.max_inertia_condition
+        self._fallback("inertia_ill_conditioned", cond > limit,
+                       f"cond(M) = {cond:.3g} > {limit:g}")
+
+    @property
+    def torque_peak(self) -> float:
+        """max |tau| the last tick asked for (before saturation; the hold's command)."""
+        return 0.0 if self._peak_of is None else float(np.abs(self._peak_of).max())
+
+    @property
+    def compensation_switched(self) -> bool:
+        """The scenario switched gravity compensation on in this run."""
+        return self._compensation
+
+    @property
+    def fallbacks_active(self) -> list[str]:
+        return self.health.active_fallbacks
