@@ -1,4 +1,5 @@
-"""ROS 2 node ``hand_sim``: the MuJoCo hand + object simulation (thin adapter over ipc_core).
+"""ROS 2 node ``hand_sim``: the MuJoCo hand + object simulation (ROS plumbing of
+:class:`ipc_core.loop.simulation_loop.SimulationLoop`, the policy the in-process runner runs).
 
 Publishes ``/joint_states``, ``/clock``, ``/hand_sim/object_pose``, ``/hand_sim/contacts``;
 takes ``/effort_controller/commands`` (Float64MultiArray, ros2_control
@@ -14,13 +15,13 @@ the first command ever arrives, state 0 is re-published every ``handshake_period
 
 Command watchdog: when no (matching) command arrived for ``command_timeout`` seconds of wall
 time (lockstep) or the last command is older than ``command_timeout`` (real time), the hand is
-NOT left limp: the node holds the joints where they were when the watchdog tripped with a PD
-law plus MuJoCo's bias forces (gravity and Coriolis of the hand),
-``tau = qfrc_bias + tau_ff + watchdog_kp (q_hold - q) - watchdog_kd qd`` with
-``tau_ff = tau_last - qfrc_bias`` at the trip (the last command's grasp forces, so a held
-object is still squeezed; ``watchdog_hold_command``) (clipped to the torque
-limit), logs an error naming the timeout, counts the trips, and in lockstep keeps stepping one
-step per timeout. A fresh command resumes normal operation (logged).
+NOT left limp: the loop holds the joints where they were when the watchdog tripped with the
+core's hold law (``safety.hold_torque``: MuJoCo's bias forces, the last command's grasp
+forces as a feed-forward (``watchdog_hold_command``) and a PD term ``watchdog_kp``,
+``watchdog_kd``, clipped to the torque limit); the node logs an error naming the timeout,
+counts the trips, and in lockstep keeps stepping one step per timeout. A fresh command
+resumes normal operation (logged). A diverged state is restored from the loop's last
+checkpoint (``checkpoint_every``).
 """
 
 from __future__ import annotations
@@ -33,7 +34,6 @@ import time
 from dataclasses import replace
 from typing import Any
 
-import mujoco
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -63,7 +63,8 @@ from ipc_core.io.input_checks import (
     check_stamp_age,
     check_wrench,
 )
-from ipc_core.loop.scenario import scenario_by_name
+from ipc_core.loop.scenario import Scenario, scenario_by_name
+from ipc_core.loop.simulation_loop import SimulationLoop, SimulationLoopConfig, stamp_ns_of
 from ipc_core.model.hand_description import hand_by_name
 from ipc_core.model.objects import ObjectSpec
 from ipc_core.model.rotations import quat_to_mat
@@ -90,10 +91,6 @@ STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                        reliability=ReliabilityPolicy.RELIABLE)
 MODES = ("lockstep", "realtime")
 TAG_PREFIX = "joints@"
-
-
-def stamp_ns_of(t: float) -> int:
-    return int(round(t * 1e9))
 
 
 class HandSimNode(Node):
@@ -170,14 +167,10 @@ class HandSimNode(Node):
         self.timeout = float(g("command_timeout").value)
         self.handshake = float(g("handshake_period").value)
         self.handshake_republished = 0  # lockstep states re-published before any command
-        self.kp = float(g("watchdog_kp").value)
-        self.kd = float(g("watchdog_kd").value)
-        self.gravity_on_at = float(g("gravity_on_at").value)
-        scen = g("scenario").value
-        if scen:
-            s = scenario_by_name(scen, hand.length_unit)
-            if s.gravity_on_at is not None and self.gravity_on_at < 0:
-                self.gravity_on_at = s.gravity_on_at
+        name = g("scenario").value
+        scen = scenario_by_name(name, hand.length_unit) if name else Scenario("topic", 1.0)
+        if float(g("gravity_on_at").value) >= 0:
+            scen = replace(scen, gravity_on_at=float(g("gravity_on_at").value))
         self.wrench_lockstep = bool(g("wrench_lockstep").value)
         self.clock_every = 1 if self.wrench_lockstep or self.mode != "lockstep" \
             else max(1, int(g("clock_every").value))
@@ -186,8 +179,15 @@ class HandSimNode(Node):
         self.paused = bool(g("start_paused").value)
         self.traj_file = g("trajectory_file").value
         self.stats_file = g("stats_file").value
-        self._initial_gravity = bool(g("object_gravity").value)
-        self.sim.set_object_gravity(self._initial_gravity)
+        self.sim.set_object_gravity(bool(g("object_gravity").value))
+        self.health = Health("hand_sim")
+        # the wrench comes from /hand_sim/external_wrench (the disturbance node plays it)
+        self.loop = SimulationLoop(self.sim, SimulationLoopConfig(
+            scenario=scen, scenario_wrench=False, watchdog_kp=float(g("watchdog_kp").value),
+            watchdog_kd=float(g("watchdog_kd").value),
+            watchdog_hold_command=bool(g("watchdog_hold_command").value),
+            checkpoint_every=max(1, int(g("checkpoint_every").value))),
+            self.health, self._notify)
         self.add_on_set_parameters_callback(self._on_set)
 
         nj = hand.n_joints
@@ -217,31 +217,17 @@ class HandSimNode(Node):
         self._pose_buf = np.empty(7)
         self.trace = CycleTrace("hand_sim")  # IPC_TRACE_DIR: the cycle budget of bench.py
 
-        self.wrench = np.zeros(6)
         self.wrench_stamp_ns = -1
         self.pending_tau: np.ndarray | None = None
-        self.last_tau = np.zeros(nj)
-        self.ever_commanded = False
-        self.watchdog_active = False
-        self.watchdog_trips = 0
-        self.q_hold = self.sim.q.copy()
-        self.steps = 0
         self.state_ns = 0
         self.t_published = time.monotonic()
         self.t_last_cmd = -math.inf
         self.bad_msgs = 0
-        self.health = Health("hand_sim")
         self.bounds = InputBounds(torque=float(g("max_command_abs").value),
                                   force=float(g("max_wrench_abs").value),
                                   moment=float(g("max_wrench_abs").value))
         self.wrench_max_age = float(g("wrench_max_age").value)
         self.wrench_stamps = StampTracker()
-        self.checkpoint_every = max(1, int(g("checkpoint_every").value))
-        self.hold_command = bool(g("watchdog_hold_command").value)
-        self.hold_ff = np.zeros(nj)
-        self._badqacc = self.sim.data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
-        self._badqacc_seen = self._badqacc.number
-        self.good_state = self.sim.get_state()
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(float(g("diagnostics_period").value), self._publish_health,
                           clock=RosClock(clock_type=ClockType.STEADY_TIME))
@@ -286,24 +272,16 @@ class HandSimNode(Node):
                 self.rt_wall0, self.rt_sim0 = time.monotonic(), self.sim.time
             elif prm.name == "command_timeout":
                 self.timeout = float(prm.value)
-            elif prm.name == "watchdog_kp":
-                self.kp = float(prm.value)
-            elif prm.name == "watchdog_kd":
-                self.kd = float(prm.value)
+            elif prm.name in ("watchdog_kp", "watchdog_kd"):
+                self.loop.set_config(replace(self.loop.config,
+                                             **{prm.name: float(prm.value)}))
         return SetParametersResult(successful=True)
 
     def _srv_reset(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
-        self.sim.reset()
-        self.sim.set_object_gravity(self._initial_gravity)
-        self.wrench[:] = 0.0
+        self.loop.reset()  # the initial grasp, gravity and wrench, no hold, no command yet
         self.wrench_stamps.reset()
-        self.good_state = self.sim.get_state()
-        self.health.set_fallback("watchdog_hold", False)
         self.health.event("reset_service")
-        self.steps = 0
         self.pending_tau = None
-        self.ever_commanded = False
-        self.watchdog_active = False
         self.traj.clear()
         self.rt_wall0, self.rt_sim0 = time.monotonic(), 0.0
         self._publish_state()
@@ -323,10 +301,15 @@ class HandSimNode(Node):
         if self.mode == "lockstep":
             self._publish_state()
 
+    @property
+    def steps(self) -> int:
+        return self.loop.steps
+
     # -- messages in -----------------------------------------------------------------------
-    def _warn(self, text: str) -> None:
-        self.bad_msgs += 1
-        self.get_logger().warning(text, throttle_duration_sec=2.0)
+    def _notify(self, level: str, _key: str, text: str) -> None:
+        log = self.get_logger()
+        (log.error if level == "error" else log.warning if level == "warning" else log.info)(
+            text)
 
     def _reject(self, source: str, result: CheckResult) -> None:
         """Count a rejected message; throttled warning naming the field and the value."""
@@ -337,7 +320,7 @@ class HandSimNode(Node):
 
     def _publish_health(self) -> None:
         extra = {
-            "watchdog_trips": self.watchdog_trips, "steps": self.steps,
+            "watchdog_trips": self.loop.watchdog_trips, "steps": self.steps,
             "sim_time": f"{self.sim.time:.6f}", "late_steps": self.late_steps}
         publish_health(self, self.pub_diag, self.health, "hand_sim", extra)
 
@@ -362,7 +345,7 @@ class HandSimNode(Node):
                 "header.frame_id", frame, "must be world, palm, object or empty"))
             return
         self.wrench_stamps.accept(stamp_ns)
-        self.wrench = w
+        self.loop.set_external_wrench(w)
         self.wrench_stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         if self.wrench_lockstep and self.pending_tau is not None:
             self._try_step()
@@ -405,18 +388,13 @@ class HandSimNode(Node):
                 self.health.event("stale_command")
                 return
         self.t_last_cmd = time.monotonic()
-        if self.wall_start is None or not self.ever_commanded:
+        if self.wall_start is None or not self.loop.ever_commanded:
             self.wall_start = time.perf_counter()  # RTF counts from the first command
             self.steps_at_start = self.steps
             self.cpu_at_start = process_cpu_seconds()
-        self.last_tau = data.copy()
-        self.ever_commanded = True
-        if self.watchdog_active:
-            self.watchdog_active = False
-            self.health.set_fallback("watchdog_hold", False)
-            self.get_logger().info("command watchdog: commands are back, control resumed")
+        self.loop.command(data)
         if self.mode == "lockstep" and not self.paused and not self.finished:
-            self.pending_tau = self.last_tau
+            self.pending_tau = self.loop.last_tau
             self._try_step()
 
     # -- stepping ---------------------------------------------------------------------------
@@ -428,83 +406,32 @@ class HandSimNode(Node):
         if not self.finished:
             self._publish_state()
 
-    def _hold_torque(self) -> np.ndarray:
-        sim = self.sim
-        tau = (sim.data.qfrc_bias[: self.nj] + self.hold_ff + self.kp * (self.q_hold - sim.q)
-               - self.kd * sim.qd)
-        lim = self.hand.torque_limit
-        return np.clip(tau, -lim, lim)
-
-    def _advance(self, tau: np.ndarray) -> None:
-        sim = self.sim
-        if self.gravity_on_at >= 0 and not sim.object_gravity \
-                and sim.time >= self.gravity_on_at - 1e-12:
-            sim.set_object_gravity(True)
-        sim.set_external_wrench(self.wrench[:3], self.wrench[3:])
-        sim.step(tau)
-        self.steps += 1
-        bad = self._badqacc.number  # MuJoCo resets the data itself on a non-finite qacc
-        if bad != self._badqacc_seen or not sim.is_finite():
-            self._badqacc_seen = bad
-            self._diverged()
-        elif self.steps % self.checkpoint_every == 0:
-            self.good_state = sim.get_state()
+    def _advance(self, tau: np.ndarray | None, why: str = "") -> None:
+        """One step with ``tau``, or the watchdog hold (None; ``why`` trips it)."""
+        self.loop.step(tau, why)
         if self.max_steps >= 0 and self.steps >= self.max_steps:
             self._finish()
-
-    def _diverged(self) -> None:
-        """Non-finite state: back to the last finite checkpoint (else the initial grasp)."""
-        sim = self.sim
-        self.health.event("divergence")
-        t_next = self.state_ns * 1e-9 + self.hand.timestep  # keep the stamps monotonic
-        restored = "the initial grasp"
-        if np.all(np.isfinite(self.good_state)):
-            sim.set_state(self.good_state)
-            restored = f"the checkpoint at t={sim.time:.6f}s"
-        if not sim.is_finite():
-            sim.reset()
-            restored = "the initial grasp"
-        self.wrench[:] = 0.0
-        sim.data.time = max(sim.time, t_next)
-        self.get_logger().error(f"simulation diverged (non-finite state); restored {restored}"
-                                f" (time continues at {sim.time:.6f}s), external wrench cleared")
-
-    def _trip(self, why: str) -> None:
-        if not self.watchdog_active:
-            self.health.set_fallback("watchdog_hold", True, why)
-            self.watchdog_active = True
-            self.watchdog_trips += 1
-            self.q_hold = self.sim.q.copy()
-            # keep squeezing: the last command's part beyond the bias forces (its grasp
-            # forces) is held as a feed-forward, so a held object is not dropped
-            self.hold_ff = (self.last_tau - self.sim.data.qfrc_bias[: self.nj]
-                            if self.ever_commanded and self.hold_command
-                            else np.zeros(self.nj))
-            self.get_logger().error(
-                f"command watchdog: {why}; holding the joints (PD kp={self.kp}, "
-                f"kd={self.kd} + gravity/bias forces)")
 
     def _lockstep_watch(self) -> None:
         if self.paused or self.finished:
             return
         waited = time.monotonic() - self.t_published
-        if not self.ever_commanded:
+        if not self.loop.ever_commanded:
             if waited >= self.handshake:
                 self._publish_state()  # handshake: somebody may have subscribed late
                 self.handshake_republished += 1
             return
         if waited >= self.timeout:
-            self._trip(f"no command for state t={self.state_ns * 1e-9:.6f}s within "
-                       f"{self.timeout}s")
             self.pending_tau = None
-            self._advance(self._hold_torque())
+            self._advance(None, f"no command for state t={self.state_ns * 1e-9:.6f}s within "
+                                f"{self.timeout}s")
             if not self.finished:
                 self._publish_state()
 
     def _realtime_tick(self) -> None:
         if self.paused or self.finished:
             return
-        if not self.ever_commanded:
+        if not self.loop.ever_commanded:
             # no physics before the first command: the grasp would run unsqueezed (and an
             # object under gravity slide out) while the controller starts up; re-publish
             # the state every handshake_period, as in lockstep
@@ -520,14 +447,10 @@ class HandSimNode(Node):
             due = self.rt_wall0 + (self.sim.time - self.rt_sim0) / self.speed
             if now - due > dt / self.speed:
                 self.late_steps += 1
-            fresh = (now - self.t_last_cmd) <= self.timeout
-            if fresh:
-                tau = self.last_tau
+            if (now - self.t_last_cmd) <= self.timeout:
+                self._advance(self.loop.last_tau)
             else:
-                self._trip("no command yet" if not self.ever_commanded else
-                           f"last command older than {self.timeout}s")
-                tau = self._hold_torque()
-            self._advance(tau)
+                self._advance(None, f"last command older than {self.timeout}s")
             n += 1
         if n and not self.finished:
             self._publish_state()
@@ -588,7 +511,7 @@ class HandSimNode(Node):
                 "cpu_s": process_cpu_seconds() - self.cpu_at_start
                 if self.wall_start and with_cpu else 0.0,
                 "rate_hz": n / wall if wall > 0 else 0.0,
-                "late_steps": self.late_steps, "watchdog_trips": self.watchdog_trips,
+                "late_steps": self.late_steps, "watchdog_trips": self.loop.watchdog_trips,
                 "mode": self.mode, "speed_factor": self.speed, "timestep": self.hand.timestep,
                 "published": dict(self.published), "rejected_messages": self.bad_msgs,
                 "divergences": self.health.events.get("divergence", 0),

@@ -6,11 +6,15 @@ held for ``hold_time`` while a contact flickers, optional seeded angular noise).
 ``source: geometry`` is the vision stand-in: it uses ``/hand_sim/object_pose`` and the
 fingertips computed from ``/joint_states`` (DH kinematics) of the same stamp and the known
 object shape. A re-published input stamp is answered with the cached output (no noise drawn
-twice), and a stamp going backwards (simulator reset) resets the extractor.
+twice), and a stamp going backwards (simulator reset) resets the extractor. A scenario's
+normals dropouts (``scenario`` or ``normals_dropouts``) mark a finger's normal invalid while
+they last, with the in-process runner's ``apply_dropout``: a sensor failure both backends
+play identically.
 """
 
 from __future__ import annotations
 
+import math
 import sys
 from typing import Any
 
@@ -43,6 +47,7 @@ from ipc_core.io.input_checks import (
     check_pose,
 )
 from ipc_core.jit import load_kernel
+from ipc_core.loop.scenario import Scenario, apply_dropout, parse_dropouts, scenario_by_name
 from ipc_core.model.dh_kinematics import hand_tips_and_jacobian
 from ipc_core.model.hand_description import hand_by_name
 from ipc_core.model.objects import ObjectSpec
@@ -83,11 +88,24 @@ class SurfaceNormalsNode(Node):
                                         read_only=True, lo=1e-6, hi=1.0))
         p("diagnostics_period", 1.0, descriptor("/diagnostics period [wall s]", read_only=True,
                                            lo=0.01, hi=3600.0))
+        p("scenario", "", descriptor("built-in scenario whose normals dropouts to play",
+                                     read_only=True))
+        p("normals_dropouts", [math.nan], ParameterDescriptor(
+            description="[finger, start, duration] * k: report the finger's normal invalid "
+                        "from start for duration [sim s] (nan = unused; overrides the "
+                        "scenario's)", read_only=True))
         self.declare_parameter("rt_priority", 0, rt_priority_descriptor())
         g = self.get_parameter
         self.rt_priority = int(g("rt_priority").value)
         self.hand = hand_by_name(g("hand").value)
         obj = ObjectSpec(g("object_shape").value, tuple(g("object_size").value))
+        name = g("scenario").value
+        dropouts = scenario_by_name(name, self.hand.length_unit).normals_dropouts \
+            if name else ()
+        flat = list(g("normals_dropouts").value)
+        if flat and not all(math.isnan(v) for v in flat):
+            dropouts = parse_dropouts(flat)
+        self.dropouts = Scenario("normals", 1.0, normals_dropouts=dropouts)
         self.config = NormalsConfig(n_fingers=self.hand.n_fingers, source=g("source").value,
                                     hold_time=float(g("hold_time").value),
                                     noise_std=float(g("noise_std").value),
@@ -181,6 +199,12 @@ class SurfaceNormalsNode(Node):
 
     def _publish(self, ns: int, packed: bytes) -> None:
         """The normals cloud of state ``ns`` (``cloud_layout.pack_normals`` bytes)."""
+        if self.dropouts.normals_dropouts:
+            fingers = self.dropouts.dropped_fingers(ns * 1e-9)
+            if fingers:
+                rows = np.frombuffer(packed, dtype="<f8").reshape(-1, len(NORMAL_FIELDS)).copy()
+                rows[:, 6] = apply_dropout(rows[:, 6] > 0.5, fingers)
+                packed = rows.tobytes()
         self.last_ns = ns
         self.out = self.enc_out.encode(ns, packed)
         self.pub.publish(self.out)
