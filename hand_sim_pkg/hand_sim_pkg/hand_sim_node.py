@@ -307,9 +307,13 @@ class HandSimNode(Node):
 
     # -- messages in -----------------------------------------------------------------------
     def _notify(self, level: str, _key: str, text: str) -> None:
-        log = self.get_logger()
-        (log.error if level == "error" else log.warning if level == "warning" else log.info)(
-            text)
+        # one logging call site per severity (rclpy refuses a site that changes it)
+        if level == "error":
+            self.get_logger().error(text)
+        elif level == "warning":
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().info(text)
 
     def _reject(self, source: str, result: CheckResult) -> None:
         """Count a rejected message; throttled warning naming the field and the value."""

@@ -170,8 +170,13 @@ class IpcControllerNode(Node):
     # -- logging, health ------------------------------------------------------------------------
     def _notify(self, level: str, key: str, text: str) -> None:
         msg = self.health.warn_due(key, text)
-        if msg is not None:
-            (self.get_logger().info if level == "info" else self.get_logger().warning)(msg)
+        if msg is None:
+            return
+        # one logging call site per severity (rclpy refuses a site that changes it)
+        if level == "info":
+            self.get_logger().info(msg)
+        else:
+            self.get_logger().warning(msg)
 
     def _reject(self, source: str, result: CheckResult) -> None:
         """Count a rejected message; throttled warning naming the field and the value."""

@@ -159,7 +159,7 @@ def builtin_scenarios(length_unit: float = 1.0) -> dict[str, Scenario]:
         # start lies between two steps, so exactly 50 states are hit), then a pose step
         # large enough to saturate the joint torques
         "fallbacks": Scenario(
-            "fallbacks", 0.5, (PoseStep(0.3, translation=(1.5 * tr, 0.0, 0.0)),),
+            "fallbacks", 0.5, (PoseStep(0.3, translation=(2.5 * tr, 0.0, 0.0)),),
             normals_dropouts=(NormalsDropout(0, 0.1001, 50 * 0.65625e-3),)),
     }
 
