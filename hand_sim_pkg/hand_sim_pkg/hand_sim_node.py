@@ -39,7 +39,6 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rcl_interfaces.msg import (
-    ParameterDescriptor,
     SetParametersResult,
 )
 from rclpy.clock import Clock as RosClock
@@ -52,6 +51,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
+from hand_sim_pkg.parameters import declare
 from ipc_core.errors import IpcError
 from ipc_core.io.cloud_layout import CONTACT_FIELDS
 from ipc_core.io.health import Health
@@ -78,10 +78,8 @@ from ipc_ros_common.cdr import (
 )
 from ipc_ros_common.cycle_trace import COMMAND_IN, STATE_OUT, CycleTrace, process_cpu_seconds
 from ipc_ros_common.node_runtime import (
-    descriptor,
     deserialize_or_reason,
     publish_health,
-    rt_priority_descriptor,
     run_node,
     spin,
     watched_publisher,
@@ -98,59 +96,8 @@ class HandSimNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("hand_sim", **kwargs)
-        p = self.declare_parameter
-        p("hand", "thesis", descriptor("hand model: thesis, thesis3, dlr_hand2", read_only=True))
-        p("object_shape", "sphere", descriptor("sphere, cylinder or box", read_only=True))
-        p("object_size", [0.27], descriptor("sphere (r,), cylinder (r, half_h), box (hx, hy, hz)",
-                                       read_only=True))
-        p("object_mass", 0.8, descriptor("object mass", read_only=True, lo=1e-9, hi=1e9))
-        p("object_friction", 1.0, descriptor("sliding friction", read_only=True, lo=1e-9, hi=1e3))
-        p("timestep", 0.0, descriptor("physics step [s]; 0 = the hand's (656.25 us)",
-                                 read_only=True, lo=0.0, hi=0.1))
-        p("mode", "lockstep", descriptor("lockstep or realtime", read_only=True))
-        p("speed_factor", 1.0, descriptor("real-time mode: sim seconds per wall second",
-                                     lo=1e-3, hi=1e3))
-        p("command_timeout", 0.5, descriptor("watchdog timeout [s] (wall in lockstep)",
-                                        lo=1e-4, hi=1e3))
-        p("handshake_period", 0.2, descriptor("lockstep: re-publish state 0 until a command [s]",
-                                         lo=1e-3, hi=1e3))
-        p("watchdog_kp", 1000.0, descriptor("watchdog hold stiffness [N m/rad]", lo=0.0, hi=1e6))
-        p("watchdog_kd", 20.0, descriptor("watchdog hold damping [N m s/rad]", lo=0.0, hi=1e6))
-        p("object_gravity", False, descriptor("gravity on the object (switchable at run time)"))
-        p("scenario", "", descriptor("scenario whose gravity_on_at event this node applies",
-                                read_only=True))
-        p("gravity_on_at", -1.0, descriptor("sim time object gravity switches on [s], <0 never",
-                                       read_only=True))
-        p("wrench_lockstep", False, descriptor("lockstep: also wait for the wrench stamped t_k",
-                                          read_only=True))
-        p("max_sim_time", 0.0, descriptor("stop and exit after this sim time [s], 0 = run forever",
-                                     read_only=True, lo=0.0, hi=1e9))
-        p("start_paused", False, descriptor("start paused (unpause with ~/set_pause)",
-                                       read_only=True))
-        p("rt_priority", 0, rt_priority_descriptor())
+        declare(self)
         self.rt_priority = int(self.get_parameter("rt_priority").value)
-        p("trajectory_file", "", descriptor("write the state trajectory (npz) here at exit",
-                                       read_only=True))
-        p("stats_file", "", descriptor("write run statistics (json) here at exit", read_only=True))
-        p("clock_every", 1, ParameterDescriptor(
-            description="lockstep: publish /clock with every N-th state (and the first and "
-                        "last); 1 = every state. Forced to 1 with wrench_lockstep (the "
-                        "disturbance node answers each /clock)", read_only=True))
-        p("max_command_abs", 1.0e5, descriptor("reject commands with |tau| above this [N m] "
-                                          "(absurd, not saturated)", read_only=True,
-                                          lo=1e-9, hi=1e300))
-        p("max_wrench_abs", 1.0e6, descriptor("reject wrenches with a component above this",
-                                         read_only=True, lo=1e-9, hi=1e300))
-        p("wrench_max_age", 1.0, descriptor("reject a wrench stamped more than this before the "
-                                       "state [s]", read_only=True, lo=0.0, hi=1e9))
-        p("checkpoint_every", 200, ParameterDescriptor(
-            description="steps between checkpoints the divergence fallback restores",
-            read_only=True))
-        p("watchdog_hold_command", True, descriptor("watchdog: keep the last command's grasp "
-                                               "forces (last tau - bias) as a feed-forward",
-                                               read_only=True))
-        p("diagnostics_period", 1.0, descriptor("/diagnostics period [wall s]", read_only=True,
-                                           lo=0.01, hi=3600.0))
         g = self.get_parameter
         hand = hand_by_name(g("hand").value)
         ts = float(g("timestep").value)

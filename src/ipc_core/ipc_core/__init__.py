@@ -42,6 +42,9 @@ _EXPORTS: dict[str, str] = {
     "Scenario": "loop.scenario", "PoseStep": "loop.scenario",
     "scenario_by_name": "loop.scenario", "builtin_scenarios": "loop.scenario",
     "InProcessRunner": "loop.runner", "Recording": "loop.runner",
+    "ControllerLoop": "loop.controller_loop", "ControllerLoopConfig": "loop.controller_loop",
+    "SimulationLoop": "loop.simulation_loop", "SimulationLoopConfig": "loop.simulation_loop",
+    "NormalsDropout": "loop.scenario",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -84,8 +84,10 @@ class ControllerLoopConfig:
         tip_force_limit: fingertip force limit [N], > 0 (inf = off).
         min_frame_conditioning: hold when the virtual frame's conditioning is below, [0, 1).
         max_inertia_condition: hold when cond(M) exceeds this, > 1.
-        inertia_check_every: ticks between two cond(M) checks (an eigen-decomposition),
-            >= 1.
+        inertia_check_every: ticks between two cond(M) checks, >= 1 (an eigen-decomposition
+            of the 4N x 4N mass matrix costs about as much as a control tick; M changes
+            with the posture, slowly at the tick rate: 50 ticks are 33 ms of the thesis
+            hand).
     """
 
     scenario: Scenario = field(default_factory=lambda: Scenario("topic", 1.0))
@@ -95,7 +97,7 @@ class ControllerLoopConfig:
     tip_force_limit: float = 1000.0
     min_frame_conditioning: float = 0.02
     max_inertia_condition: float = 1.0e6
-    inertia_check_every: int = 10
+    inertia_check_every: int = 50
 
     def __post_init__(self) -> None:
         o = "ControllerLoopConfig"

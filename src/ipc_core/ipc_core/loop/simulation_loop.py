@@ -101,7 +101,10 @@ class SimulationLoop:
         self.initial_gravity = bool(sim.object_gravity)
         self.watchdog_trips = 0
         self.wrench = np.zeros(6)
-        self._badqacc = sim.data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+        # MuJoCo resets the data itself on a non-finite qpos, qvel or qacc (and warns)
+        w = mujoco.mjtWarning
+        self._bad = [sim.data.warning[k] for k in (w.mjWARN_BADQPOS, w.mjWARN_BADQVEL,
+                                                   w.mjWARN_BADQACC)]
         self._qpos, self._qvel = sim.data.qpos, sim.data.qvel  # views of the live state
         self._zq, self._zv = np.zeros(self._qpos.shape[0]), np.zeros(self._qvel.shape[0])
         self.reset(restart=False)
@@ -133,7 +136,7 @@ class SimulationLoop:
         self._events_at = -1.0
         self.steps = 0
         self.good_state = sim.get_state()
-        self._badqacc_seen = self._badqacc.number
+        self._bad_seen = self._bad_count()
         self.watchdog_active = False
         self.health.set_fallback("watchdog_hold", False)
         self.ever_commanded = False
@@ -228,16 +231,20 @@ class SimulationLoop:
         t_before = sim.time
         sim.step(tau)
         self.steps += 1
-        bad = self._badqacc.number  # MuJoCo resets the data itself on a non-finite qacc
+        bad = self._bad_count()
         # x . 0 is 0 for a finite x, NaN otherwise: sim.is_finite() in two BLAS calls
-        if bad != self._badqacc_seen or not math.isfinite(
+        if bad != self._bad_seen or not math.isfinite(
                 self._qpos @ self._zq + self._qvel @ self._zv):
-            self._badqacc_seen = bad
+            self._bad_seen = bad
             self._diverged(t_before)
             return False
         if self.steps % self.config.checkpoint_every == 0:
             self.good_state = sim.get_state()
         return True
+
+    def _bad_count(self) -> int:
+        b = self._bad
+        return b[0].number + b[1].number + b[2].number
 
     def _diverged(self, t_before: float) -> None:
         """Non-finite state: back to the last finite checkpoint (else the initial grasp)."""
