@@ -51,7 +51,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from hand_sim_pkg.parameters import declare
+from hand_sim_pkg.parameters import configs, declare
 from ipc_core.errors import IpcError
 from ipc_core.io.cloud_layout import CONTACT_FIELDS
 from ipc_core.io.health import Health
@@ -63,10 +63,7 @@ from ipc_core.io.input_checks import (
     check_stamp_age,
     check_wrench,
 )
-from ipc_core.loop.scenario import Scenario, scenario_by_name
-from ipc_core.loop.simulation_loop import SimulationLoop, SimulationLoopConfig, stamp_ns_of
-from ipc_core.model.hand_description import hand_by_name
-from ipc_core.model.objects import ObjectSpec
+from ipc_core.loop.simulation_loop import SimulationLoop, stamp_ns_of
 from ipc_core.model.rotations import quat_to_mat
 from ipc_core.sim.simulation import HandSimulation
 from ipc_ros_common.cdr import (
@@ -99,13 +96,8 @@ class HandSimNode(Node):
         declare(self)
         self.rt_priority = int(self.get_parameter("rt_priority").value)
         g = self.get_parameter
-        hand = hand_by_name(g("hand").value)
-        ts = float(g("timestep").value)
-        if ts > 0.0:
-            hand = replace(hand, timestep=ts)
+        hand, obj, loop_config = configs(self)
         self.hand = hand
-        obj = ObjectSpec(g("object_shape").value, tuple(g("object_size").value),
-                         float(g("object_mass").value), float(g("object_friction").value))
         self.sim = HandSimulation(hand, obj)
         self.mode = g("mode").value
         if self.mode not in MODES:
@@ -114,10 +106,6 @@ class HandSimNode(Node):
         self.timeout = float(g("command_timeout").value)
         self.handshake = float(g("handshake_period").value)
         self.handshake_republished = 0  # lockstep states re-published before any command
-        name = g("scenario").value
-        scen = scenario_by_name(name, hand.length_unit) if name else Scenario("topic", 1.0)
-        if float(g("gravity_on_at").value) >= 0:
-            scen = replace(scen, gravity_on_at=float(g("gravity_on_at").value))
         self.wrench_lockstep = bool(g("wrench_lockstep").value)
         self.clock_every = 1 if self.wrench_lockstep or self.mode != "lockstep" \
             else max(1, int(g("clock_every").value))
@@ -128,13 +116,7 @@ class HandSimNode(Node):
         self.stats_file = g("stats_file").value
         self.sim.set_object_gravity(bool(g("object_gravity").value))
         self.health = Health("hand_sim")
-        # the wrench comes from /hand_sim/external_wrench (the disturbance node plays it)
-        self.loop = SimulationLoop(self.sim, SimulationLoopConfig(
-            scenario=scen, scenario_wrench=False, watchdog_kp=float(g("watchdog_kp").value),
-            watchdog_kd=float(g("watchdog_kd").value),
-            watchdog_hold_command=bool(g("watchdog_hold_command").value),
-            checkpoint_every=max(1, int(g("checkpoint_every").value))),
-            self.health, self._notify)
+        self.loop = SimulationLoop(self.sim, loop_config, self.health, self._notify)
         self.add_on_set_parameters_callback(self._on_set)
 
         nj = hand.n_joints

@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
+from ipc_core.loop.scenario import Scenario, scenario_by_name
+from ipc_core.loop.simulation_loop import SimulationLoopConfig
+from ipc_core.model.hand_description import HandDescription, hand_by_name
+from ipc_core.model.objects import ObjectSpec
 from ipc_ros_common.node_runtime import descriptor, rt_priority_descriptor
 
 
@@ -62,3 +68,24 @@ def declare(node: Node) -> None:
                                            read_only=True))
     p("diagnostics_period", 1.0, descriptor("/diagnostics period [wall s]", read_only=True,
                                        lo=0.01, hi=3600.0))
+
+
+def configs(node: Node) -> tuple[HandDescription, ObjectSpec, SimulationLoopConfig]:
+    """The hand, the object and the simulation loop's validated configuration."""
+    g = node.get_parameter
+    hand = hand_by_name(g("hand").value)
+    ts = float(g("timestep").value)
+    if ts > 0.0:
+        hand = replace(hand, timestep=ts)
+    obj = ObjectSpec(g("object_shape").value, tuple(g("object_size").value),
+                     float(g("object_mass").value), float(g("object_friction").value))
+    name = g("scenario").value
+    scen = scenario_by_name(name, hand.length_unit) if name else Scenario("topic", 1.0)
+    if float(g("gravity_on_at").value) >= 0:
+        scen = replace(scen, gravity_on_at=float(g("gravity_on_at").value))
+    # the wrench comes from /hand_sim/external_wrench (the disturbance node plays it)
+    return hand, obj, SimulationLoopConfig(
+        scenario=scen, scenario_wrench=False, watchdog_kp=float(g("watchdog_kp").value),
+        watchdog_kd=float(g("watchdog_kd").value),
+        watchdog_hold_command=bool(g("watchdog_hold_command").value),
+        checkpoint_every=max(1, int(g("checkpoint_every").value)))

@@ -17,7 +17,6 @@ then the diagnostics. A ``desired_pose`` message overrides the scenario's pose s
 
 from __future__ import annotations
 
-import array
 import math
 import sys
 import time
@@ -36,33 +35,28 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
+from ipc_controller_pkg.inputs import JointStateDecoder, NormalsDecoder
 from ipc_controller_pkg.markers import markers
 from ipc_controller_pkg.parameters import GAINS, RANGES, declare, parse_pose_steps, to_config
 from ipc_core.control.safety import warm_up as safety_warm_up
 from ipc_core.errors import IpcError
-from ipc_core.io.cloud_layout import NORMAL_FIELDS, CloudLayoutError, check_fields, unpack_normals
 from ipc_core.io.health import Health
 from ipc_core.io.input_checks import (
     CheckResult,
     InputBounds,
     check_joint_state,
-    check_normals,
     check_pose,
     check_stamp_age,
 )
-from ipc_core.jit import load_kernel
 from ipc_core.loop.controller_loop import ControllerLoop, TickResult
 from ipc_core.model.hand_description import hand_by_name
 from ipc_core.model.rotations import mat_to_quat
 from ipc_ros_common.cdr import (
-    CloudCodec,
-    JointStateCodec,
     StampedDoublesCodec,
     encode_float64_array,
 )
 from ipc_ros_common.cycle_trace import COMMAND_OUT, STATE_IN, CycleTrace
 from ipc_ros_common.node_runtime import (
-    deserialize_or_reason,
     publish_health,
     rt_priority_descriptor,
     run_node,
@@ -99,9 +93,9 @@ class IpcControllerNode(Node):
         # load (or compile, the first time on a machine) the compiled tick before any state
         t_warm = time.perf_counter()
         safety_warm_up()
-        self.cloud_kern = load_kernel("sim.contact_kernels")  # None: the reference functions
-        if self.cloud_kern is not None:
-            self.cloud_kern.warm_up()
+        self.bounds = InputBounds(position=float(gp("max_position_abs").value),
+                                  velocity=float(gp("max_velocity_abs").value))
+        self.dec_normals = NormalsDecoder(hand.n_fingers, self.bounds)  # loads its kernel
         ctl = self.loop.controller
         self.get_logger().info(f"controller tick path {ctl.tick_path}, warm-up "
                                f"{ctl.warm_up() + time.perf_counter() - t_warm:.2f} s")
@@ -111,8 +105,6 @@ class IpcControllerNode(Node):
         self.diag_every = max(1, int(gp("diagnostics_every").value))
         self.markers_every = int(gp("markers_every").value)
         self.add_on_set_parameters_callback(self._on_set)
-        self.bounds = InputBounds(position=float(gp("max_position_abs").value),
-                                  velocity=float(gp("max_velocity_abs").value))
         self.max_state_age = float(gp("max_state_age").value)
         self.max_desired_offset = float(gp("max_desired_offset").value)
         self._use_sim_time = bool(gp("use_sim_time").value)
@@ -133,9 +125,7 @@ class IpcControllerNode(Node):
         # raw: state and normals are decoded by ipc_ros_common.cdr (the lockstep critical
         # path); anything but the expected layout goes through rclpy and the general path
         self.joint_names = tuple(hand.joint_names)
-        self.dec_js = JointStateCodec(self.joint_names)
-        self.dec_normals = CloudCodec(NORMAL_FIELDS)
-        self._cloud_bytes = self.dec_normals.point_step * hand.n_fingers
+        self.dec_js = JointStateDecoder(self.joint_names)
         self.create_subscription(JointState, "/joint_states", self._on_joints_raw, QOS,
                                  raw=True)
         self.create_subscription(PointCloud2, "/surface_normals", self._on_normals_raw, QOS,
@@ -270,74 +260,24 @@ class IpcControllerNode(Node):
             return
         self.loop.set_desired(pos, quat)
 
-    def _deserialize(self, raw: bytes, msg_type: Any, topic: str) -> Any:
-        msg, res = deserialize_or_reason(raw, msg_type)
-        if msg is None:
-            self._reject(topic, res)
-        return msg
-
     def _on_normals_raw(self, raw: bytes) -> None:
-        fast = self.dec_normals.decode(raw)
-        if fast is None:
-            msg = self._deserialize(raw, PointCloud2, "/surface_normals")
-            if msg is None:
-                return
-            try:
-                check_fields([f.name for f in msg.fields], [f.offset for f in msg.fields],
-                             [f.datatype for f in msg.fields], NORMAL_FIELDS,
-                             "/surface_normals")
-            except CloudLayoutError as exc:
-                self._reject("/surface_normals", CheckResult.bad("cloud", "layout/data",
-                                                                 str(exc)))
-                return
-            self._normals_cloud(_ns(msg.header.stamp), msg.width * msg.height, msg.data)
+        got = self.dec_normals.decode(raw)
+        if isinstance(got, CheckResult):
+            self._reject("/surface_normals", got)
             return
-        ns, data = fast  # the layout is NORMAL_FIELDS, whole points
-        self._normals_cloud(ns, len(data) // self.dec_normals.point_step, data)
-
-    def _normals_cloud(self, ns: int, width: int, data: Any) -> None:
-        """A /surface_normals cloud of NORMAL_FIELDS points: one per finger, checked."""
-        n = self.hand.n_fingers
-        b = self.bounds
-        fast = None
-        if self.cloud_kern is not None and width == n and len(data) == self._cloud_bytes:
-            # unpack + the checks in one compiled call (contact_kernels.normals_cloud)
-            fast = self.cloud_kern.normals_cloud(np.frombuffer(data, dtype="<f8").reshape(
-                n, len(NORMAL_FIELDS)), b.coordinate, b.unit_tol)
-        if fast is not None and fast[0]:
-            _, pts, nrm, valid = fast
-        else:  # the reference functions: the field and the reason of a bad cloud
-            try:
-                if width != n:
-                    raise CloudLayoutError(f"/surface_normals.width = {width}: must be {n}")
-                pts, nrm, valid = unpack_normals(data, n)
-            except CloudLayoutError as exc:
-                self._reject("/surface_normals", CheckResult.bad("cloud", "layout/data",
-                                                                 str(exc)))
-                return
-            res = check_normals(pts, nrm, valid, b)
-            if not res.ok:
-                self._reject("/surface_normals", res)
-                return
-        self.loop.offer_normals(ns, (pts, nrm, valid))
+        ns, normals = got
+        self.loop.offer_normals(ns, normals)
         if self.pending is not None and self.need_ns == ns:
             self._compute()
 
     def _on_joints_raw(self, raw: bytes) -> None:
         self.trace.mark(STATE_IN)
-        fast = self.dec_js.decode(raw)
-        if fast is None:  # other names or order (a real driver), or malformed
-            msg = self._deserialize(raw, JointState, "/joint_states")
-            if msg is not None:
-                pos, vel = msg.position, msg.velocity
-                q = np.frombuffer(pos, dtype=np.float64) if isinstance(pos, array.array) \
-                    else np.asarray(pos, dtype=float)
-                qd = np.frombuffer(vel, dtype=np.float64) if isinstance(vel, array.array) \
-                    else np.asarray(vel, dtype=float)
-                self._joints_in(_ns(msg.header.stamp), msg.name, q, qd)
+        got = self.dec_js.decode(raw)
+        if isinstance(got, CheckResult):
+            self._reject("/joint_states", got)
             return
-        ns, q, qd = fast
-        self._joints_in(ns, self.joint_names, q, qd)
+        ns, (names, q, qd) = got
+        self._joints_in(ns, names, q, qd)
 
     def _joints_in(self, ns: int, names: Any, q: np.ndarray, qd: np.ndarray) -> None:
         res, q, qd = check_joint_state(names, q, qd, self.joint_names, self.bounds)
