@@ -371,8 +371,8 @@ class ControllerLoop:
                 why = (f"virtual frame near-singular (conditioning {out.conditioning:.3g} < "
                        f"{lc.min_frame_conditioning:g})")
             # x . 0 is 0 for finite x and NaN for inf or NaN: the test of all
-            # components in one BLAS call (np.isfinite(x).all() is two numpy calls)
-            elif not math.isfinite(out.tau_unsaturated @ self._zeros):
+            # components in one call (np.isfinite(x).all() is two numpy calls)
+            elif not math.isfinite(out.tau_unsaturated.dot(self._zeros)):
                 why = "control law output not finite"
         if not why and self.health.any_active:
             fb = self.health.fallbacks.get("inertia_ill_conditioned")

@@ -106,7 +106,6 @@ class SimulationLoop:
         self._bad = [sim.data.warning[k] for k in (w.mjWARN_BADQPOS, w.mjWARN_BADQVEL,
                                                    w.mjWARN_BADQACC)]
         self._qpos, self._qvel = sim.data.qpos, sim.data.qvel  # views of the live state
-        self._zq, self._zv = np.zeros(self._qpos.shape[0]), np.zeros(self._qvel.shape[0])
         self.reset(restart=False)
 
     @property
@@ -232,9 +231,10 @@ class SimulationLoop:
         sim.step(tau)
         self.steps += 1
         bad = self._bad_count()
-        # x . 0 is 0 for a finite x, NaN otherwise: sim.is_finite() in two BLAS calls
+        # sim.is_finite() as one float sum: NaN or inf for a non-finite state, and no
+        # overflow for a finite one (MuJoCo resets a state beyond mjMAXVAL, 1e10)
         if bad != self._bad_seen or not math.isfinite(
-                self._qpos @ self._zq + self._qvel @ self._zv):
+                sum(self._qpos.tolist()) + sum(self._qvel.tolist())):
             self._bad_seen = bad
             self._diverged(t_before)
             return False
