@@ -194,6 +194,7 @@ class ControllerLoop:
         self.config = config
 
     def set_loop_config(self, loop_config: ControllerLoopConfig) -> None:
+        """New policy settings (e.g. a fingertip force limit changed at run time)."""
         self.loop_config = loop_config
         self._set_scenario(loop_config.scenario)
 

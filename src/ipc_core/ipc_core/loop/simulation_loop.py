@@ -108,10 +108,6 @@ class SimulationLoop:
         self._qpos, self._qvel = sim.data.qpos, sim.data.qvel  # views of the live state
         self.reset(restart=False)
 
-    @property
-    def kp(self) -> float:
-        return self.config.watchdog_kp
-
     def set_config(self, config: SimulationLoopConfig) -> None:
         self.config = config
         self._set_scenario()
