@@ -174,6 +174,7 @@ class ControllerLoop:
         self._peak_of: NDArray[np.float64] | None = None
         self._mass = np.zeros((hand.n_joints, hand.n_joints))
         self._zeros = np.zeros(hand.n_joints)
+        self._n_fingers = hand.n_fingers
         self._normals: dict[int, Normals] = {}
         self._set_scenario(self.loop_config.scenario)
         self._need = -1
@@ -406,10 +407,10 @@ class ControllerLoop:
         tip_limit = lc.tip_force_limit
         if math.isfinite(tip_limit):
             model = ctl.model
-            peak = tip_force_peak(tau, model.jac, self.hand.n_fingers, model.gravity)
+            peak = tip_force_peak(tau, model.jac, self._n_fingers, model.gravity)
             self.last_tip_force = peak
             if not peak <= tip_limit:
-                rep_f = limit_tip_forces(tau, model.jac, self.hand.n_fingers, tip_limit,
+                rep_f = limit_tip_forces(tau, model.jac, self._n_fingers, tip_limit,
                                          model.gravity)
                 self.last_tip_force = float(rep_f.force.max())
                 if rep_f.tau is not tau:  # limited (untouched returns the same array)
