@@ -298,7 +298,10 @@ class ControllerLoop:
             ctl.set_config(self.config)
         fresh = nrm is not None and False not in nrm[2].tolist()
         if self.config.mode == "ipc_if":
-            fresh = self._degrade(ns, nrm, fresh, used, need)
+            if fresh and used == need and not self.health.any_active:
+                self._normals_ok_ns = used  # the usual tick (what _degrade does for it)
+            else:
+                fresh = self._degrade(ns, nrm, fresh, used, need)
         out = None
         why = ""
         try:
@@ -367,16 +370,18 @@ class ControllerLoop:
         ctl = self.controller
         lc = self.loop_config
         limit = self.config.torque_limit
+        degraded = self.health.any_active
         if out is not None:
-            self.last_conditioning = float(out.conditioning)
-            if out.conditioning < lc.min_frame_conditioning:
-                why = (f"virtual frame near-singular (conditioning {out.conditioning:.3g} < "
+            cond = out.conditioning
+            self.last_conditioning = cond
+            if cond < lc.min_frame_conditioning:
+                why = (f"virtual frame near-singular (conditioning {cond:.3g} < "
                        f"{lc.min_frame_conditioning:g})")
             # x . 0 is 0 for finite x and NaN for inf or NaN: the test of all
             # components in one call (np.isfinite(x).all() is two numpy calls)
             elif not math.isfinite(out.tau_unsaturated.dot(self._zeros)):
                 why = "control law output not finite"
-        if not why and self.health.any_active:
+        if not why and degraded:
             fb = self.health.fallbacks.get("inertia_ill_conditioned")
             if fb is not None and fb.active:
                 why = "inertia matrix badly conditioned"
@@ -392,7 +397,7 @@ class ControllerLoop:
             tau = hold_torque(q, qd, self._q_hold, grav, lc.hold_kp, lc.hold_kd, limit)
             self._peak_of = tau
             return TickResult(tau, out, True, False, False, nrm)
-        if self._q_hold is not None or self.health.any_active:
+        if degraded or self._q_hold is not None:
             self._q_hold = None
             self._fallback("hold", False)
         tau = out.tau

@@ -217,16 +217,17 @@ class SimulationLoop:
         ``why`` names the cause when this trips it). Returns False when the step diverged
         (and the state was restored)."""
         sim = self.sim
-        if self._events_at != sim.time:
+        t_before = sim.time
+        if self._events_at != t_before:
             self.events()
         self._events_at = -1.0
         if tau is None:
             self.trip(why)
             tau = self.hold_torque()
-        t_before = sim.time
         sim.step(tau)
         self.steps += 1
-        bad = self._bad_count()
+        b = self._bad
+        bad = b[0].number + b[1].number + b[2].number
         # sim.is_finite() as one float sum: NaN or inf for a non-finite state, and no
         # overflow for a finite one (MuJoCo resets a state beyond mjMAXVAL, 1e10)
         if bad != self._bad_seen or not math.isfinite(
