@@ -33,7 +33,7 @@ from ..model.objects import ObjectSpec
 from ..model.rotations import mat_to_quat
 from ..sim.normals import NormalExtractor, NormalsConfig
 from ..sim.simulation import _ELLIPTIC, HandSimulation
-from .controller_loop import ControllerLoop, ControllerLoopConfig
+from .controller_loop import ControllerLoop, ControllerLoopConfig, Normals
 from .scenario import Scenario, apply_dropout
 from .simulation_loop import SimulationLoop, SimulationLoopConfig, stamp_ns_of
 
@@ -145,15 +145,6 @@ class InProcessRunner:
         self.controller_loop: ControllerLoop | None = None
         self.simulation_loop: SimulationLoop | None = None
 
-    def _normals(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
-        sim = self.sim
-        if self.extractor.config.source == "geometry":
-            tips = np.array([sim.data.site(s).xpos for s in self.hand.tip_sites])
-            res = self.extractor.from_geometry(sim.object_pos, sim.object_quat, tips, sim.time)
-        else:
-            res = self.extractor.from_contacts(sim.contacts(), sim.time)
-        return res.points, res.normals, res.valid
-
     def run(self, scenario: Scenario, progress: Any = None) -> Recording:
         """Run the scenario from the initial grasp; returns the recording."""
         sim, ctl = self.sim, self.controller
@@ -174,30 +165,16 @@ class InProcessRunner:
         buf = np.zeros((steps, width))
         flags = np.zeros((steps, len(FLAGS)))
         fallback_flags = FLAGS[:-1]
-        dropouts = bool(scenario.normals_dropouts)
+        normals = _NormalsStage(self, scenario)
         ns = stamp_ns_of(sim.time)
-        latest = self._normals()
-        if dropouts:
-            latest = (*latest[:2], apply_dropout(latest[2], scenario.dropped_fingers(ns * 1e-9)))
-        loop.offer_normals(ns, latest)
-        geometry = self.extractor.config.source == "geometry"
+        loop.offer_normals(ns, normals.initial(ns))
         qpos = sim.data.qpos
         obj = sim._obj_qpos
         desired_rot: Any = None
         desired_quat: list[float] = []
         desired_quat_arr = np.zeros(4)
         # compiled recording (None: the Python lists below); bit-identical rows, tested
-        row_kernel, loop_kern = load_kernel("loop.runner_kernel"), load_kernel("sim.loop_kernel")
-        ext = self.extractor
-        data = sim.data
-        hold_time = float(ext.config.hold_time)
-        # the one-call contact path needs both compiled paths, and sim.contacts and
-        # ext.from_contacts not replaced (by a subclass, or on the instance, e.g. a spy)
-        one_call = (loop_kern is not None and not geometry and sim._kernel is not None
-                    and ext._kernel is not None and ext.config.noise_std <= 0.0
-                    and sim.model.opt.cone == _ELLIPTIC
-                    and _is_method(sim.contacts, HandSimulation.contacts)
-                    and _is_method(ext.from_contacts, NormalExtractor.from_contacts))
+        row_kernel = load_kernel("loop.runner_kernel")
         for k in range(steps):
             t = sim.time
             wrench = sim_loop.events()
@@ -237,45 +214,12 @@ class InProcessRunner:
             sim_loop.step(res.tau)
             loop.after_tick(res)
             ns = stamp_ns_of(sim.time)
-            fresh = None
-            if one_call and data.ncon:
-                # contacts -> per-finger sums and normals in one compiled call: the same
-                # kernels sim.contacts() and extractor.from_contacts() run, so the same
-                # values and extractor state (no Contacts object in between)
-                con = data.contact
-                ok, p_new, n_new, v_new = loop_kern.contacts_to_normals(
-                    con.geom, con.pos, con.frame, con.efc_address, con.dim, data.efc_force,
-                    sim.object_geom, sim._hand_geoms, sim._geom_finger, sim.time, hold_time,
-                    ext._normals, ext._points, ext._seen, buf[k, post:])
-                if ok:  # else a zero normal sum: the paths below raise what they raise
-                    fresh = (p_new, n_new, v_new)
-            if fresh is None:
-                contacts = sim.contacts()
-                if loop_kern is not None:
-                    loop_kern.finger_totals(contacts.finger, contacts.force_normal,
-                                            buf[k, post:])
-                else:
-                    force_sum = [0.0] * n
-                    count = [0.0] * n
-                    for f, fn in zip(contacts.finger.tolist(),
-                                     contacts.force_normal.tolist(), strict=True):
-                        if 0 <= f < n:
-                            force_sum[f] += fn
-                            count[f] += 1.0
-                    buf[k, post:] = force_sum + count
-                if geometry:
-                    fresh = self._normals()
-                else:
-                    fres = ext.from_contacts(contacts, sim.time)
-                    fresh = (fres.points, fres.normals, fres.valid)
-            if dropouts:
-                fresh = (*fresh[:2], apply_dropout(fresh[2], scenario.dropped_fingers(ns * 1e-9)))
-            loop.offer_normals(ns, fresh)
+            loop.offer_normals(ns, normals.after_step(ns, buf[k, post:]))
             if progress is not None:
                 progress(k, steps)
                 # the callback may change the simulation: re-apply the events' effects
                 sim_loop.forget_applied()
-                one_call = one_call and sim.model.opt.cone == _ELLIPTIC
+                normals.recheck()
         rec: dict[str, NDArray[np.float64]] = {}
         col = 0
         for key, w in layout:
@@ -291,6 +235,88 @@ class InProcessRunner:
                                          for k, f in health.fallbacks.items()},
                 "events": dict(health.events)}
         return Recording(rec, meta)
+
+
+class _NormalsStage:
+    """The normals of each new state, as the ``surface_normals`` node makes them: the
+    extractor on the contacts (or the geometry), then the scenario's normals dropouts.
+
+    Also writes each step's per-finger contact force sums and counts into the recording.
+    """
+
+    def __init__(self, runner: InProcessRunner, scenario: Scenario) -> None:
+        self.sim, self.ext, self.hand = runner.sim, runner.extractor, runner.hand
+        self.scenario = scenario
+        self.dropouts = bool(scenario.normals_dropouts)
+        self.geometry = self.ext.config.source == "geometry"
+        self.kern = load_kernel("sim.loop_kernel")
+        self.hold_time = float(self.ext.config.hold_time)
+        sim, ext = self.sim, self.ext
+        # the one-call contact path needs both compiled paths, and sim.contacts and
+        # ext.from_contacts not replaced (by a subclass, or on the instance, e.g. a spy)
+        self.one_call = (self.kern is not None and not self.geometry
+                         and sim._kernel is not None and ext._kernel is not None
+                         and ext.config.noise_std <= 0.0
+                         and _is_method(sim.contacts, HandSimulation.contacts)
+                         and _is_method(ext.from_contacts, NormalExtractor.from_contacts))
+        self.recheck()
+
+    def recheck(self) -> None:
+        """The one-call path also needs the elliptic cone (a callback may change it)."""
+        self.one_call = self.one_call and self.sim.model.opt.cone == _ELLIPTIC
+
+    def _extract(self) -> Normals:
+        sim = self.sim
+        if self.geometry:
+            tips = np.array([sim.data.site(s).xpos for s in self.hand.tip_sites])
+            res = self.ext.from_geometry(sim.object_pos, sim.object_quat, tips, sim.time)
+        else:
+            res = self.ext.from_contacts(sim.contacts(), sim.time)
+        return res.points, res.normals, res.valid
+
+    def _dropped(self, ns: int, normals: Normals) -> Normals:
+        if not self.dropouts:
+            return normals
+        fingers = self.scenario.dropped_fingers(ns * 1e-9)
+        return (normals[0], normals[1], apply_dropout(normals[2], fingers))
+
+    def initial(self, ns: int) -> Normals:
+        """The normals of the initial state (stamped ``ns``)."""
+        return self._dropped(ns, self._extract())
+
+    def after_step(self, ns: int, totals: NDArray[np.float64]) -> Normals:
+        """The normals of the state just stepped to (stamped ``ns``); its per-finger
+        contact force sums and counts into ``totals`` (2N,)."""
+        sim, ext, kern = self.sim, self.ext, self.kern
+        data = sim.data
+        if self.one_call and data.ncon:
+            # contacts -> per-finger sums and normals in one compiled call: the same
+            # kernels sim.contacts() and extractor.from_contacts() run, so the same
+            # values and extractor state (no Contacts object in between)
+            con = data.contact
+            ok, p_new, n_new, v_new = kern.contacts_to_normals(
+                con.geom, con.pos, con.frame, con.efc_address, con.dim, data.efc_force,
+                sim.object_geom, sim._hand_geoms, sim._geom_finger, sim.time, self.hold_time,
+                ext._normals, ext._points, ext._seen, totals)
+            if ok:  # else a zero normal sum: the paths below raise what they raise
+                return self._dropped(ns, (p_new, n_new, v_new))
+        contacts = sim.contacts()
+        if kern is not None:
+            kern.finger_totals(contacts.finger, contacts.force_normal, totals)
+        else:
+            n = self.hand.n_fingers
+            force_sum = [0.0] * n
+            count = [0.0] * n
+            for f, fn in zip(contacts.finger.tolist(), contacts.force_normal.tolist(),
+                             strict=True):
+                if 0 <= f < n:
+                    force_sum[f] += fn
+                    count[f] += 1.0
+            totals[:] = force_sum + count
+        if self.geometry:
+            return self._dropped(ns, self._extract())
+        res = ext.from_contacts(contacts, sim.time)
+        return self._dropped(ns, (res.points, res.normals, res.valid))
 
 
 def _undefined_output(tau: NDArray[np.float64], n: int) -> ControlOutput:
