@@ -403,11 +403,12 @@ class ControllerLoop:
         tau = out.tau
         self._peak_of = out.tau_unsaturated
         if out.saturated:
-            rep = saturate_torques(out.tau_unsaturated, limit)
             self.health.event("torque_saturated")
-            self._warn("sat", f"torque saturated at {limit:g} on joints "
-                       f"{[self.hand.joint_names[j] for j in rep.joints]} (peak "
-                       f"{rep.peak:.4g})")
+            if self.notify is not None:  # the report only names the joints of the warning
+                rep = saturate_torques(out.tau_unsaturated, limit)
+                self._warn("sat", f"torque saturated at {limit:g} on joints "
+                           f"{[self.hand.joint_names[j] for j in rep.joints]} (peak "
+                           f"{rep.peak:.4g})")
         limited = False
         tip_limit = lc.tip_force_limit
         if math.isfinite(tip_limit):
