@@ -195,3 +195,23 @@ def test_divergence_restores_the_checkpoint(runner: InProcessRunner) -> None:
     assert sim.is_finite()
     assert sim.time >= t_before + sim.hand.timestep  # time goes on
     assert np.array_equal(sim.get_state(), checkpoint)
+
+
+def test_inertia_condition_equals_the_lapack_eigenvalues() -> None:
+    from ipc_core.control.safety import inertia_condition
+
+    rng = np.random.default_rng(7)
+    for n in (2, 4, 16):
+        for _ in range(50):
+            a = rng.normal(size=(n, n))
+            m = a @ a.T + rng.uniform(1e-6, 1.0) * np.eye(n)
+            ev = np.linalg.eigvalsh(m)
+            assert inertia_condition(m) == pytest.approx(ev[-1] / ev[0], rel=1e-9)
+    # block diagonal (a hand's fingers on a fixed palm), and not positive definite
+    blocks = [rng.normal(size=(4, 4)) for _ in range(4)]
+    m = np.zeros((16, 16))
+    for i, b in enumerate(blocks):
+        m[4 * i:4 * i + 4, 4 * i:4 * i + 4] = b @ b.T + 0.1 * np.eye(4)
+    ev = np.linalg.eigvalsh(m)
+    assert inertia_condition(m) == pytest.approx(ev[-1] / ev[0], rel=1e-9)
+    assert inertia_condition(-m) == math.inf

@@ -228,6 +228,7 @@ def warm_up() -> None:
         _tip_force_norms(np.ones((1, 3)), np.eye(3))
         _tip_force_norms_biased(np.ones(3), np.zeros(3), np.eye(3), 1)
         _tip_force_peak_biased(np.ones(3), np.zeros(3), np.eye(3), 1)
+        _sym_eigvals(np.eye(2))
 
 
 def tip_force_peak(tau: NDArray[np.float64], jac: NDArray[np.float64], n_fingers: int,
@@ -360,13 +361,66 @@ def hold_torque(q: NDArray[np.float64], qd: NDArray[np.float64], q_hold: NDArray
     return np.clip(tau, -limit, limit)
 
 
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _sym_eigvals(m: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Eigenvalues of a symmetric matrix by cyclic Jacobi rotations (unsorted).
+
+    For :func:`inertia_condition` on the control path: LAPACK's eigvalsh wakes OpenBLAS's
+    threads for a 16 x 16 matrix, which costs far more than the arithmetic when it runs
+    once in a while between other work. Rotations skip exact zeros, so a block-diagonal
+    matrix (a hand's fingers on a fixed palm) costs only its blocks' rotations.
+    """
+    n = m.shape[0]
+    a = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            a[i, j] = 0.5 * (m[i, j] + m[j, i])
+    for _ in range(100):
+        off = 0.0
+        diag = 0.0
+        for p in range(n):
+            diag += a[p, p] * a[p, p]
+            for q in range(p + 1, n):
+                off += a[p, q] * a[p, q]
+        if off <= 1e-36 * diag:
+            break
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                apq = a[p, q]
+                if apq == 0.0:
+                    continue
+                theta = (a[q, q] - a[p, p]) / (2.0 * apq)
+                t = 1.0 / (abs(theta) + np.sqrt(theta * theta + 1.0))
+                if theta < 0.0:
+                    t = -t
+                c = 1.0 / np.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(n):  # A P
+                    akp, akq = a[k, p], a[k, q]
+                    a[k, p] = c * akp - s * akq
+                    a[k, q] = s * akp + c * akq
+                for k in range(n):  # P^T (A P)
+                    apk, aqk = a[p, k], a[q, k]
+                    a[p, k] = c * apk - s * aqk
+                    a[q, k] = s * apk + c * aqk
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = a[i, i]
+    return out
+
+
 def inertia_condition(mass: NDArray[np.float64]) -> float:
     """cond(M) = lambda_max / lambda_min of a symmetric matrix (inf if not positive definite
     or not finite)."""
     m = np.asarray(mass, dtype=float)
     if not np.all(np.isfinite(m)):
         return float("inf")
-    ev = np.linalg.eigvalsh(0.5 * (m + m.T))
-    if ev[0] <= 0.0:
+    if _USE_KERNEL and m.ndim == 2 and m.shape[0] == m.shape[1]:
+        ev = _sym_eigvals(np.ascontiguousarray(m))
+        lo, hi = float(ev.min()), float(ev.max())
+    else:
+        ev = np.linalg.eigvalsh(0.5 * (m + m.T))
+        lo, hi = float(ev[0]), float(ev[-1])
+    if lo <= 0.0:
         return float("inf")
-    return float(ev[-1] / ev[0])
+    return hi / lo
