@@ -1,4 +1,5 @@
-"""ROS 2 node ``hand_sim``: the MuJoCo hand + object simulation (thin adapter over ipc_core).
+"""ROS 2 node ``hand_sim``: the MuJoCo hand + object simulation (ROS plumbing of
+:class:`ipc_core.loop.simulation_loop.SimulationLoop`, the policy the in-process runner runs).
 
 Publishes ``/joint_states``, ``/clock``, ``/hand_sim/object_pose``, ``/hand_sim/contacts``;
 takes ``/effort_controller/commands`` (Float64MultiArray, ros2_control
@@ -14,13 +15,13 @@ the first command ever arrives, state 0 is re-published every ``handshake_period
 
 Command watchdog: when no (matching) command arrived for ``command_timeout`` seconds of wall
 time (lockstep) or the last command is older than ``command_timeout`` (real time), the hand is
-NOT left limp: the node holds the joints where they were when the watchdog tripped with a PD
-law plus MuJoCo's bias forces (gravity and Coriolis of the hand),
-``tau = qfrc_bias + tau_ff + watchdog_kp (q_hold - q) - watchdog_kd qd`` with
-``tau_ff = tau_last - qfrc_bias`` at the trip (the last command's grasp forces, so a held
-object is still squeezed; ``watchdog_hold_command``) (clipped to the torque
-limit), logs an error naming the timeout, counts the trips, and in lockstep keeps stepping one
-step per timeout. A fresh command resumes normal operation (logged).
+NOT left limp: the loop holds the joints where they were when the watchdog tripped with the
+core's hold law (``safety.hold_torque``: MuJoCo's bias forces, the last command's grasp
+forces as a feed-forward (``watchdog_hold_command``) and a PD term ``watchdog_kp``,
+``watchdog_kd``, clipped to the torque limit); the node logs an error naming the timeout,
+counts the trips, and in lockstep keeps stepping one step per timeout. A fresh command
+resumes normal operation (logged). A diverged state is restored from the loop's last
+checkpoint (``checkpoint_every``).
 """
 
 from __future__ import annotations
@@ -33,13 +34,11 @@ import time
 from dataclasses import replace
 from typing import Any
 
-import mujoco
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rcl_interfaces.msg import (
-    ParameterDescriptor,
     SetParametersResult,
 )
 from rclpy.clock import Clock as RosClock
@@ -52,6 +51,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
+from hand_sim_pkg.parameters import configs, declare
 from ipc_core.errors import IpcError
 from ipc_core.io.cloud_layout import CONTACT_FIELDS
 from ipc_core.io.health import Health
@@ -63,9 +63,7 @@ from ipc_core.io.input_checks import (
     check_stamp_age,
     check_wrench,
 )
-from ipc_core.loop.scenario import scenario_by_name
-from ipc_core.model.hand_description import hand_by_name
-from ipc_core.model.objects import ObjectSpec
+from ipc_core.loop.simulation_loop import SimulationLoop, stamp_ns_of
 from ipc_core.model.rotations import quat_to_mat
 from ipc_core.sim.simulation import HandSimulation
 from ipc_ros_common.cdr import (
@@ -77,10 +75,8 @@ from ipc_ros_common.cdr import (
 )
 from ipc_ros_common.cycle_trace import COMMAND_IN, STATE_OUT, CycleTrace, process_cpu_seconds
 from ipc_ros_common.node_runtime import (
-    descriptor,
     deserialize_or_reason,
     publish_health,
-    rt_priority_descriptor,
     run_node,
     spin,
     watched_publisher,
@@ -92,76 +88,16 @@ MODES = ("lockstep", "realtime")
 TAG_PREFIX = "joints@"
 
 
-def stamp_ns_of(t: float) -> int:
-    return int(round(t * 1e9))
-
-
 class HandSimNode(Node):
     """The simulator node; see the module docstring for the protocol."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("hand_sim", **kwargs)
-        p = self.declare_parameter
-        p("hand", "thesis", descriptor("hand model: thesis, thesis3, dlr_hand2", read_only=True))
-        p("object_shape", "sphere", descriptor("sphere, cylinder or box", read_only=True))
-        p("object_size", [0.27], descriptor("sphere (r,), cylinder (r, half_h), box (hx, hy, hz)",
-                                       read_only=True))
-        p("object_mass", 0.8, descriptor("object mass", read_only=True, lo=1e-9, hi=1e9))
-        p("object_friction", 1.0, descriptor("sliding friction", read_only=True, lo=1e-9, hi=1e3))
-        p("timestep", 0.0, descriptor("physics step [s]; 0 = the hand's (656.25 us)",
-                                 read_only=True, lo=0.0, hi=0.1))
-        p("mode", "lockstep", descriptor("lockstep or realtime", read_only=True))
-        p("speed_factor", 1.0, descriptor("real-time mode: sim seconds per wall second",
-                                     lo=1e-3, hi=1e3))
-        p("command_timeout", 0.5, descriptor("watchdog timeout [s] (wall in lockstep)",
-                                        lo=1e-4, hi=1e3))
-        p("handshake_period", 0.2, descriptor("lockstep: re-publish state 0 until a command [s]",
-                                         lo=1e-3, hi=1e3))
-        p("watchdog_kp", 1000.0, descriptor("watchdog hold stiffness [N m/rad]", lo=0.0, hi=1e6))
-        p("watchdog_kd", 20.0, descriptor("watchdog hold damping [N m s/rad]", lo=0.0, hi=1e6))
-        p("object_gravity", False, descriptor("gravity on the object (switchable at run time)"))
-        p("scenario", "", descriptor("scenario whose gravity_on_at event this node applies",
-                                read_only=True))
-        p("gravity_on_at", -1.0, descriptor("sim time object gravity switches on [s], <0 never",
-                                       read_only=True))
-        p("wrench_lockstep", False, descriptor("lockstep: also wait for the wrench stamped t_k",
-                                          read_only=True))
-        p("max_sim_time", 0.0, descriptor("stop and exit after this sim time [s], 0 = run forever",
-                                     read_only=True, lo=0.0, hi=1e9))
-        p("start_paused", False, descriptor("start paused (unpause with ~/set_pause)",
-                                       read_only=True))
-        p("rt_priority", 0, rt_priority_descriptor())
+        declare(self)
         self.rt_priority = int(self.get_parameter("rt_priority").value)
-        p("trajectory_file", "", descriptor("write the state trajectory (npz) here at exit",
-                                       read_only=True))
-        p("stats_file", "", descriptor("write run statistics (json) here at exit", read_only=True))
-        p("clock_every", 1, ParameterDescriptor(
-            description="lockstep: publish /clock with every N-th state (and the first and "
-                        "last); 1 = every state. Forced to 1 with wrench_lockstep (the "
-                        "disturbance node answers each /clock)", read_only=True))
-        p("max_command_abs", 1.0e5, descriptor("reject commands with |tau| above this [N m] "
-                                          "(absurd, not saturated)", read_only=True,
-                                          lo=1e-9, hi=1e300))
-        p("max_wrench_abs", 1.0e6, descriptor("reject wrenches with a component above this",
-                                         read_only=True, lo=1e-9, hi=1e300))
-        p("wrench_max_age", 1.0, descriptor("reject a wrench stamped more than this before the "
-                                       "state [s]", read_only=True, lo=0.0, hi=1e9))
-        p("checkpoint_every", 200, ParameterDescriptor(
-            description="steps between checkpoints the divergence fallback restores",
-            read_only=True))
-        p("watchdog_hold_command", True, descriptor("watchdog: keep the last command's grasp "
-                                               "forces (last tau - bias) as a feed-forward",
-                                               read_only=True))
-        p("diagnostics_period", 1.0, descriptor("/diagnostics period [wall s]", read_only=True,
-                                           lo=0.01, hi=3600.0))
         g = self.get_parameter
-        hand = hand_by_name(g("hand").value)
-        ts = float(g("timestep").value)
-        if ts > 0.0:
-            hand = replace(hand, timestep=ts)
+        hand, obj, loop_config = configs(self)
         self.hand = hand
-        obj = ObjectSpec(g("object_shape").value, tuple(g("object_size").value),
-                         float(g("object_mass").value), float(g("object_friction").value))
         self.sim = HandSimulation(hand, obj)
         self.mode = g("mode").value
         if self.mode not in MODES:
@@ -170,14 +106,6 @@ class HandSimNode(Node):
         self.timeout = float(g("command_timeout").value)
         self.handshake = float(g("handshake_period").value)
         self.handshake_republished = 0  # lockstep states re-published before any command
-        self.kp = float(g("watchdog_kp").value)
-        self.kd = float(g("watchdog_kd").value)
-        self.gravity_on_at = float(g("gravity_on_at").value)
-        scen = g("scenario").value
-        if scen:
-            s = scenario_by_name(scen, hand.length_unit)
-            if s.gravity_on_at is not None and self.gravity_on_at < 0:
-                self.gravity_on_at = s.gravity_on_at
         self.wrench_lockstep = bool(g("wrench_lockstep").value)
         self.clock_every = 1 if self.wrench_lockstep or self.mode != "lockstep" \
             else max(1, int(g("clock_every").value))
@@ -186,8 +114,9 @@ class HandSimNode(Node):
         self.paused = bool(g("start_paused").value)
         self.traj_file = g("trajectory_file").value
         self.stats_file = g("stats_file").value
-        self._initial_gravity = bool(g("object_gravity").value)
-        self.sim.set_object_gravity(self._initial_gravity)
+        self.sim.set_object_gravity(bool(g("object_gravity").value))
+        self.health = Health("hand_sim")
+        self.loop = SimulationLoop(self.sim, loop_config, self.health, self._notify)
         self.add_on_set_parameters_callback(self._on_set)
 
         nj = hand.n_joints
@@ -217,31 +146,17 @@ class HandSimNode(Node):
         self._pose_buf = np.empty(7)
         self.trace = CycleTrace("hand_sim")  # IPC_TRACE_DIR: the cycle budget of bench.py
 
-        self.wrench = np.zeros(6)
         self.wrench_stamp_ns = -1
         self.pending_tau: np.ndarray | None = None
-        self.last_tau = np.zeros(nj)
-        self.ever_commanded = False
-        self.watchdog_active = False
-        self.watchdog_trips = 0
-        self.q_hold = self.sim.q.copy()
-        self.steps = 0
         self.state_ns = 0
         self.t_published = time.monotonic()
         self.t_last_cmd = -math.inf
         self.bad_msgs = 0
-        self.health = Health("hand_sim")
         self.bounds = InputBounds(torque=float(g("max_command_abs").value),
                                   force=float(g("max_wrench_abs").value),
                                   moment=float(g("max_wrench_abs").value))
         self.wrench_max_age = float(g("wrench_max_age").value)
         self.wrench_stamps = StampTracker()
-        self.checkpoint_every = max(1, int(g("checkpoint_every").value))
-        self.hold_command = bool(g("watchdog_hold_command").value)
-        self.hold_ff = np.zeros(nj)
-        self._badqacc = self.sim.data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
-        self._badqacc_seen = self._badqacc.number
-        self.good_state = self.sim.get_state()
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(float(g("diagnostics_period").value), self._publish_health,
                           clock=RosClock(clock_type=ClockType.STEADY_TIME))
@@ -286,24 +201,16 @@ class HandSimNode(Node):
                 self.rt_wall0, self.rt_sim0 = time.monotonic(), self.sim.time
             elif prm.name == "command_timeout":
                 self.timeout = float(prm.value)
-            elif prm.name == "watchdog_kp":
-                self.kp = float(prm.value)
-            elif prm.name == "watchdog_kd":
-                self.kd = float(prm.value)
+            elif prm.name in ("watchdog_kp", "watchdog_kd"):
+                self.loop.set_config(replace(self.loop.config,
+                                             **{prm.name: float(prm.value)}))
         return SetParametersResult(successful=True)
 
     def _srv_reset(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
-        self.sim.reset()
-        self.sim.set_object_gravity(self._initial_gravity)
-        self.wrench[:] = 0.0
+        self.loop.reset()  # the initial grasp, gravity and wrench, no hold, no command yet
         self.wrench_stamps.reset()
-        self.good_state = self.sim.get_state()
-        self.health.set_fallback("watchdog_hold", False)
         self.health.event("reset_service")
-        self.steps = 0
         self.pending_tau = None
-        self.ever_commanded = False
-        self.watchdog_active = False
         self.traj.clear()
         self.rt_wall0, self.rt_sim0 = time.monotonic(), 0.0
         self._publish_state()
@@ -323,10 +230,19 @@ class HandSimNode(Node):
         if self.mode == "lockstep":
             self._publish_state()
 
+    @property
+    def steps(self) -> int:
+        return self.loop.steps
+
     # -- messages in -----------------------------------------------------------------------
-    def _warn(self, text: str) -> None:
-        self.bad_msgs += 1
-        self.get_logger().warning(text, throttle_duration_sec=2.0)
+    def _notify(self, level: str, _key: str, text: str) -> None:
+        # one logging call site per severity (rclpy refuses a site that changes it)
+        if level == "error":
+            self.get_logger().error(text)
+        elif level == "warning":
+            self.get_logger().warning(text)
+        else:
+            self.get_logger().info(text)
 
     def _reject(self, source: str, result: CheckResult) -> None:
         """Count a rejected message; throttled warning naming the field and the value."""
@@ -337,7 +253,7 @@ class HandSimNode(Node):
 
     def _publish_health(self) -> None:
         extra = {
-            "watchdog_trips": self.watchdog_trips, "steps": self.steps,
+            "watchdog_trips": self.loop.watchdog_trips, "steps": self.steps,
             "sim_time": f"{self.sim.time:.6f}", "late_steps": self.late_steps}
         publish_health(self, self.pub_diag, self.health, "hand_sim", extra)
 
@@ -362,7 +278,7 @@ class HandSimNode(Node):
                 "header.frame_id", frame, "must be world, palm, object or empty"))
             return
         self.wrench_stamps.accept(stamp_ns)
-        self.wrench = w
+        self.loop.set_external_wrench(w)
         self.wrench_stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         if self.wrench_lockstep and self.pending_tau is not None:
             self._try_step()
@@ -405,18 +321,13 @@ class HandSimNode(Node):
                 self.health.event("stale_command")
                 return
         self.t_last_cmd = time.monotonic()
-        if self.wall_start is None or not self.ever_commanded:
+        if self.wall_start is None or not self.loop.ever_commanded:
             self.wall_start = time.perf_counter()  # RTF counts from the first command
             self.steps_at_start = self.steps
             self.cpu_at_start = process_cpu_seconds()
-        self.last_tau = data.copy()
-        self.ever_commanded = True
-        if self.watchdog_active:
-            self.watchdog_active = False
-            self.health.set_fallback("watchdog_hold", False)
-            self.get_logger().info("command watchdog: commands are back, control resumed")
+        self.loop.command(data)
         if self.mode == "lockstep" and not self.paused and not self.finished:
-            self.pending_tau = self.last_tau
+            self.pending_tau = self.loop.last_tau
             self._try_step()
 
     # -- stepping ---------------------------------------------------------------------------
@@ -428,83 +339,32 @@ class HandSimNode(Node):
         if not self.finished:
             self._publish_state()
 
-    def _hold_torque(self) -> np.ndarray:
-        sim = self.sim
-        tau = (sim.data.qfrc_bias[: self.nj] + self.hold_ff + self.kp * (self.q_hold - sim.q)
-               - self.kd * sim.qd)
-        lim = self.hand.torque_limit
-        return np.clip(tau, -lim, lim)
-
-    def _advance(self, tau: np.ndarray) -> None:
-        sim = self.sim
-        if self.gravity_on_at >= 0 and not sim.object_gravity \
-                and sim.time >= self.gravity_on_at - 1e-12:
-            sim.set_object_gravity(True)
-        sim.set_external_wrench(self.wrench[:3], self.wrench[3:])
-        sim.step(tau)
-        self.steps += 1
-        bad = self._badqacc.number  # MuJoCo resets the data itself on a non-finite qacc
-        if bad != self._badqacc_seen or not sim.is_finite():
-            self._badqacc_seen = bad
-            self._diverged()
-        elif self.steps % self.checkpoint_every == 0:
-            self.good_state = sim.get_state()
+    def _advance(self, tau: np.ndarray | None, why: str = "") -> None:
+        """One step with ``tau``, or the watchdog hold (None; ``why`` trips it)."""
+        self.loop.step(tau, why)
         if self.max_steps >= 0 and self.steps >= self.max_steps:
             self._finish()
-
-    def _diverged(self) -> None:
-        """Non-finite state: back to the last finite checkpoint (else the initial grasp)."""
-        sim = self.sim
-        self.health.event("divergence")
-        t_next = self.state_ns * 1e-9 + self.hand.timestep  # keep the stamps monotonic
-        restored = "the initial grasp"
-        if np.all(np.isfinite(self.good_state)):
-            sim.set_state(self.good_state)
-            restored = f"the checkpoint at t={sim.time:.6f}s"
-        if not sim.is_finite():
-            sim.reset()
-            restored = "the initial grasp"
-        self.wrench[:] = 0.0
-        sim.data.time = max(sim.time, t_next)
-        self.get_logger().error(f"simulation diverged (non-finite state); restored {restored}"
-                                f" (time continues at {sim.time:.6f}s), external wrench cleared")
-
-    def _trip(self, why: str) -> None:
-        if not self.watchdog_active:
-            self.health.set_fallback("watchdog_hold", True, why)
-            self.watchdog_active = True
-            self.watchdog_trips += 1
-            self.q_hold = self.sim.q.copy()
-            # keep squeezing: the last command's part beyond the bias forces (its grasp
-            # forces) is held as a feed-forward, so a held object is not dropped
-            self.hold_ff = (self.last_tau - self.sim.data.qfrc_bias[: self.nj]
-                            if self.ever_commanded and self.hold_command
-                            else np.zeros(self.nj))
-            self.get_logger().error(
-                f"command watchdog: {why}; holding the joints (PD kp={self.kp}, "
-                f"kd={self.kd} + gravity/bias forces)")
 
     def _lockstep_watch(self) -> None:
         if self.paused or self.finished:
             return
         waited = time.monotonic() - self.t_published
-        if not self.ever_commanded:
+        if not self.loop.ever_commanded:
             if waited >= self.handshake:
                 self._publish_state()  # handshake: somebody may have subscribed late
                 self.handshake_republished += 1
             return
         if waited >= self.timeout:
-            self._trip(f"no command for state t={self.state_ns * 1e-9:.6f}s within "
-                       f"{self.timeout}s")
             self.pending_tau = None
-            self._advance(self._hold_torque())
+            self._advance(None, f"no command for state t={self.state_ns * 1e-9:.6f}s within "
+                                f"{self.timeout}s")
             if not self.finished:
                 self._publish_state()
 
     def _realtime_tick(self) -> None:
         if self.paused or self.finished:
             return
-        if not self.ever_commanded:
+        if not self.loop.ever_commanded:
             # no physics before the first command: the grasp would run unsqueezed (and an
             # object under gravity slide out) while the controller starts up; re-publish
             # the state every handshake_period, as in lockstep
@@ -520,14 +380,10 @@ class HandSimNode(Node):
             due = self.rt_wall0 + (self.sim.time - self.rt_sim0) / self.speed
             if now - due > dt / self.speed:
                 self.late_steps += 1
-            fresh = (now - self.t_last_cmd) <= self.timeout
-            if fresh:
-                tau = self.last_tau
+            if (now - self.t_last_cmd) <= self.timeout:
+                self._advance(self.loop.last_tau)
             else:
-                self._trip("no command yet" if not self.ever_commanded else
-                           f"last command older than {self.timeout}s")
-                tau = self._hold_torque()
-            self._advance(tau)
+                self._advance(None, f"last command older than {self.timeout}s")
             n += 1
         if n and not self.finished:
             self._publish_state()
@@ -588,7 +444,7 @@ class HandSimNode(Node):
                 "cpu_s": process_cpu_seconds() - self.cpu_at_start
                 if self.wall_start and with_cpu else 0.0,
                 "rate_hz": n / wall if wall > 0 else 0.0,
-                "late_steps": self.late_steps, "watchdog_trips": self.watchdog_trips,
+                "late_steps": self.late_steps, "watchdog_trips": self.loop.watchdog_trips,
                 "mode": self.mode, "speed_factor": self.speed, "timestep": self.hand.timestep,
                 "published": dict(self.published), "rejected_messages": self.bad_msgs,
                 "divergences": self.health.events.get("divergence", 0),

@@ -11,7 +11,8 @@
   tick. The kernel runs when the inputs have its compiled typing (checked first).
 * :func:`friction_margin`: per finger, the friction-cone margin ``mu |f_n| - |f_t|`` of the
   measured contact forces and the utilisation ratio ``|f_t| / (mu |f_n|)`` (>= 1: slipping).
-* :func:`hold_torque`: the fallback command that holds the joints (gravity + PD).
+* :func:`hold_torque`: the command that holds the joints (gravity + PD), of the
+  controller's hold fallback and of the simulator's command watchdog.
 * :func:`inertia_condition`: condition number of a symmetric inertia matrix.
 """
 
@@ -229,6 +230,7 @@ def warm_up() -> None:
     first controller tick does not pay it inside hand_sim's command timeout."""
     if _USE_KERNEL:
         _tip_force_norms_kernel(np.ones(3), np.zeros(3), np.eye(3), 1, np.empty(1))
+        _sym_eigvals(np.eye(2))
 
 
 def tip_force_peak(tau: NDArray[np.float64], jac: NDArray[np.float64], n_fingers: int,
@@ -325,11 +327,79 @@ def margin_from_sums(sum_n: NDArray[np.float64], sum_t: NDArray[np.float64], mu:
 
 def hold_torque(q: NDArray[np.float64], qd: NDArray[np.float64], q_hold: NDArray[np.float64],
                 gravity: NDArray[np.float64], kp: float, kd: float,
-                limit: float) -> NDArray[np.float64]:
-    """tau = g(q) + kp (q_hold - q) - kd qd, clipped to the torque limit."""
-    tau = np.asarray(gravity, float) + kp * (np.asarray(q_hold) - q) - kd * np.asarray(qd)
+                limit: float, feedforward: NDArray[np.float64] | None = None
+                ) -> NDArray[np.float64]:
+    """The hold law: ``tau = g(q) [+ tau_ff] + kp (q_hold - q) - kd qd``, clipped.
+
+    The one law of both holds: the controller's fallback (``gravity`` the hand model's
+    gravity torques, no feed-forward) and the simulator's command watchdog (``gravity``
+    MuJoCo's bias forces, ``feedforward`` the last command's grasp forces, so a held
+    object stays squeezed). Non-finite components are zeroed before the clip.
+
+    Args:
+        q: joint angles (4N,).
+        qd: joint velocities (4N,).
+        q_hold: the joint angles to hold (4N,).
+        gravity: gravity (or bias) torques at q (4N,).
+        kp: stiffness [N m/rad].
+        kd: damping [N m s/rad].
+        limit: torque limit [N m].
+        feedforward: torques added unchanged before the PD terms (4N,), or None.
+    """
+    base = np.asarray(gravity, float)
+    if feedforward is not None:
+        base = base + np.asarray(feedforward, float)
+    tau = base + kp * (np.asarray(q_hold) - q) - kd * np.asarray(qd)
     tau = np.where(np.isfinite(tau), tau, 0.0)
     return np.clip(tau, -limit, limit)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _sym_eigvals(m: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Eigenvalues of a symmetric matrix by cyclic Jacobi rotations (unsorted).
+
+    For :func:`inertia_condition` on the control path: LAPACK's eigvalsh wakes OpenBLAS's
+    threads for a 16 x 16 matrix, which costs far more than the arithmetic when it runs
+    once in a while between other work. Rotations skip exact zeros, so a block-diagonal
+    matrix (a hand's fingers on a fixed palm) costs only its blocks' rotations.
+    """
+    n = m.shape[0]
+    a = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            a[i, j] = 0.5 * (m[i, j] + m[j, i])
+    for _ in range(100):
+        off = 0.0
+        diag = 0.0
+        for p in range(n):
+            diag += a[p, p] * a[p, p]
+            for q in range(p + 1, n):
+                off += a[p, q] * a[p, q]
+        if off <= 1e-36 * diag:
+            break
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                apq = a[p, q]
+                if apq == 0.0:
+                    continue
+                theta = (a[q, q] - a[p, p]) / (2.0 * apq)
+                t = 1.0 / (abs(theta) + np.sqrt(theta * theta + 1.0))
+                if theta < 0.0:
+                    t = -t
+                c = 1.0 / np.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(n):  # A P
+                    akp, akq = a[k, p], a[k, q]
+                    a[k, p] = c * akp - s * akq
+                    a[k, q] = s * akp + c * akq
+                for k in range(n):  # P^T (A P)
+                    apk, aqk = a[p, k], a[q, k]
+                    a[p, k] = c * apk - s * aqk
+                    a[q, k] = s * apk + c * aqk
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = a[i, i]
+    return out
 
 
 def inertia_condition(mass: NDArray[np.float64]) -> float:
@@ -338,7 +408,12 @@ def inertia_condition(mass: NDArray[np.float64]) -> float:
     m = np.asarray(mass, dtype=float)
     if not np.all(np.isfinite(m)):
         return float("inf")
-    ev = np.linalg.eigvalsh(0.5 * (m + m.T))
-    if ev[0] <= 0.0:
+    if _USE_KERNEL and m.ndim == 2 and m.shape[0] == m.shape[1]:
+        ev = _sym_eigvals(np.ascontiguousarray(m))
+        lo, hi = float(ev.min()), float(ev.max())
+    else:
+        ev = np.linalg.eigvalsh(0.5 * (m + m.T))
+        lo, hi = float(ev[0]), float(ev[-1])
+    if lo <= 0.0:
         return float("inf")
-    return float(ev[-1] / ev[0])
+    return hi / lo

@@ -9,9 +9,10 @@ draws on top of it:
   per-finger internal forces, not the contact force vectors: the arrows show direction
   and size, they are not the recorded values).
 
-The object is drawn translucent so that the frames inside it show. The camera is fixed for the whole video (framed on the first sample), so the motion is
-seen against a still background. Frames are encoded with H.264 by the ffmpeg that the
-``imageio-ffmpeg`` wheel ships; a few seconds at 480 x 352 take a few hundred kB.
+The object is drawn translucent so that the frames inside it show. The camera is fixed
+for the whole video (framed on the first sample), so the motion is seen against a still
+background. Frames are encoded with H.264 by the ffmpeg that the ``imageio-ffmpeg`` wheel
+ships; a few seconds at 480 x 352 take a few tens of kB.
 """
 
 from __future__ import annotations
