@@ -19,14 +19,26 @@
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from ..jit import jit_disabled
 from ..validation import fail
+
+try:  # the kernels are optional: without numba the numpy references run
+    import numba
+except ImportError:  # pragma: no cover - depends on the environment
+    numba = None
+
+
+def _njit(func):  # type: ignore[no-untyped-def]
+    """numba.njit with the core's options, or the function itself without numba."""
+    if numba is None:
+        return func
+    return numba.njit(cache=True, nogil=True, error_model="numpy")(func)
+
 
 __all__ = ["SafetyConfig", "SaturationReport", "TipForceReport", "FrictionMargin",
            "saturate_torques", "limit_tip_forces", "warm_up", "margin_from_sums",
@@ -124,7 +136,7 @@ class TipForceReport:
 # reference's least-squares force is used instead.
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
+@_njit
 def _tip_forces_kernel(active: NDArray[np.float64], jac: NDArray[np.float64]
                        ) -> NDArray[np.float64]:
     """F_i = (J_i J_i^T)^-1 J_i active_i per finger (3x3 Cholesky); NaN row if singular."""
@@ -173,7 +185,7 @@ def _tip_forces_kernel(active: NDArray[np.float64], jac: NDArray[np.float64]
     return out
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
+@_njit
 def _tip_force_norms_kernel(tau: NDArray[np.float64], bias: NDArray[np.float64],
                             jac: NDArray[np.float64], n_fingers: int,
                             out: NDArray[np.float64]) -> float:
@@ -210,7 +222,7 @@ def _tip_forces_numpy(active: NDArray[np.float64], jac: NDArray[np.float64]
                          for i in range(n_fingers)])
 
 
-_USE_KERNEL = os.environ.get("IPC_CORE_NO_JIT", "") in ("", "0")
+_USE_KERNEL = numba is not None and not jit_disabled()
 
 
 def _kernel_applies(tau: object, bias: object, jac: object, n_fingers: int) -> bool:
@@ -354,7 +366,7 @@ def hold_torque(q: NDArray[np.float64], qd: NDArray[np.float64], q_hold: NDArray
     return np.clip(tau, -limit, limit)
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy")
+@_njit
 def _sym_eigvals(m: NDArray[np.float64]) -> NDArray[np.float64]:
     """Eigenvalues of a symmetric matrix by cyclic Jacobi rotations (unsorted).
 
