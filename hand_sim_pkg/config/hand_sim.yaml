@@ -23,4 +23,4 @@ hand_sim:
     start_paused: false
     trajectory_file: ""         # npz of (t, object pos, quat, q, qd) per state, at exit
     stats_file: ""              # json run statistics (rtf, rate, late steps, trips), at exit
-    rt_priority: 0              # SCHED_FIFO priority once started (0 = normal; README "Real-time priority")
+    rt_priority: 0              # SCHED_FIFO priority once started (0 = normal; docs/performance.md "Real-time priority")

@@ -25,4 +25,4 @@ ipc_controller:
     first_normals_timeout: 5.0         # [s] wall, at the first state of a run
     diagnostics_every: 1
     markers_every: 50
-    rt_priority: 0              # SCHED_FIFO priority once started (0 = normal; README "Real-time priority")
+    rt_priority: 0              # SCHED_FIFO priority once started (0 = normal; docs/performance.md "Real-time priority")

@@ -10,4 +10,4 @@ surface_normals:
     hold_time: 0.05             # keep a vanished finger's last normal for [s]
     noise_std: 0.0              # angular noise [rad]
     seed: 0
-    rt_priority: 0              # SCHED_FIFO priority once started (0 = normal; README "Real-time priority")
+    rt_priority: 0              # SCHED_FIFO priority once started (0 = normal; docs/performance.md "Real-time priority")

@@ -1,4 +1,4 @@
-"""Reliability of the node graph (issue 5): malformed inputs, restarts, drops, signals, gains.
+"""Reliability of the node graph: malformed inputs, restarts, drops, signals, gains.
 
 Every test starts its own node processes (unique ROS_DOMAIN_ID, loopback discovery, see
 conftest.py), bounds every wait in wall time and ends its processes by their own PID.
