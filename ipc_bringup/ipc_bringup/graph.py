@@ -183,27 +183,18 @@ def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
                      "max_sim_time": float(duration), "start_paused": True,
                      "wrench_lockstep": bool(wrench and opts.sim_mode == "lockstep"
                                              and "disturbance" in opts.nodes)},
-        "surface_normals": {"use_sim_time": True, "source": opts.normals_source},
+        "surface_normals": {"use_sim_time": True, "source": opts.normals_source,
+                            "scenario": opts.scenario},
         "disturbance": {"use_sim_time": True, "scenario": opts.scenario},
         "ipc_controller": {"use_sim_time": True, "scenario": opts.scenario,
                            "mode": opts.mode},
     }
     if opts.scenario_obj is not None:  # play the Scenario object through explicit parameters
-        for name in ("hand_sim", "disturbance", "ipc_controller"):
+        from ipc_core.loop.scenario import node_parameters
+
+        for name, values in node_parameters(scen).items():
             per[name]["scenario"] = ""
-        if scen.gravity_on_at is not None:
-            per["hand_sim"]["gravity_on_at"] = float(scen.gravity_on_at)
-        flat = [float(v) for st in scen.pose_steps
-                for v in (st.time, *st.translation, *st.rotation)]
-        if flat:
-            per["ipc_controller"]["pose_steps"] = flat
-        if scen.compensation_on_at is not None:
-            per["ipc_controller"]["compensation_on_at"] = float(scen.compensation_on_at)
-        from dataclasses import fields as dc_fields
-        for f in dc_fields(scen.wrench):
-            value = getattr(scen.wrench, f.name)
-            per["disturbance"][f.name] = ([float(v) for v in value]
-                                          if isinstance(value, tuple) else value)
+            per[name].update(values)
     if opts.sim_mode == "lockstep":
         # determinism: wait for the normals of the previous state even when the machine is
         # loaded (a 50 ms wall timeout fires under load and the fallback normals differ);

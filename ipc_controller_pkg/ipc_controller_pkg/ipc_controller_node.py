@@ -37,7 +37,7 @@ from visualization_msgs.msg import MarkerArray
 
 from ipc_controller_pkg.inputs import JointStateDecoder, NormalsDecoder
 from ipc_controller_pkg.markers import markers
-from ipc_controller_pkg.parameters import GAINS, RANGES, declare, parse_pose_steps, to_config
+from ipc_controller_pkg.parameters import GAINS, RANGES, declare, to_config
 from ipc_core.control.safety import warm_up as safety_warm_up
 from ipc_core.errors import IpcError
 from ipc_core.io.health import Health
@@ -63,7 +63,7 @@ from ipc_ros_common.node_runtime import (
     watched_publisher,
 )
 
-__all__ = ["IpcControllerNode", "GAINS", "RANGES", "parse_pose_steps", "main"]
+__all__ = ["IpcControllerNode", "GAINS", "RANGES", "main"]
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                  reliability=ReliabilityPolicy.RELIABLE)

@@ -15,10 +15,9 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
 
 from ipc_core.control.controller_config import ControllerConfig
-from ipc_core.errors import IpcError
 from ipc_core.loop.controller_loop import ControllerLoopConfig, default_tip_force_limit
 from ipc_core.loop.runner import controller_config_for
-from ipc_core.loop.scenario import PoseStep, Scenario, scenario_by_name
+from ipc_core.loop.scenario import Scenario, parse_pose_steps, scenario_by_name
 from ipc_core.model.grasp import solve_initial_grasp
 from ipc_core.model.hand_description import HandDescription
 from ipc_core.model.objects import ObjectSpec
@@ -66,15 +65,6 @@ def to_config(kind: str, value: Any) -> Any:
     if kind == "vec":
         return tuple(float(v) for v in value)
     return value
-
-
-def parse_pose_steps(flat: list[float]) -> tuple[PoseStep, ...]:
-    """[t, tx, ty, tz, rx, ry, rz] * k -> PoseSteps (raises IpcError on a bad layout)."""
-    if len(flat) % 7:
-        raise IpcError(f"ipc_controller.pose_steps has {len(flat)} values: must be a "
-                       "multiple of 7 (t, tx, ty, tz, rx, ry, rz)")
-    return tuple(PoseStep(flat[i], tuple(flat[i + 1:i + 4]), tuple(flat[i + 4:i + 7]))
-                 for i in range(0, len(flat), 7))
 
 
 def _d(text: str, read_only: bool = False, lo: float | None = None,

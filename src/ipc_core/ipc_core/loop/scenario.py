@@ -129,6 +129,51 @@ def parse_dropouts(flat: list[float]) -> tuple[NormalsDropout, ...]:
                  for i in range(0, len(flat), 3))
 
 
+def parse_pose_steps(flat: list[float]) -> tuple[PoseStep, ...]:
+    """[t, tx, ty, tz, rx, ry, rz] * k -> PoseSteps (a ROS parameter's flat layout)."""
+    if len(flat) % 7:
+        raise fail("pose_steps", "length", len(flat),
+                   "a multiple of 7 (t, tx, ty, tz, rx, ry, rz)")
+    return tuple(PoseStep(float(flat[i]), tuple(float(v) for v in flat[i + 1:i + 4]),
+                          tuple(float(v) for v in flat[i + 4:i + 7]))
+                 for i in range(0, len(flat), 7))
+
+
+def node_parameters(scenario: Scenario) -> dict[str, dict[str, object]]:
+    """The scenario as the explicit parameters of the nodes that play it (ROS-free).
+
+    The inverse of what the nodes parse (``parse_pose_steps``, ``parse_dropouts``, the
+    wrench profile's fields): the launcher hands a :class:`Scenario` that is not a built-in
+    to the graph this way. Each node plays its own part: hand_sim the gravity switch, the
+    controller the pose steps and the compensation switch, surface_normals the normals
+    dropouts, disturbance the wrench.
+
+    Returns:
+        Node name -> parameter name -> value (floats, lists of floats, strings, bools).
+    """
+    from dataclasses import fields as dc_fields
+
+    per: dict[str, dict[str, object]] = {
+        "hand_sim": {}, "ipc_controller": {}, "surface_normals": {}, "disturbance": {}}
+    if scenario.gravity_on_at is not None:
+        per["hand_sim"]["gravity_on_at"] = float(scenario.gravity_on_at)
+    flat = [float(v) for st in scenario.pose_steps
+            for v in (st.time, *st.translation, *st.rotation)]
+    if flat:
+        per["ipc_controller"]["pose_steps"] = flat
+    if scenario.compensation_on_at is not None:
+        per["ipc_controller"]["compensation_on_at"] = float(scenario.compensation_on_at)
+    drops = [float(v) for d in scenario.normals_dropouts
+             for v in (d.finger, d.start, d.duration)]
+    if drops:
+        per["surface_normals"]["normals_dropouts"] = drops
+    for f in dc_fields(scenario.wrench):
+        value = getattr(scenario.wrench, f.name)
+        per["disturbance"][f.name] = ([float(v) for v in value]
+                                      if isinstance(value, tuple) else value)
+    return per
+
+
 def desired_pose(pos0: NDArray[np.float64], rot0: NDArray[np.float64],
                  translation: NDArray[np.float64], rotation: NDArray[np.float64]
                  ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
