@@ -227,14 +227,22 @@ _USE_KERNEL = numba is not None and not jit_disabled()
 
 def _kernel_applies(tau: object, bias: object, jac: object, n_fingers: int) -> bool:
     """The kernel is on and the arrays have the typing it is compiled for (float64
-    ndarrays, jac C-contiguous (3N, 4N)), checked before the call."""
-    if not (_USE_KERNEL and all(type(a) is np.ndarray and a.dtype == np.float64
-                                for a in (tau, bias, jac))):
+    ndarrays, jac C-contiguous (3N, 4N)), checked before the call (every tick: plain
+    comparisons, no generator)."""
+    nd = np.ndarray
+    if not (_USE_KERNEL and type(tau) is nd and type(bias) is nd and type(jac) is nd):
+        return False
+    f64 = _F64
+    if not (tau.dtype is f64 and bias.dtype is f64  # type: ignore[union-attr]
+            and jac.dtype is f64):  # type: ignore[union-attr]
         return False
     n = tau.shape[0]  # type: ignore[union-attr]
     return (tau.ndim == 1 and bias.shape == (n,)  # type: ignore[union-attr]
             and jac.shape == (3 * n_fingers, n)  # type: ignore[union-attr]
             and jac.flags.c_contiguous and n % n_fingers == 0)  # type: ignore[union-attr]
+
+
+_F64 = np.dtype(np.float64)
 
 
 def warm_up() -> None:
