@@ -2,18 +2,12 @@
 
 from __future__ import annotations
 
-import os
+import numpy as np
+import pytest
 
-# MuJoCo picks its GL backend when it is first imported: offscreen unless the user chose one
-os.environ.setdefault("MUJOCO_GL", "osmesa")
-os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
-
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-
-from ipc_core.model.hand_description import HandDescription, thesis_hand  # noqa: E402
-from ipc_core.model.objects import ObjectSpec  # noqa: E402
-from ipc_core.sim.simulation import HandSimulation  # noqa: E402
+from ipc_core.model.hand_description import HandDescription, thesis_hand
+from ipc_core.model.objects import ObjectSpec
+from ipc_core.sim.simulation import HandSimulation
 
 
 @pytest.fixture(scope="session")
