@@ -1,5 +1,7 @@
 """Packaging of ipc_bringup (ament_python): the launcher of the node graph and its tools."""
 
+from glob import glob
+
 from setuptools import setup
 
 package_name = "ipc_bringup"
@@ -11,6 +13,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),
+        (f"share/{package_name}/config", sorted(glob("config/*.yaml"))),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

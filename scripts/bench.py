@@ -49,15 +49,15 @@ from ipc_core.control import internal_forces as ifm
 from ipc_core.control import potentials as pot
 from ipc_core.control import virtual_frame as vfm
 from ipc_core.control.controller import IpcController
+from ipc_core.control.controller_config import MODES
 from ipc_core.control.tick_spec import TickParams, control_tick
 from ipc_core.jit import load_kernel
 from ipc_core.loop.runner import InProcessRunner
 from ipc_core.loop.scenario import PoseStep, Scenario, desired_pose
 from ipc_core.model.hand_model import HandModel
 from ipc_core.model.rotations import mat_to_quat
+from ipc_core.report.progress import PhaseLog
 from ipc_core.sim.normals import SUM_ROWS
-
-MODES = ("ipc", "ipc_if")
 
 
 # -- timing helpers ---------------------------------------------------------------------------
@@ -368,29 +368,38 @@ def environment() -> dict[str, Any]:
 
 
 # -- main -------------------------------------------------------------------------------------
-def run(args: argparse.Namespace) -> dict[str, Any]:
+def run(args: argparse.Namespace, log: PhaseLog | None = None) -> dict[str, Any]:
+    """Every figure of the benchmark; ``log`` prints a line per phase (stderr)."""
+    log = log or PhaseLog("bench")
     reps, warmup = args.reps, max(args.reps // 10, 50)
-    runner, states = sample_states()
+    with log.phase("sample states (closed-loop IPC-IF run)"):
+        runner, states = sample_states()
     result: dict[str, Any] = {"environment": environment(), "states": len(states)}
     probe = make_controller(runner, "ipc_if")
     result["tick_path"] = probe.tick_path
-    result["jit_warm_up_s"] = (round(probe.warm_up(), 4) if probe.tick_path == "numba"
-                               else None)
-    result["controller_tick_us"] = bench_ticks(runner, states, reps, warmup)
+    with log.phase("kernel warm-up"):
+        result["jit_warm_up_s"] = (round(probe.warm_up(), 4) if probe.tick_path == "numba"
+                                   else None)
+    with log.phase(f"controller ticks ({', '.join(MODES)}; {reps} repetitions)"):
+        result["controller_tick_us"] = bench_ticks(runner, states, reps, warmup)
     if probe.tick_path != "python":
-        result["controller_tick_us_python"] = bench_ticks(runner, states, reps, warmup,
-                                                          python=True)
-    breakdown = bench_tick_breakdown(runner, states, reps, warmup)
+        with log.phase("controller ticks, specification path"):
+            result["controller_tick_us_python"] = bench_ticks(runner, states, reps, warmup,
+                                                              python=True)
+    with log.phase("tick breakdown and public building blocks"):
+        breakdown = bench_tick_breakdown(runner, states, reps, warmup)
     timed = {k: v for k, v in breakdown.items() if k not in ("api", "kernel_vs_spec_tau_rel")}
     result["tick_breakdown_us"] = {k: v["median"] for k, v in timed.items()}
     result["tick_breakdown_detail_us"] = timed
     if "kernel_vs_spec_tau_rel" in breakdown:
         result["kernel_vs_spec_tau_rel"] = breakdown["kernel_vs_spec_tau_rel"]
     result["api_us"] = {k: v["median"] for k, v in breakdown["api"].items()}
-    loop = bench_loop(args.loop_steps, 200)
+    with log.phase(f"in-process loop breakdown ({args.loop_steps} steps)"):
+        loop = bench_loop(args.loop_steps, 200)
     result["sim_step_us"] = loop["stats"]["sim_step"]
     result["mean_contacts"] = loop["mean_contacts"]
-    rtf = {mode: bench_rtf(args.duration, mode, args.rtf_repeats) for mode in MODES}
+    with log.phase(f"in-process RTF ({args.duration:g} s sim x {args.rtf_repeats} per mode)"):
+        rtf = {mode: bench_rtf(args.duration, mode, args.rtf_repeats) for mode in MODES}
     result["inprocess_rtf"] = rtf["ipc_if"]["rtf"]
     result["inprocess_rtf_by_mode"] = {m: v["rtf"] for m, v in rtf.items()}
     result["inprocess"] = rtf
@@ -408,7 +417,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     result["loop_breakdown_us"] = parts
     result["loop_breakdown_detail_us"] = loop["stats"]
     if args.graph:
-        result.update(bench_graph(args.graph_duration))
+        with log.phase(f"ROS graph lockstep ({args.graph_duration:g} s sim)"):
+            result.update(bench_graph(args.graph_duration))
     return result
 
 
@@ -448,14 +458,25 @@ def print_table(res: dict[str, Any]) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--json", action="store_true", help="print one JSON object as last line")
-    ap.add_argument("--graph", action="store_true", help="also run the lockstep ROS graph")
-    ap.add_argument("--reps", type=int, default=3000, help="timed repetitions per figure")
-    ap.add_argument("--duration", type=float, default=2.0, help="simulated s for the RTF")
-    ap.add_argument("--rtf-repeats", type=int, default=3, help="runs per RTF (median)")
-    ap.add_argument("--loop-steps", type=int, default=2000, help="instrumented loop steps")
-    ap.add_argument("--graph-duration", type=float, default=2.0)
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--json", action="store_true",
+                    help="print one JSON object as the last line of stdout (progress lines "
+                         "go to stderr)")
+    ap.add_argument("--graph", action="store_true",
+                    help="also run the lockstep ROS graph (ipc_bringup.lockstep_bench)")
+    ap.add_argument("--reps", type=int, default=3000, metavar="N",
+                    help="timed repetitions per figure (default 3000)")
+    ap.add_argument("--duration", type=float, default=2.0, metavar="S",
+                    help="simulated seconds of each in-process RTF run, modes "
+                         f"{', '.join(MODES)} (default 2.0)")
+    ap.add_argument("--rtf-repeats", type=int, default=3, metavar="N",
+                    help="runs per RTF figure, the median is reported (default 3)")
+    ap.add_argument("--loop-steps", type=int, default=2000, metavar="N",
+                    help="instrumented in-process loop steps (default 2000)")
+    ap.add_argument("--graph-duration", type=float, default=2.0, metavar="S",
+                    help="simulated seconds of the ROS graph lockstep run (--graph; "
+                         "default 2.0)")
     args = ap.parse_args(argv)
     res = run(args)
     if args.json:

@@ -17,32 +17,47 @@ from pathlib import Path
 
 import numpy as np
 
-from ipc_core.loop.runner import InProcessRunner
-from ipc_core.loop.scenario import scenario_by_name
+from ipc_core.control.controller_config import MODES
+from ipc_core.loop.runner import BACKENDS, InProcessRunner
+from ipc_core.loop.scenario import builtin_scenarios, scenario_by_name
+from ipc_core.model.hand_description import hand_by_name
 from ipc_core.model.rotations import quat_to_mat, rotation_angle
-from ipc_core.report.plots import plot_run
+from ipc_core.report.plots import PlotUnits, plot_run
+from ipc_core.report.progress import PhaseLog
+
+HAND = "thesis"  # the demo's hand, on both backends
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the demo and write its outputs; 0 on success."""
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--out", type=Path, default=Path("out/demo"))
-    parser.add_argument("--mode", choices=("ipc", "ipc_if"), default="ipc_if")
-    parser.add_argument("--scenario", default="demo")
-    parser.add_argument("--backend", choices=("ros", "inprocess"), default="ros",
-                        help="ros: the node graph through the launcher, lockstep, bag in "
-                             "OUT/bag (default); inprocess: the closed loop without ROS")
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    scenarios = sorted(builtin_scenarios())
+    parser.add_argument("--out", type=Path, default=Path("out/demo"), metavar="DIR",
+                        help="output folder: recording.npz, the plots (PNG), the bag "
+                             "(ros backend) (default out/demo)")
+    parser.add_argument("--mode", choices=MODES, default="ipc_if",
+                        help=f"controller: {', '.join(MODES)} (default ipc_if)")
+    parser.add_argument("--scenario", default="demo", choices=scenarios, metavar="NAME",
+                        help=f"built-in scenario: {', '.join(scenarios)} (default demo)")
+    parser.add_argument("--backend", choices=sorted(BACKENDS), default="ros",
+                        help="; ".join(f"{k}: {v}" for k, v in sorted(BACKENDS.items()))
+                             + " (default ros; the bag goes to OUT/bag)")
     args = parser.parse_args(argv)
+    log = PhaseLog("demo")
+    hand = hand_by_name(HAND)
     args.out.mkdir(parents=True, exist_ok=True)
-    scenario = scenario_by_name(args.scenario)
+    scenario = scenario_by_name(args.scenario, hand.length_unit)
     start = time.perf_counter()
     if args.backend == "ros":
         from ipc_bringup.experiments import run_scenario_ros
 
-        arrays = run_scenario_ros(scenario, args.mode, args.out)
+        with log.phase(f"{scenario.name} ({scenario.duration:g} s sim) through the ROS graph"):
+            arrays = run_scenario_ros(scenario, args.mode, args.out, hand=HAND)
         where = f"ROS graph, lockstep, bag {args.out / 'bag'}"
     else:
-        rec = InProcessRunner(config_overrides={"mode": args.mode}).run(scenario)
+        with log.phase(f"{scenario.name} ({scenario.duration:g} s sim) in-process"):
+            rec = InProcessRunner(hand, config_overrides={"mode": args.mode}).run(scenario)
         rec.save(str(args.out / "recording.npz"))
         arrays = rec.arrays
         where = "in-process"
@@ -53,7 +68,9 @@ def main(argv: list[str] | None = None) -> int:
     moved = arrays["object_pos"][-1] - arrays["object_pos"][0]
     turned = rotation_angle(quat_to_mat(arrays["object_quat"][0]),
                             quat_to_mat(arrays["object_quat"][-1]))
-    paths = plot_run(arrays, args.out, f"{args.scenario}_{args.mode}")
+    with log.phase("plots"):
+        paths = plot_run(arrays, args.out, f"{args.scenario}_{args.mode}",
+                         units=PlotUnits.of(hand))
     print(f"scenario {scenario.name} ({scenario.duration:.1f} s simulated, {wall:.1f} s wall, "
           f"{where}), controller {args.mode}")
     print(f"final virtual-frame position error [mm]: {np.round(pos_err * 1e3, 3).tolist()}"

@@ -32,10 +32,13 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
+from ipc_core.control.controller_config import MODES  # noqa: E402
+from ipc_core.loop.runner import BACKENDS  # noqa: E402
 from ipc_core.loop.scenario import Scenario, builtin_scenarios  # noqa: E402
 from ipc_core.report import analysis  # noqa: E402
+from ipc_core.report.progress import PhaseLog  # noqa: E402
 
-CONTROLLERS = ("ipc", "ipc_if")
+CONTROLLERS = MODES
 LABEL = {"ipc": "IPC", "ipc_if": "IPC-IF"}
 GRAVITY_DURATION = 2.5  # s; the builtin 'gravity' scenario (settles within 1.2 s after 1.3 s)
 
@@ -143,22 +146,33 @@ def _slim(rec: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 
 # -- plots ----------------------------------------------------------------------------------
+def _units() -> Any:
+    """The plot units of the reproduction's hand (the thesis hand: the in-process runner's
+    default and run_scenario_ros's)."""
+    from ipc_core.model.hand_description import thesis_hand
+    from ipc_core.report.plots import PlotUnits
+
+    return PlotUnits.of(thesis_hand())
+
+
 def _plots(rec: dict[str, np.ndarray], out: Path, name: str, mode: str) -> list[str]:
     from ipc_core.report.plots import AXES, plot_run, plot_series
 
     prefix = f"{name}_{mode}"
-    paths = [p.name for p in plot_run(rec, out, prefix)]
+    units = _units()
+    paths = [p.name for p in plot_run(rec, out, prefix, units=units)]
     t = rec["t"]
     paths.append(plot_series(out / f"{prefix}_frame_position.png", t, rec["frame_pos"], AXES,
-                             "virtual frame position x_o (dashed: desired)", "[m]",
-                             reference=rec["desired_pos"]).name)
+                             "virtual frame position x_o (dashed: desired)",
+                             f"[{units.length}]", reference=rec["desired_pos"]).name)
     paths.append(plot_series(out / f"{prefix}_frame_quaternion.png", t, rec["frame_quat"][:, 1:],
                              AXES, "virtual frame quaternion vector e_b", "[-]").name)
     if name == "staircase":
         paths.append(plot_series(out / f"{prefix}_external_wrench.png", t,
                                  rec["external_wrench"],
                                  ("fx", "fy", "fz", "mx", "my", "mz"),
-                                 "applied external wrench", "[N], [N m]").name)
+                                 "applied external wrench",
+                                 f"[{units.force}], [{units.torque}]").name)
     return paths
 
 
@@ -169,8 +183,10 @@ def _stiffness_plot(samples: analysis.StaircaseSamples, fits: dict[str, analysis
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    units = _units()
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for ax, kind, shift, dx, unit in ((axes[0], "translational", 0, samples.frame_dx, "m"),
+    for ax, kind, shift, dx, unit in ((axes[0], "translational", 0, samples.frame_dx,
+                                       units.length),
                                       (axes[1], "rotational", 3, samples.frame_dr, "rad")):
         k = fits[kind].stiffness
         for a, c in zip(range(3), ("C0", "C1", "C2"), strict=True):
@@ -181,7 +197,8 @@ def _stiffness_plot(samples: analysis.StaircaseSamples, fits: dict[str, analysis
             xs = np.linspace(min(d.min(), 0), d.max(), 10)
             ax.plot(xs, k[a, a] * xs + fits[kind].offset[a], "-", color=c, linewidth=0.8)
         ax.set_xlabel(f"steady-state displacement [{unit}]")
-        ax.set_ylabel("applied " + ("force [N]" if shift == 0 else "torque [N m]"))
+        ax.set_ylabel("applied " + (f"force [{units.force}]" if shift == 0
+                                    else f"torque [{units.torque}]"))
         ax.set_title(f"{LABEL[mode]} {kind} stiffness (virtual frame)")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
@@ -653,13 +670,21 @@ column), which would otherwise balance it. 'peak': over the whole run (every 10t
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--out", type=Path, required=True)
-    parser.add_argument("--backend", choices=("inprocess", "ros"), default="inprocess")
-    parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1))
-    parser.add_argument("--no-render", action="store_true")
+    parser.add_argument("--out", type=Path, required=True, metavar="DIR",
+                        help="output folder: report.md, results.json, plots, renderings "
+                             "(ros backend: the bags under DIR/bags)")
+    parser.add_argument("--backend", choices=sorted(BACKENDS), default="inprocess",
+                        help="; ".join(f"{k}: {v}" for k, v in sorted(BACKENDS.items()))
+                             + " (default inprocess)")
+    parser.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), metavar="N",
+                        help="in-process runs in parallel (worker processes; default "
+                             "min(2, CPUs)); the ros backend runs its graphs one at a time")
+    parser.add_argument("--no-render", action="store_true",
+                        help="skip the offscreen MuJoCo renderings (no GL needed)")
     parser.add_argument("--no-diagnosis", action="store_true",
                         help="skip the gravity runs with other contact models (in-process)")
     args = parser.parse_args(argv)
+    log = PhaseLog("reproduce")
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     scen = experiments()
@@ -679,6 +704,9 @@ def main(argv: list[str] | None = None) -> int:
         recs[(mode, name)] = rec
         plots[(mode, name)] = paths
         bar.update(scen[name].duration if name in scen else scen["gravity"].duration)
+        # a line per finished experiment (stderr, above the bar)
+        tqdm.write(f"[reproduce {log.elapsed:7.1f} s] {name} {LABEL[mode]} done",
+                   file=sys.stderr)
 
     if args.backend == "ros":
         # imported here: the in-process backend needs no ROS package
@@ -700,11 +728,13 @@ def main(argv: list[str] | None = None) -> int:
         for p in payload:
             collect(*_job(p))
     bar.close()
-    results = analyse(recs, scen, out)
+    with log.phase("analysis and stiffness plots"):
+        results = analyse(recs, scen, out)
     renders: list[str] = []
     if not args.no_render:
         try:
-            renders = render_all(recs, out)
+            with log.phase("renderings"):
+                renders = render_all(recs, out)
         except Exception as exc:  # noqa: BLE001 - a missing GL must not lose the numbers
             print(f"rendering failed ({exc}); report without renderings", file=sys.stderr)
     wall = time.perf_counter() - start

@@ -49,13 +49,15 @@ class DisturbanceNode(Node):
         self.declare_parameter("scenario", "", ParameterDescriptor(
             description="take the wrench profile of this built-in scenario", read_only=True))
         self.declare_parameter("hand", "thesis", ParameterDescriptor(
-            description="hand (for the scenario's length unit)", read_only=True))
+            description="hand (the scenario's length unit; the diagnostics' hardware_id)",
+            read_only=True))
         self.declare_parameter("frame_id", "world", ParameterDescriptor(
             description="frame of the published wrench (world/palm or object)"))
+        hand = hand_by_name(self.get_parameter("hand").value)
+        self.hardware_id = hand.name  # /diagnostics names the hand
         scen = self.get_parameter("scenario").value
         if scen:
-            unit = hand_by_name(self.get_parameter("hand").value).length_unit
-            self.profile = scenario_by_name(scen, unit).wrench
+            self.profile = scenario_by_name(scen, hand.length_unit).wrench
         else:
             self.profile = self._build({})
         self.frame_id = self.get_parameter("frame_id").value
@@ -78,7 +80,7 @@ class DisturbanceNode(Node):
 
     def _publish_health(self) -> None:
         extra = {"last_stamp": self.last_ns, "kind": self.profile.kind}
-        publish_health(self, self.pub_diag, self.health, "disturbance", extra)
+        publish_health(self, self.pub_diag, self.health, self.hardware_id, extra)
 
     def _build(self, changes: dict[str, Any]) -> WrenchProfile:
         kw = {n: changes.get(n, self.get_parameter(n).value) for n in PROFILE_PARAMS}

@@ -255,7 +255,7 @@ class HandSimNode(Node):
         extra = {
             "watchdog_trips": self.loop.watchdog_trips, "steps": self.steps,
             "sim_time": f"{self.sim.time:.6f}", "late_steps": self.late_steps}
-        publish_health(self, self.pub_diag, self.health, "hand_sim", extra)
+        publish_health(self, self.pub_diag, self.health, self.hand.name, extra)
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
         f, m = msg.wrench.force, msg.wrench.torque

@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from ipc_bringup.recorder import Recorder
+from ipc_core.control.controller_config import MODES as MODES  # the controller's laws
 
 NODES = {  # name -> (python module, package)
     "hand_sim": ("hand_sim_pkg.hand_sim_node", "hand_sim_pkg"),
@@ -56,7 +57,6 @@ TOPICS: dict[str, str] = {
     "/ipc_controller/internal_forces": "std_msgs/msg/Float64MultiArray",
     "/ipc_controller/markers": "visualization_msgs/msg/MarkerArray",
 }
-MODES = ("ipc", "ipc_if")  # ipc_controller's control laws
 SIM_MODES = ("lockstep", "realtime")  # hand_sim's pacing
 NORMALS_SOURCES = ("contacts", "geometry")  # surface_normals' input
 LOCKSTEP_NORMALS_TIMEOUT = 0.3  # [wall s] ipc_controller normals_timeout in lockstep runs

@@ -197,7 +197,7 @@ class IpcControllerNode(Node):
             "tip_force_max": f"{lp.last_tip_force:.6g}",
             "tip_force_limit": lc.tip_force_limit,
             "frame_conditioning": f"{lp.last_conditioning:.6g}"}
-        publish_health(self, self.pub_diag, self.health, "ipc_controller", extra)
+        publish_health(self, self.pub_diag, self.health, self.hand.name, extra)
 
     # -- parameters ---------------------------------------------------------------------------
     def _on_set(self, params: list[Any]) -> SetParametersResult:

@@ -102,15 +102,25 @@ def watched_publisher(node: Any, msg_type: Any, topic: str,
     return pub, watch
 
 
+def diagnostic_name(node: Any) -> str:
+    """The DiagnosticStatus name of ``node``: its name, under its namespace when it has one
+    (``left/hand_sim``), so that two graphs in one domain report apart."""
+    return node.get_fully_qualified_name().lstrip("/")
+
+
 def publish_health(node: Any, publisher: Any, health: Any, hardware_id: str,
                    extra: dict[str, object]) -> None:
-    """One DiagnosticStatus (``ipc_core.io.health.Health.status``) of ``node`` on /diagnostics."""
+    """One DiagnosticStatus of ``node`` on /diagnostics.
+
+    Level, message and values are ``ipc_core.io.health.Health.status`` (where the level of
+    each fallback and event is decided, for every node alike); ``hardware_id`` names the
+    hand (its description's name), as diagnostic_updater's ``setHardwareID`` does."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
     level, message, kv = health.status(extra)
     arr = DiagnosticArray()
     arr.header.stamp = node.get_clock().now().to_msg()
-    arr.status = [DiagnosticStatus(level=bytes([level]), name=node.get_name(),
+    arr.status = [DiagnosticStatus(level=bytes([level]), name=diagnostic_name(node),
                                    message=message, hardware_id=hardware_id,
                                    values=[KeyValue(key=k, value=v) for k, v in kv])]
     publisher.publish(arr)

@@ -161,7 +161,7 @@ class SurfaceNormalsNode(Node):
     def _publish_health(self) -> None:
         extra = {"last_stamp": self.last_ns, "max_slip_ratio": f"{self.max_ratio:.4g}"}
         self.max_ratio = 0.0
-        publish_health(self, self.pub_diag, self.health, "surface_normals", extra)
+        publish_health(self, self.pub_diag, self.health, self.hand.name, extra)
 
     def _friction(self, contacts: Any, rows: np.ndarray) -> None:
         """Publish the friction-cone margin per finger; warn before a finger slips."""

@@ -140,6 +140,8 @@ def test_bringup_package_is_runnable_by_ros2_run(colcon_build: dict[str, Path]) 
     index = prefix / "share" / "ament_index" / "resource_index" / "packages" / BRINGUP_PACKAGE
     assert index.is_file(), f"{BRINGUP_PACKAGE} is missing from the ament resource index"
     assert (prefix / "share" / BRINGUP_PACKAGE / "package.xml").is_file()
+    # the diagnostic_aggregator analyzers ship with the launcher
+    assert (prefix / "share" / BRINGUP_PACKAGE / "config" / "diagnostic_analyzers.yaml").is_file()
     for executable in BRINGUP_EXECUTABLES:
         exe = prefix / "lib" / BRINGUP_PACKAGE / executable
         assert exe.is_file(), f"{exe} not installed (setup.cfg install_scripts?)"

@@ -14,7 +14,7 @@ from ipc_core.control.safety import (
     saturate_torques,
 )
 from ipc_core.errors import ConfigError
-from ipc_core.io.health import WARN_LEVEL, Health
+from ipc_core.io.health import ERROR_LEVEL, OK_LEVEL, WARN_LEVEL, Health
 from ipc_core.io.input_checks import (
     InputBounds,
     StampTracker,
@@ -174,11 +174,51 @@ def test_health_counts_and_throttles() -> None:
     h.event("reset")
     level, msg, kv = h.status({"x": 1})
     d = dict(kv)
-    assert level == WARN_LEVEL and "hold" in msg
+    assert level == ERROR_LEVEL and "hold" in msg  # the controller holds the joints
     assert d["rejected_total"] == "3" and d["rejected:/joint_states"] == "3"
     assert d["active_fallbacks"] == "1" and d["event:reset"] == "1" and d["x"] == "1"
     assert h.set_fallback("hold", False)
     assert h.status()[0] == 0 and not h.any_active
+
+
+@pytest.mark.parametrize(("fallback", "level"), [
+    ("watchdog_hold", ERROR_LEVEL), ("hold", ERROR_LEVEL),
+    ("normals_held", WARN_LEVEL), ("ipc_springs", WARN_LEVEL), ("contact_lost", WARN_LEVEL),
+    ("near_slip", WARN_LEVEL), ("inertia_ill_conditioned", WARN_LEVEL)])
+def test_health_level_of_each_fallback_while_active(fallback: str, level: int) -> None:
+    h = Health("n")
+    assert h.status()[0] == OK_LEVEL
+    h.set_fallback(fallback, True, "why")
+    got, msg, _ = h.status()
+    assert got == level and fallback in msg and "why" in msg
+    assert h.status()[0] == level  # while it lasts
+    h.set_fallback(fallback, False)
+    assert h.status()[0] == OK_LEVEL
+
+
+def test_health_error_fallback_outranks_a_warning() -> None:
+    h = Health("n")
+    h.set_fallback("normals_held", True)
+    h.set_fallback("watchdog_hold", True)
+    assert h.status()[0] == ERROR_LEVEL
+    h.set_fallback("watchdog_hold", False)
+    assert h.status()[0] == WARN_LEVEL
+
+
+def test_health_divergence_and_rejection_raise_the_next_report_only() -> None:
+    h = Health("n")
+    h.event("torque_saturated")  # counted, not a level
+    assert h.status()[0] == OK_LEVEL
+    h.event("divergence")
+    level, msg, kv = h.status()
+    assert level == ERROR_LEVEL and "divergence" in msg and dict(kv)["event:divergence"] == "1"
+    assert h.status()[0] == OK_LEVEL  # recovered: the next report is what is active now
+    res, _, _ = check_joint_state(NAMES, np.full(4, np.nan), np.zeros(4), NAMES, B)
+    h.reject("/joint_states", res)
+    h.reject("/joint_states", res)
+    level, msg, _ = h.status()
+    assert level == WARN_LEVEL and "2 messages rejected" in msg
+    assert h.status()[0] == OK_LEVEL
 
 
 def test_tip_force_limit_untouched_is_bit_exact() -> None:

@@ -10,6 +10,7 @@ import pytest
 
 from ipc_core.control.safety import hold_torque
 from ipc_core.errors import IpcError
+from ipc_core.io.health import ERROR_LEVEL, OK_LEVEL, WARN_LEVEL
 from ipc_core.loop.controller_loop import ControllerLoop, ControllerLoopConfig
 from ipc_core.loop.runner import InProcessRunner
 from ipc_core.loop.scenario import (
@@ -105,9 +106,11 @@ def test_normals_held_then_ipc_springs_then_back(runner: InProcessRunner) -> Non
     lost = (good[0], good[1], np.array([False, True, True, True]))
     q, qd = runner.sim.q.copy(), runner.sim.qd.copy()
     states: list[tuple[bool, bool]] = []
+    levels: list[int] = []
     for k in range(10):
         loop.offer_normals(k * DT_NS, good if k == 0 or k >= 8 else lost)
         loop.step(k * DT_NS, q, qd)
+        levels.append(loop.health.status()[0])
         fbs = loop.health.fallbacks
         states.append((fbs["normals_held"].active if "normals_held" in fbs else False,
                        fbs["ipc_springs"].active if "ipc_springs" in fbs else False))
@@ -118,6 +121,8 @@ def test_normals_held_then_ipc_springs_then_back(runner: InProcessRunner) -> Non
     springs = [k for k, s in enumerate(states) if s[1]]
     assert held == [2, 3] and springs == [4, 5, 6, 7, 8], states
     assert states[9] == (False, False)
+    # a degraded input is a warning on /diagnostics, never an error
+    assert levels == [OK_LEVEL] * 2 + [WARN_LEVEL] * 7 + [OK_LEVEL], levels
     assert loop.health.fallbacks["contact_lost"].activations == 1
     assert not loop.health.fallbacks["contact_lost"].active
 
@@ -141,9 +146,11 @@ def test_hold_fallback_when_the_law_raises(runner: InProcessRunner,
                        lc.hold_kd, loop.config.torque_limit)
     assert np.array_equal(res.tau, want)
     assert loop.health.fallbacks["hold"].active
+    assert loop.health.status()[0] == ERROR_LEVEL  # /diagnostics: the hand is held
     monkeypatch.undo()
     res = loop.step(2 * DT_NS, q, qd)
     assert not res.hold and not loop.health.fallbacks["hold"].active
+    assert loop.health.status()[0] == OK_LEVEL
 
 
 def test_simulator_reset_is_detected(runner: InProcessRunner) -> None:
@@ -175,10 +182,12 @@ def test_watchdog_holds_and_resumes(runner: InProcessRunner) -> None:
     assert np.array_equal(loop.q_hold, q_trip)
     assert np.array_equal(loop.hold_ff, tau - bias)  # the grasp forces are kept
     assert loop.health.fallbacks["watchdog_hold"].active
+    assert loop.health.status()[0] == ERROR_LEVEL
     loop.step(None)
     assert loop.watchdog_trips == 1  # still the same trip
     assert loop.command(tau) and not loop.watchdog_active
     assert not loop.health.fallbacks["watchdog_hold"].active
+    assert loop.health.status()[0] == OK_LEVEL
 
 
 def test_divergence_restores_the_checkpoint(runner: InProcessRunner) -> None:
@@ -192,6 +201,8 @@ def test_divergence_restores_the_checkpoint(runner: InProcessRunner) -> None:
     sim.data.qvel[0] = math.inf
     assert not loop.step(np.zeros(16))
     assert loop.health.events["divergence"] == 1
+    assert loop.health.status()[0] == ERROR_LEVEL  # reported once, then recovered
+    assert loop.health.status()[0] == OK_LEVEL
     assert sim.is_finite()
     assert sim.time >= t_before + sim.hand.timestep  # time goes on
     assert np.array_equal(sim.get_state(), checkpoint)

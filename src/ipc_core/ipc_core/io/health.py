@@ -6,6 +6,21 @@ field), :meth:`Health.set_fallback` when a fallback starts or ends, and :meth:`H
 for things worth counting (watchdog trips, resets, saturation). :meth:`Health.status` turns
 the counters into (level, summary, key/value pairs), which the node copies into a
 ``diagnostic_msgs/DiagnosticStatus`` on ``/diagnostics``.
+
+The level is decided here, for every node alike, as ``diagnostic_updater`` users read it:
+
+* ERROR while a fallback of :data:`ERROR_FALLBACKS` is active (the hand is no longer
+  controlled by the control law: the simulator's command watchdog holds the joints, the
+  controller holds them), and in the report that follows an event of :data:`ERROR_EVENTS`
+  (a divergence: the simulator restored a checkpoint);
+* WARN while any other fallback is active (a degraded input: normals held, the IPC springs
+  instead of IPC-IF, a lost contact, a finger near slip, an ill-conditioned inertia), and in
+  the report that follows a rejected message;
+* OK otherwise.
+
+An event or a rejection raises the level of the one report after it (what happened since
+the previous :meth:`Health.status`), so a recovered divergence shows once as ERROR and the
+status then returns to what is active now.
 """
 
 from __future__ import annotations
@@ -18,7 +33,18 @@ from .input_checks import CheckResult
 
 OK_LEVEL, WARN_LEVEL, ERROR_LEVEL = 0, 1, 2
 
-__all__ = ["Health", "OK_LEVEL", "WARN_LEVEL", "ERROR_LEVEL"]
+__all__ = ["Health", "OK_LEVEL", "WARN_LEVEL", "ERROR_LEVEL", "ERROR_FALLBACKS",
+           "ERROR_EVENTS", "fallback_level"]
+
+#: fallbacks during which the hand is not under the control law: level ERROR
+ERROR_FALLBACKS = frozenset({"watchdog_hold", "hold"})
+#: events that make the next report ERROR (counted, then recovered from)
+ERROR_EVENTS = frozenset({"divergence"})
+
+
+def fallback_level(name: str) -> int:
+    """The diagnostic level of fallback ``name`` while it is active (ERROR or WARN)."""
+    return ERROR_LEVEL if name in ERROR_FALLBACKS else WARN_LEVEL
 
 
 @dataclass
@@ -49,6 +75,8 @@ class Health:
     _last_warn: dict[tuple[str, str], float] = field(default_factory=dict)
     _suppressed: dict[tuple[str, str], int] = field(default_factory=dict)
     _n_active: int = 0
+    _reported_events: dict[str, int] = field(default_factory=dict)
+    _reported_rejected: int = 0
 
     @property
     def rejected_total(self) -> int:
@@ -104,15 +132,30 @@ class Health:
 
     def status(self, extra: dict[str, object] | None = None
                ) -> tuple[int, str, list[tuple[str, str]]]:
-        """(level, message, key/value pairs) for a DiagnosticStatus."""
+        """(level, message, key/value pairs) for a DiagnosticStatus.
+
+        The level is the highest of the active fallbacks' (:func:`fallback_level`), ERROR
+        after an event of :data:`ERROR_EVENTS` and WARN after a rejected message since the
+        previous call (which this call marks as reported)."""
         active = self.active_fallbacks
-        level = WARN_LEVEL if active else OK_LEVEL
+        level = max((fallback_level(k) for k in active), default=OK_LEVEL)
+        parts = []
         if active:
-            msg = "fallback active: " + ", ".join(
+            parts.append("fallback active: " + ", ".join(
                 f"{k} ({self.fallbacks[k].reason})" if self.fallbacks[k].reason else k
-                for k in active)
-        else:
-            msg = "ok"
+                for k in active))
+        for name in sorted(ERROR_EVENTS):
+            n = self.events.get(name, 0) - self._reported_events.get(name, 0)
+            if n > 0:
+                level = ERROR_LEVEL
+                parts.append(f"{name} since the last report ({n})")
+        self._reported_events = {k: v for k, v in self.events.items() if k in ERROR_EVENTS}
+        new_rejected = self.rejected_total - self._reported_rejected
+        self._reported_rejected = self.rejected_total
+        if new_rejected > 0:
+            level = max(level, WARN_LEVEL)
+            parts.append(f"{new_rejected} messages rejected since the last report")
+        msg = "; ".join(parts) if parts else "ok"
         kv: list[tuple[str, str]] = [
             ("rejected_total", str(self.rejected_total)),
             ("active_fallbacks", str(len(active))),

@@ -310,3 +310,10 @@ def _undefined_output(tau: NDArray[np.float64], n: int) -> ControlOutput:
     nan3 = np.full(3, np.nan)
     return ControlOutput(tau, tau, False, nan3, np.full((3, 3), np.nan), nan3, nan3,
                          np.full(n, np.nan), nan3, math.nan, "hold", math.nan)
+
+
+#: the two ways to run a scenario, as the scripts' ``--backend`` names them
+BACKENDS = {
+    "inprocess": "the closed loop in one process without ROS (InProcessRunner)",
+    "ros": "the ROS 2 node graph through the launcher (ipc_bringup), lockstep, bag recorded",
+}

@@ -101,6 +101,8 @@ class HandDescription:
         armature: reflected rotor inertia added to each joint.
         length_unit: metres per model length unit (1.0 for SI models); used only to scale
             defaults such as the connection rest length in the examples.
+        length_unit_name: what a model length is called in labels (plot axes, reports):
+            ``m`` for SI models; forces are in N and torques in N times this unit.
     """
 
     name: str
@@ -113,6 +115,7 @@ class HandDescription:
     armature: float = 0.0
     length_unit: float = 1.0
     extra: dict[str, float] = field(default_factory=dict, compare=False)
+    length_unit_name: str = "m"
 
     def __post_init__(self) -> None:
         owner = f"HandDescription[{self.name}]"
@@ -136,6 +139,9 @@ class HandDescription:
         positive(owner, "joint_damping", self.joint_damping, allow_zero=True)
         positive(owner, "armature", self.armature, allow_zero=True)
         positive(owner, "length_unit", self.length_unit)
+        if not isinstance(self.length_unit_name, str) or not self.length_unit_name.strip():
+            raise fail(owner, "length_unit_name", self.length_unit_name,
+                       "a non-empty name of the model's length unit (e.g. 'm')")
 
     @property
     def n_fingers(self) -> int:
@@ -190,7 +196,8 @@ def thesis_hand(n_fingers: int = 4) -> HandDescription:
                     for k in range(n_fingers))
     pairs = ((0, 2), (1, 3)) if n_fingers >= 4 else ((0, 2), (1, 0))
     return HandDescription(name=f"thesis_hand{n_fingers}", fingers=fingers, frame_pairs=pairs,
-                           torque_limit=500.0, length_unit=1.0)
+                           torque_limit=500.0, length_unit=1.0,
+                           length_unit_name="thesis length unit")
 
 
 def dlr_hand2() -> HandDescription:
