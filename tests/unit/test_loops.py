@@ -150,7 +150,9 @@ def test_hold_fallback_when_the_law_raises(runner: InProcessRunner,
     monkeypatch.undo()
     res = loop.step(2 * DT_NS, q, qd)
     assert not res.hold and not loop.health.fallbacks["hold"].active
-    assert loop.health.status()[0] == OK_LEVEL
+    # no normals offered since tick 0: the controller runs on held normals, a warning
+    assert loop.health.active_fallbacks == ["normals_held"]
+    assert loop.health.status()[0] == WARN_LEVEL
 
 
 def test_simulator_reset_is_detected(runner: InProcessRunner) -> None:
