@@ -3,8 +3,9 @@
 
 By default it runs the ROS 2 node graph through the launcher (``ipc_bringup``) on the
 'demo' scenario in lockstep, records every topic into a rosbag2 bag (``--out``/bag), reads
-the bag back with rosbags into arrays, prints the final pose errors and writes the plots and
-the recording (recording.npz) to ``--out``. ``--backend inprocess`` runs the in-process closed
+the bag back with rosbags into arrays, prints the final pose errors and writes the plots, the
+recording (recording.npz) and a video of the grasp (MP4, rendered offscreen with MuJoCo) to
+``--out``. ``--backend inprocess`` runs the in-process closed
 loop instead (simulation + normals + controller, no ROS; the same trajectory).
 """
 
@@ -21,6 +22,16 @@ from ipc_core.loop.runner import InProcessRunner
 from ipc_core.loop.scenario import scenario_by_name
 from ipc_core.model.rotations import quat_to_mat, rotation_angle
 from ipc_core.report.plots import plot_run
+from ipc_core.report.video import render_video
+
+
+def _simulation_xml() -> str:
+    """The MJCF both backends simulate: the default (thesis) hand and object."""
+    from ipc_core.model.hand_description import thesis_hand
+    from ipc_core.model.objects import ObjectSpec
+    from ipc_core.sim.simulation import HandSimulation
+
+    return HandSimulation(thesis_hand(), ObjectSpec()).xml
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -63,6 +74,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"fingertip contacts kept throughout: {bool(arrays['contact_count'].min() >= 1)}")
     print(f"recording: {args.out / 'recording.npz'}")
     print("plots:", ", ".join(str(p) for p in paths))
+    video = render_video(_simulation_xml(), arrays, args.out / f"{args.scenario}_{args.mode}.mp4")
+    print(f"video: {video.path} ({video.size_bytes / 1e3:.0f} kB, {video.frames} frames, "
+          f"{video.seconds:.1f} s simulated)")
     return 0
 
 

@@ -5,7 +5,8 @@
 
 Runs the step responses rotz(0.6 rad) and tranx(0.40), the disturbance staircase and the
 gravity experiment for both controllers with the gains of section 4.2, and writes
-DIR/report.md, DIR/results.json, the plots (PNG) and offscreen MuJoCo renderings.
+DIR/report.md, DIR/results.json, the plots (PNG), offscreen MuJoCo renderings and a video
+(MP4) of every run.
 
 Both backends hand the analysis the same thing: a dict of arrays with the keys of
 :class:`ipc_core.loop.runner.Recording` (t, object_pos, object_quat, frame_pos, frame_quat,
@@ -339,6 +340,25 @@ def render_all(recs: dict[tuple[str, str], dict[str, np.ndarray]], out: Path) ->
         for cam, img in images.items():
             names.append(save_png(out / f"render_{label}_{cam}.png", img).name)
     return names
+
+
+def render_videos(recs: dict[tuple[str, str], dict[str, np.ndarray]], out: Path
+                  ) -> dict[str, int]:
+    """An MP4 of every experiment run (not the diagnosis variants); file name -> bytes."""
+    from ipc_core.model.hand_description import thesis_hand
+    from ipc_core.model.objects import ObjectSpec
+    from ipc_core.report.video import render_video
+    from ipc_core.sim.simulation import HandSimulation
+
+    xml = HandSimulation(thesis_hand(), ObjectSpec()).xml
+    sizes = {}
+    for (mode, name), rec in sorted(recs.items()):
+        if name.startswith("diag_"):
+            continue
+        info = render_video(xml, rec, out / f"video_{name}_{mode}.mp4")
+        print(f"video: {info.path} ({info.size_bytes / 1e3:.0f} kB)")
+        sizes[info.path.name] = info.size_bytes
+    return sizes
 
 
 # -- report ---------------------------------------------------------------------------------
@@ -707,6 +727,10 @@ def main(argv: list[str] | None = None) -> int:
             renders = render_all(recs, out)
         except Exception as exc:  # noqa: BLE001 - a missing GL must not lose the numbers
             print(f"rendering failed ({exc}); report without renderings", file=sys.stderr)
+        try:
+            results["videos"] = render_videos(recs, out)
+        except Exception as exc:  # noqa: BLE001 - as the renderings
+            print(f"video rendering failed ({exc})", file=sys.stderr)
     wall = time.perf_counter() - start
     results["backend"] = args.backend
     results["wall_time_s"] = wall

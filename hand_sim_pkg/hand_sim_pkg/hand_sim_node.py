@@ -52,6 +52,7 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from hand_sim_pkg.parameters import configs, declare
+from hand_sim_pkg.visualization import SimulationView
 from ipc_core.errors import IpcError
 from ipc_core.io.cloud_layout import CONTACT_FIELDS
 from ipc_core.io.health import Health
@@ -162,6 +163,9 @@ class HandSimNode(Node):
                           clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self.published = {"/joint_states": 0, "/clock": 0, "/hand_sim/object_pose": 0,
                           "/hand_sim/contacts": 0}
+        # for RViz: robot_description and the scene markers (hand_sim_pkg.visualization);
+        # not in `published`, which counts the per-state topics
+        self.view = SimulationView(self, self.sim, hand)
         self.traj: list[np.ndarray] = []
         self.wall_start: float | None = None
         self.steps_at_start = 0

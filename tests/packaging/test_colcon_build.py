@@ -153,3 +153,11 @@ def test_bringup_package_is_runnable_by_ros2_run(colcon_build: dict[str, Path]) 
     entry_points = (egg_infos[0] / "entry_points.txt").read_text()
     for executable, target in BRINGUP_EXECUTABLES.items():
         assert f"{executable} = {target}" in entry_points, entry_points
+
+
+def test_rviz_configuration_is_installed(colcon_build: dict[str, Path]) -> None:
+    """`rviz2 -d $(ros2 pkg prefix hand_sim_pkg)/share/hand_sim_pkg/rviz/ipc_hand.rviz`."""
+    installed = (colcon_build["install"] / "hand_sim_pkg" / "share" / "hand_sim_pkg" / "rviz"
+                 / "ipc_hand.rviz")
+    assert installed.is_file()
+    assert installed.read_bytes() == (REPO / "hand_sim_pkg/rviz/ipc_hand.rviz").read_bytes()
