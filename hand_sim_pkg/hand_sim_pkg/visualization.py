@@ -46,7 +46,7 @@ ROBOT_DESCRIPTION_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 SCENE_MARKERS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                                reliability=ReliabilityPolicy.RELIABLE)
 
-_MARKER_TYPES = {"sphere": Marker.SPHERE, "box": Marker.BOX, "cylinder": Marker.CYLINDER}
+_MARKER_TYPES = {"sphere": Marker.SPHERE, "box": Marker.CUBE, "cylinder": Marker.CYLINDER}
 
 
 def robot_description(hand: HandDescription) -> str:

@@ -103,8 +103,10 @@ class _Observation:
 def test_robot_description_is_urdf_with_the_joint_states_names(ros_env) -> None:  # noqa: ANN001
     obs = _Observation(ros_env)
     assert obs.descriptions, "no /robot_description for a transient-local late subscriber"
+    from ipc_core.model.hand_description import thesis_hand
+
     robot = ET.fromstring(obs.descriptions[-1])
-    assert robot.tag == "robot" and robot.get("name") == "thesis"
+    assert robot.tag == "robot" and robot.get("name") == thesis_hand().name
     links = {lk.get("name") for lk in robot.iter("link")}
     joints = list(robot.iter("joint"))
     children = [j.find("child").get("link") for j in joints]
