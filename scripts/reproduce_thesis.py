@@ -342,23 +342,40 @@ def render_all(recs: dict[tuple[str, str], dict[str, np.ndarray]], out: Path) ->
     return names
 
 
-def render_videos(recs: dict[tuple[str, str], dict[str, np.ndarray]], out: Path
+#: longest video [s of video]: a longer run plays faster, so each file stays small and quick
+VIDEO_SECONDS = 6.0
+
+
+def _video_job(args: tuple[str, dict[str, np.ndarray], str]) -> tuple[str, int]:
+    from ipc_core.report.video import render_video
+
+    xml, rec, path = args
+    shown = float(rec["t"][-1] - rec["t"][0])
+    info = render_video(xml, rec, path, speed=max(1.0, shown / VIDEO_SECONDS))
+    return info.path.name, info.size_bytes
+
+
+def render_videos(recs: dict[tuple[str, str], dict[str, np.ndarray]], out: Path, jobs: int
                   ) -> dict[str, int]:
     """An MP4 of every experiment run (not the diagnosis variants); file name -> bytes."""
     from ipc_core.model.hand_description import thesis_hand
     from ipc_core.model.objects import ObjectSpec
-    from ipc_core.report.video import render_video
+    from ipc_core.report.video import REQUIRED_KEYS
     from ipc_core.sim.simulation import HandSimulation
 
     xml = HandSimulation(thesis_hand(), ObjectSpec()).xml
-    sizes = {}
-    for (mode, name), rec in sorted(recs.items()):
-        if name.startswith("diag_"):
-            continue
-        info = render_video(xml, rec, out / f"video_{name}_{mode}.mp4")
-        print(f"video: {info.path} ({info.size_bytes / 1e3:.0f} kB)")
-        sizes[info.path.name] = info.size_bytes
-    return sizes
+    keys = (*REQUIRED_KEYS, "tau")
+    payload = [(xml, {k: rec[k] for k in keys if k in rec}, str(out / f"video_{name}_{mode}.mp4"))
+               for (mode, name), rec in sorted(recs.items()) if not name.startswith("diag_")]
+    if jobs > 1 and len(payload) > 1:
+        ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
+        with ctx.Pool(jobs) as pool:
+            done = list(pool.imap(_video_job, payload))
+    else:
+        done = [_video_job(p) for p in payload]
+    for name, size in done:
+        print(f"video: {out / name} ({size / 1e3:.0f} kB)")
+    return dict(done)
 
 
 # -- report ---------------------------------------------------------------------------------
@@ -723,14 +740,14 @@ def main(argv: list[str] | None = None) -> int:
     results = analyse(recs, scen, out)
     renders: list[str] = []
     if not args.no_render:
+        try:  # before the renderings: the video workers fork from a process without GL
+            results["videos"] = render_videos(recs, out, args.jobs)
+        except Exception as exc:  # noqa: BLE001 - a missing GL must not lose the numbers
+            print(f"video rendering failed ({exc})", file=sys.stderr)
         try:
             renders = render_all(recs, out)
         except Exception as exc:  # noqa: BLE001 - a missing GL must not lose the numbers
             print(f"rendering failed ({exc}); report without renderings", file=sys.stderr)
-        try:
-            results["videos"] = render_videos(recs, out)
-        except Exception as exc:  # noqa: BLE001 - as the renderings
-            print(f"video rendering failed ({exc})", file=sys.stderr)
     wall = time.perf_counter() - start
     results["backend"] = args.backend
     results["wall_time_s"] = wall

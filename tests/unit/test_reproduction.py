@@ -57,6 +57,12 @@ def test_outputs_and_documented_keys(reproduction: tuple[Path, dict[str, Any]]) 
     for link in links:
         assert (out / link).is_file(), link
     assert "697.9" in report and "1.29" in report  # thesis values beside ours
+    # one small video per experiment and controller, listed with its size
+    videos = {f"video_{exp}_{mode}.mp4" for exp in ("rotz", "tranx", "staircase", "gravity")
+              for mode in ("ipc", "ipc_if")}
+    assert set(res["videos"]) == videos
+    for name, size in res["videos"].items():
+        assert (out / name).stat().st_size == size < 500_000, name
 
 
 def test_stiffness_is_a_stiff_linear_spring(reproduction: tuple[Path, dict[str, Any]]) -> None:
