@@ -15,6 +15,7 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>ipc_core</exec_depend>
   <exec_depend>ipc_ros_common</exec_depend>
   <exec_depend>hand_sim_pkg</exec_depend>
@@ -22,6 +23,7 @@
   <exec_depend>disturbance_pkg</exec_depend>
   <exec_depend>ipc_controller_pkg</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <!-- rosbags (bag writer and reader) is a PyPI package without a rosdep key: requirements.txt -->
 
   <test_depend>python3-pytest</test_depend>

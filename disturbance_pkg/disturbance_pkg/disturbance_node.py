@@ -60,7 +60,7 @@ class DisturbanceNode(Node):
             self.profile = self._build({})
         self.frame_id = self.get_parameter("frame_id").value
         self.add_on_set_parameters_callback(self._on_set)
-        self.pub = self.create_publisher(WrenchStamped, "/hand_sim/external_wrench", QOS)
+        self.pub = self.create_publisher(WrenchStamped, "hand_sim/external_wrench", QOS)
         self.create_subscription(Clock, "/clock", self._on_clock, QOS)
         self.msg = WrenchStamped()
         self.sent_zero = False

@@ -122,18 +122,18 @@ class HandSimNode(Node):
         nj = hand.n_joints
         self.nj = nj
         self.joint_names = list(hand.joint_names)
-        self.pub_js = self.create_publisher(JointState, "/joint_states", STATE_QOS)
+        self.pub_js = self.create_publisher(JointState, "joint_states", STATE_QOS)
         self.pub_clock = self.create_publisher(Clock, "/clock", STATE_QOS)
         # pose and contacts: built and published while somebody subscribes (SubscriberWatch;
         # the normals node, a recorder); the joint state and the clock always
         self.pub_pose, self.pose_watch = watched_publisher(self, PoseStamped,
-                                                           "/hand_sim/object_pose", STATE_QOS)
+                                                           "hand_sim/object_pose", STATE_QOS)
         self.pub_contacts, self.contacts_watch = watched_publisher(
-            self, PointCloud2, "/hand_sim/contacts", STATE_QOS)
+            self, PointCloud2, "hand_sim/contacts", STATE_QOS)
         # raw: the command is decoded by ipc_ros_common.cdr (the lockstep critical path)
-        self.create_subscription(Float64MultiArray, "/effort_controller/commands",
+        self.create_subscription(Float64MultiArray, "effort_controller/commands",
                                  self._on_command_raw, STATE_QOS, raw=True)
-        self.create_subscription(WrenchStamped, "/hand_sim/external_wrench", self._on_wrench,
+        self.create_subscription(WrenchStamped, "hand_sim/external_wrench", self._on_wrench,
                                  STATE_QOS)
         self.create_service(Trigger, "~/reset", self._srv_reset)
         self.create_service(SetBool, "~/set_pause", self._srv_pause)

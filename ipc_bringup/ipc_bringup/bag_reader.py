@@ -6,16 +6,24 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
+from ipc_bringup.graph import topic_name
 from ipc_core.io.cloud_layout import unpack_normals
 from ipc_core.loop.scenario import desired_pose
 from ipc_core.model.rotations import mat_to_quat, quat_to_mat
 
 
+def bag_custom_data(bag: str | Path) -> dict[str, str]:
+    """The ``custom_data`` of a bag's metadata ({} when it has none)."""
+    meta = yaml.safe_load((Path(bag) / "metadata.yaml").read_text(encoding="utf-8"))
+    return dict(meta["rosbag2_bagfile_information"].get("custom_data") or {})
+
+
 def read_bag_arrays(bag: str | Path, scenario: Any, timestep: float,
-                    n_fingers: int = 4) -> dict[str, Any]:
+                    n_fingers: int = 4, namespace: str | None = None) -> dict[str, Any]:
     """Read a lockstep run's bag back into the arrays of ``runner.Recording.arrays``.
 
     Row k is the controller tick at state k (k < round(duration / timestep)), as the
@@ -32,6 +40,8 @@ def read_bag_arrays(bag: str | Path, scenario: Any, timestep: float,
         scenario: the ipc_core ``Scenario`` that was run (desired pose, event times).
         timestep: the simulation timestep [s].
         n_fingers: the hand's number of fingers (columns of the contact arrays).
+        namespace: the graph's namespace (None: the one the bag's ``custom_data`` names,
+            else the root).
 
     Returns:
         Key -> array with one row per controller tick.
@@ -59,11 +69,14 @@ def read_bag_arrays(bag: str | Path, scenario: Any, timestep: float,
             "/ipc_controller/virtual_frame", "/ipc_controller/object_wrench",
             "/ipc_controller/internal_forces", "/hand_sim/external_wrench",
             "/hand_sim/contacts", "/surface_normals"}
+    if namespace is None:
+        namespace = bag_custom_data(bag).get("namespace", "")
+    names = {topic_name(t, namespace): t for t in want}  # bag topic -> root name
     with Reader(Path(bag)) as reader:
-        conns = [c for c in reader.connections if c.topic in want]
+        conns = [c for c in reader.connections if c.topic in names]
         for conn, _t, raw in reader.messages(connections=conns):
             msg = ts.deserialize_cdr(raw, conn.msgtype)
-            topic = conn.topic
+            topic = names[conn.topic]
             if topic == "/joint_states":
                 js.setdefault(ns_of(msg.header.stamp),
                               (np.array(msg.position), np.array(msg.velocity)))

@@ -27,6 +27,7 @@ from ipc_bringup.graph import (
     RT_PRIORITY,
     SIM_MODES,
     GraphOptions,
+    normalize_namespace,
     run_graph,
 )
 from ipc_core.loop.scenario import builtin_scenarios
@@ -50,6 +51,13 @@ def stop_on_signals(stop: threading.Event) -> Iterator[None]:
 
 def _names(values: Any) -> str:
     return ", ".join(sorted(values))
+
+
+def _namespace(text: str) -> str:
+    try:
+        return normalize_namespace(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc).split(": ", 1)[-1]) from None
 
 
 def parser() -> argparse.ArgumentParser:
@@ -97,6 +105,10 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--markers-every", type=int, default=None, metavar="N",
                     help="controller RViz markers every N ticks (0 = never; default: the "
                          "yaml's)")
+    ap.add_argument("--namespace", default="", metavar="NAME", type=_namespace,
+                    help="ROS namespace of the whole graph: nodes, topics, services and "
+                         "/clock move under /NAME (/diagnostics stays global), so that "
+                         "several graphs share one ROS domain (default: the root)")
     ap.add_argument("--rt-priority", type=int, default=RT_PRIORITY, metavar="N",
                     help=f"SCHED_FIFO priority of {' and '.join(RT_NODES)} once started "
                          "(surface_normals: half of it), where permitted (default "
@@ -119,7 +131,7 @@ def options(a: argparse.Namespace) -> GraphOptions:
                         params=params, params_files=files, trajectory_file=a.trajectory,
                         timeout=a.timeout, quiet=a.quiet,
                         diagnostics_every=a.diagnostics_every, markers_every=a.markers_every,
-                        rt_priority=a.rt_priority)
+                        rt_priority=a.rt_priority, namespace=a.namespace)
 
 
 def print_summary(res: dict[str, Any]) -> None:

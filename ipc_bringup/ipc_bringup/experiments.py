@@ -33,8 +33,8 @@ def _config_param(value: Any) -> Any:
 
 def run_scenario_ros(scenario: Any, mode: str, out_dir: str | Path,
                      config_overrides: dict[str, Any] | None = None, *, hand: str = "thesis",
-                     env: Mapping[str, str] | None = None, timeout: float | None = None
-                     ) -> dict[str, Any]:
+                     env: Mapping[str, str] | None = None, timeout: float | None = None,
+                     namespace: str = "") -> dict[str, Any]:
     """Run an ipc_core ``Scenario`` through the ROS graph in lockstep and read it back.
 
     Pose steps and compensation_on_at go to ipc_controller (``pose_steps``,
@@ -52,6 +52,7 @@ def run_scenario_ros(scenario: Any, mode: str, out_dir: str | Path,
         hand: the hand model's name.
         env: the node processes' environment (see :func:`ipc_bringup.graph.run_graph`).
         timeout: wall-time bound [s] (default: 120 s plus 100 s per simulated second).
+        namespace: the graph's ROS namespace ("" = the root).
 
     Returns:
         The arrays of :func:`ipc_bringup.bag_reader.read_bag_arrays` (the keys and sampling
@@ -75,12 +76,13 @@ def run_scenario_ros(scenario: Any, mode: str, out_dir: str | Path,
                         hand=hand, record=str(bag), params={"ipc_controller": ctl_params},
                         quiet=True, diagnostics_every=1, markers_every=0,
                         scenario_obj=scenario,
-                        timeout=timeout or 120.0 + 100.0 * scenario.duration)
+                        timeout=timeout or 120.0 + 100.0 * scenario.duration,
+                        namespace=namespace)
     res = run_graph(opts, env)
     if res["status"] != "done":
         why = res.get("error") or res["status"]
         raise RuntimeError(f"graph run of {scenario.name} failed: {why} "
                            f"(node {res['failed_node']}, logs in {res['logs']})")
-    rec = read_bag_arrays(bag, scenario, hand_desc.timestep, hand_desc.n_fingers)
+    rec = read_bag_arrays(bag, scenario, hand_desc.timestep, hand_desc.n_fingers, namespace)
     np.savez_compressed(out / "recording.npz", **rec)
     return rec

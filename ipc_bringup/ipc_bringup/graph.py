@@ -21,6 +21,7 @@ import contextlib
 import importlib.util
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -55,7 +56,19 @@ TOPICS: dict[str, str] = {
     "/ipc_controller/object_wrench": "geometry_msgs/msg/WrenchStamped",
     "/ipc_controller/internal_forces": "std_msgs/msg/Float64MultiArray",
     "/ipc_controller/markers": "visualization_msgs/msg/MarkerArray",
+    "/surface_normals/friction_margin": "std_msgs/msg/Float64MultiArray",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
+# stays in the root namespace under --namespace: diagnostic_updater publishes the absolute
+# /diagnostics, one topic an aggregator reads for every hand (the status names carry the
+# namespace); /clock instead moves into the namespace (remapped, see node_commands): two
+# simulators in one domain cannot share one sim clock
+GLOBAL_TOPICS = ("/diagnostics",)
+# the node that publishes each topic (a topic of a node not started needs no publisher)
+_PUBLISHER = {"/hand_sim/external_wrench": "disturbance",
+              "/surface_normals/friction_margin": "surface_normals",
+              "/surface_normals": "surface_normals"}
+_NS_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 MODES = ("ipc", "ipc_if")  # ipc_controller's control laws
 SIM_MODES = ("lockstep", "realtime")  # hand_sim's pacing
 NORMALS_SOURCES = ("contacts", "geometry")  # surface_normals' input
@@ -68,6 +81,31 @@ PUBLISHED = [t for t in TOPICS if t != "/ipc_controller/desired_pose"]
 # variables of the node environment the launcher's own participant must share (read by
 # rcl_init: a participant in another domain or discovery range would not see the nodes)
 _PARTICIPANT_VARS = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS")
+
+
+def normalize_namespace(namespace: str) -> str:
+    """``namespace`` as a fully qualified ROS namespace (``left`` -> ``/left``; ``""`` -> ``""``).
+
+    Raises:
+        ValueError: not a valid ROS namespace (tokens of letters, digits and underscores
+            that do not start with a digit, separated by single slashes).
+    """
+    text = namespace.strip("/")
+    if not text:
+        return ""
+    if not all(_NS_TOKEN.fullmatch(tok) for tok in text.split("/")):
+        raise ValueError(f"GraphOptions.namespace = {namespace!r}: must be ROS name tokens "
+                         "([A-Za-z_][A-Za-z0-9_]*) separated by '/'")
+    return "/" + text
+
+
+def topic_name(topic: str, namespace: str) -> str:
+    """The fully qualified name of a graph topic (a :data:`TOPICS` key) under ``namespace``.
+
+    Every topic but :data:`GLOBAL_TOPICS` moves into the namespace, /clock included.
+    """
+    ns = normalize_namespace(namespace)
+    return topic if topic in GLOBAL_TOPICS or not ns else ns + topic
 
 
 def graph_env(base: Mapping[str, str] | None = None) -> dict[str, str]:
@@ -139,6 +177,12 @@ class GraphOptions:
     # gets half of it) once they are up, where the OS permits it (else they warn and run
     # normally); 0 = normal scheduling
     rt_priority: int = RT_PRIORITY
+    # the ROS namespace of every node, topic and service of the graph ("" = root; see
+    # GLOBAL_TOPICS), so that several graphs share one ROS domain
+    namespace: str = ""
+
+    def __post_init__(self) -> None:
+        normalize_namespace(self.namespace)  # raises ValueError naming the field
 
 
 def _scenario(opts: GraphOptions) -> Any:
@@ -229,10 +273,14 @@ def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
         per["hand_sim"]["trajectory_file"] = opts.trajectory_file
     if opts.stats_file:
         per["hand_sim"]["stats_file"] = opts.stats_file
+    ns = normalize_namespace(opts.namespace)
+    # the nodes use relative names; /clock is absolute in rclpy's time source and in
+    # hand_sim (the simulator convention), so it is remapped into the namespace
+    ns_args = ["-r", f"__ns:={ns}", "-r", f"/clock:={ns}/clock"] if ns else []
     cmds = {}
     for name in opts.nodes:
         module, _pkg = NODES[name]
-        cmd = [sys.executable, "-m", module, "--ros-args", "-r", f"__node:={name}"]
+        cmd = [sys.executable, "-m", module, "--ros-args", "-r", f"__node:={name}", *ns_args]
         pfile = opts.params_files.get(name) or node_config(name)
         cmd += ["--params-file", pfile]
         for k, v in {**common, **per[name]}.items():
@@ -244,9 +292,41 @@ def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
     return cmds
 
 
+def bag_custom_data(opts: GraphOptions) -> dict[str, str]:
+    """The bag's ``custom_data``: what was run (scenario, modes, hand, object) and the code.
+
+    The object is hand_sim's: its parameter file, then its ``-p`` parameters of ``opts``.
+    """
+    import yaml
+
+    from ipc_bringup.recorder import code_revision
+
+    scen = _scenario(opts)
+    obj: dict[str, Any] = {}
+    with contextlib.suppress(OSError, RuntimeError, yaml.YAMLError, AttributeError):
+        text = Path(opts.params_files.get("hand_sim") or node_config("hand_sim")).read_text(
+            encoding="utf-8")
+        doc = yaml.safe_load(text) or {}
+        for key in ("/**", "hand_sim", "/hand_sim"):
+            obj.update((doc.get(key) or {}).get("ros__parameters") or {})
+    for kv in opts.params.get("hand_sim", []):
+        key, _, value = kv.partition(":=")
+        obj[key] = yaml.safe_load(value)
+    duration = scen.duration if opts.duration is None else opts.duration
+    data = {"scenario": scen.name, "mode": opts.mode, "sim_mode": opts.sim_mode,
+            "hand": opts.hand, "duration": repr(float(duration)),
+            "namespace": normalize_namespace(opts.namespace),
+            "revision": code_revision()}
+    for key in ("object_shape", "object_size", "object_mass", "object_friction"):
+        if key in obj:
+            data["object" if key == "object_shape" else key] = str(obj[key])
+    return data
+
+
 def _wait_graph(node: Any, executor: Any, opts: GraphOptions, procs: dict[str, Any],
                 deadline: float) -> None:
     """Block until every node is connected (and the recorder sees every publisher)."""
+    ns = opts.namespace
     need_sub = {"/joint_states": 1 if "ipc_controller" in opts.nodes else 0,
                 "/hand_sim/contacts": 1 if "surface_normals" in opts.nodes else 0,
                 "/effort_controller/commands": 1 if "hand_sim" in opts.nodes else 0}
@@ -254,9 +334,11 @@ def _wait_graph(node: Any, executor: Any, opts: GraphOptions, procs: dict[str, A
                 "/surface_normals": 1 if "surface_normals" in opts.nodes else 0}
     if opts.record:
         for t in PUBLISHED:
-            if t == "/hand_sim/external_wrench" and "disturbance" not in opts.nodes:
+            if t in _PUBLISHER and _PUBLISHER[t] not in opts.nodes:
                 continue
             need_pub[t] = max(need_pub.get(t, 0), 1)
+        # every node publishes diagnostics: all of them known before the QoS is read
+        need_pub["/diagnostics"] = len(opts.nodes)
         for t in need_sub:
             need_sub[t] += 1  # the recorder
     while time.monotonic() < deadline:
@@ -264,24 +346,26 @@ def _wait_graph(node: Any, executor: Any, opts: GraphOptions, procs: dict[str, A
         for name, p in procs.items():
             if p.poll() is not None:
                 raise RuntimeError(f"node {name} exited with code {p.returncode} at start-up")
-        ok = all(node.count_subscribers(t) >= n for t, n in need_sub.items()) and \
-            all(node.count_publishers(t) >= n for t, n in need_pub.items())
+        ok = all(node.count_subscribers(topic_name(t, ns)) >= n for t, n in need_sub.items()) \
+            and all(node.count_publishers(topic_name(t, ns)) >= n for t, n in need_pub.items())
         if ok:
             return
     raise TimeoutError("the graph did not connect in time")
 
 
-def _call_pause(node: Any, executor: Any, paused: bool, deadline: float) -> None:
+def _call_pause(node: Any, executor: Any, paused: bool, deadline: float,
+                namespace: str = "") -> None:
     from std_srvs.srv import SetBool
-    cli = node.create_client(SetBool, "/hand_sim/set_pause")
+    service = f"{normalize_namespace(namespace)}/hand_sim/set_pause"
+    cli = node.create_client(SetBool, service)
     while not cli.wait_for_service(timeout_sec=0.1):
         if time.monotonic() > deadline:
-            raise TimeoutError("/hand_sim/set_pause not available")
+            raise TimeoutError(f"{service} not available")
     fut = cli.call_async(SetBool.Request(data=paused))
     while not fut.done():
         executor.spin_once(timeout_sec=0.05)
         if time.monotonic() > deadline:
-            raise TimeoutError("/hand_sim/set_pause did not answer")
+            raise TimeoutError(f"{service} did not answer")
 
 
 def _stop_all(procs: dict[str, subprocess.Popen[bytes]], grace: float = 15.0) -> None:
@@ -375,13 +459,16 @@ def run_graph(opts: GraphOptions, env: Mapping[str, str] | None = None, *,
     with _participant_environ(env):
         rclpy.init(context=ctx, domain_id=_domain_id(env),
                    signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node("graph_launcher", context=ctx)
+    ns = normalize_namespace(opts.namespace)
+    # in the graph's namespace: two launchers in one domain are two distinct nodes
+    node = rclpy.create_node("graph_launcher", context=ctx, namespace=ns or None)
     # the recorder takes every message of the graph: the events executor dispatches them
     # with less CPU than the wait-set one, and a recorder that falls behind by more than
     # the publishers' history loses messages
     executor = EventsExecutor(context=ctx)
     executor.add_node(node)
-    recorder = Recorder(node, opts.record, TOPICS) if opts.record else None
+    recorder = Recorder(node, opts.record, {topic_name(t, ns): ty for t, ty in TOPICS.items()},
+                        bag_custom_data(opts)) if opts.record else None
     procs: dict[str, subprocess.Popen[bytes]] = {}
     logs = {}
     summary: dict[str, Any] = {"status": "done", "failed_node": None, "exit_codes": {},
@@ -399,7 +486,10 @@ def run_graph(opts: GraphOptions, env: Mapping[str, str] | None = None, *,
         _wait_graph(node, executor, opts, procs, min(deadline, time.monotonic() + 60.0))
         if "hand_sim" in procs:
             time.sleep(0.3)  # endpoint matching lags the graph counts slightly
-            _call_pause(node, executor, False, time.monotonic() + 30.0)
+        if recorder is not None:  # every publisher is known: their offered QoS profiles
+            recorder.open_connections()
+        if "hand_sim" in procs:
+            _call_pause(node, executor, False, time.monotonic() + 30.0, ns)
         t_run = time.monotonic()
         cpu0 = _cpu_of(procs)  # the other nodes' CPU per cycle (hand_sim counts its own)
         # the recorder's subscriptions need spinning; otherwise only the node processes are

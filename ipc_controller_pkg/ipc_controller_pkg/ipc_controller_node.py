@@ -111,7 +111,7 @@ class IpcControllerNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(float(gp("diagnostics_period").value), self._publish_health,
                           clock=RosClock(clock_type=ClockType.STEADY_TIME))
-        self.pub_cmd = self.create_publisher(Float64MultiArray, "/effort_controller/commands",
+        self.pub_cmd = self.create_publisher(Float64MultiArray, "effort_controller/commands",
                                              QOS)
         # diagnostics: built and published only while somebody subscribes (SubscriberWatch)
         self.pub_vf, self.vf_watch = watched_publisher(self, PoseStamped, "~/virtual_frame",
@@ -126,9 +126,9 @@ class IpcControllerNode(Node):
         # path); anything but the expected layout goes through rclpy and the general path
         self.joint_names = tuple(hand.joint_names)
         self.dec_js = JointStateDecoder(self.joint_names)
-        self.create_subscription(JointState, "/joint_states", self._on_joints_raw, QOS,
+        self.create_subscription(JointState, "joint_states", self._on_joints_raw, QOS,
                                  raw=True)
-        self.create_subscription(PointCloud2, "/surface_normals", self._on_normals_raw, QOS,
+        self.create_subscription(PointCloud2, "surface_normals", self._on_normals_raw, QOS,
                                  raw=True)
         self.create_subscription(PoseStamped, "~/desired_pose", self._on_desired, QOS)
         # wall-clock timer: in lockstep the sim clock does not advance while we wait
@@ -310,7 +310,7 @@ class IpcControllerNode(Node):
         now = time.monotonic()
         if now - self._pub_check_t > 1.0:
             self._pub_check_t = now
-            self._has_normals_pub = self.count_publishers("/surface_normals") > 0
+            self._has_normals_pub = self.count_publishers("surface_normals") > 0
         return self._has_normals_pub
 
     def _on_wait_timeout(self) -> None:

@@ -110,7 +110,9 @@ def publish_health(node: Any, publisher: Any, health: Any, hardware_id: str,
     level, message, kv = health.status(extra)
     arr = DiagnosticArray()
     arr.header.stamp = node.get_clock().now().to_msg()
-    arr.status = [DiagnosticStatus(level=bytes([level]), name=node.get_name(),
+    # /diagnostics is global (all hands on one topic): the namespace tells them apart
+    name = node.get_fully_qualified_name().lstrip("/")
+    arr.status = [DiagnosticStatus(level=bytes([level]), name=name,
                                    message=message, hardware_id=hardware_id,
                                    values=[KeyValue(key=k, value=v) for k, v in kv])]
     publisher.publish(arr)

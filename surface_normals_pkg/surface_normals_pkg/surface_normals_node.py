@@ -111,7 +111,7 @@ class SurfaceNormalsNode(Node):
                                     noise_std=float(g("noise_std").value),
                                     seed=int(g("seed").value))
         self.extractor = NormalExtractor(self.config, obj, self.hand.tip_radius)
-        self.pub = self.create_publisher(PointCloud2, "/surface_normals", QOS)
+        self.pub = self.create_publisher(PointCloud2, "surface_normals", QOS)
         # compiled cloud check and force sums (None: the numpy reference functions)
         self.kern = load_kernel("sim.contact_kernels")
         if self.kern is not None:
@@ -119,11 +119,11 @@ class SurfaceNormalsNode(Node):
         if self.config.source == "contacts":
             # raw: decoded by ipc_ros_common.cdr; other layouts go through rclpy
             self.dec_contacts = CloudCodec(CONTACT_FIELDS)
-            self.create_subscription(PointCloud2, "/hand_sim/contacts", self._on_contacts_raw,
+            self.create_subscription(PointCloud2, "hand_sim/contacts", self._on_contacts_raw,
                                      QOS, raw=True)
         else:
-            self.create_subscription(PoseStamped, "/hand_sim/object_pose", self._on_pose, QOS)
-            self.create_subscription(JointState, "/joint_states", self._on_joints, QOS)
+            self.create_subscription(PoseStamped, "hand_sim/object_pose", self._on_pose, QOS)
+            self.create_subscription(JointState, "joint_states", self._on_joints, QOS)
         self._pose: tuple[int, np.ndarray, np.ndarray] | None = None
         self._joints: tuple[int, np.ndarray] | None = None
         self.last_ns = -1
