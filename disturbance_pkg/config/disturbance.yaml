@@ -1,6 +1,7 @@
 # Parameters of the `disturbance` node
 #   python -m disturbance_pkg.disturbance_node --ros-args --params-file disturbance_pkg/config/disturbance.yaml
-disturbance:
+# /**/disturbance: this node under any namespace (a plain `disturbance:` key matches only the root's)
+/**/disturbance:
   ros__parameters:
     use_sim_time: true
     hand: thesis

@@ -1,7 +1,8 @@
 # Parameters of the `hand_sim` node
 #   python -m hand_sim_pkg.hand_sim_node --ros-args --params-file hand_sim_pkg/config/hand_sim.yaml
 #   ros2 run hand_sim_pkg hand_sim --ros-args --params-file <install>/share/hand_sim_pkg/config/hand_sim.yaml
-hand_sim:
+# /**/hand_sim: this node under any namespace (a plain `hand_sim:` key matches only the root's)
+/**/hand_sim:
   ros__parameters:
     hand: thesis                # thesis | thesis3 | dlr_hand2 (read-only)
     object_shape: sphere        # sphere | cylinder | box (read-only)

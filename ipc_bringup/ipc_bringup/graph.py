@@ -307,7 +307,7 @@ def bag_custom_data(opts: GraphOptions) -> dict[str, str]:
         text = Path(opts.params_files.get("hand_sim") or node_config("hand_sim")).read_text(
             encoding="utf-8")
         doc = yaml.safe_load(text) or {}
-        for key in ("/**", "hand_sim", "/hand_sim"):
+        for key in ("/**", "hand_sim", "/hand_sim", "/**/hand_sim"):
             obj.update((doc.get(key) or {}).get("ros__parameters") or {})
     for kv in opts.params.get("hand_sim", []):
         key, _, value = kv.partition(":=")

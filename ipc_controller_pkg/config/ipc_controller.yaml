@@ -3,7 +3,8 @@
 # Gains left out here take the core defaults (ipc_core.loop.runner.controller_config_for), which is
 # what the equivalence test relies on; every gain can be changed at run time and is
 # validated by ipc_core.ControllerConfig (a bad value is rejected with the reason).
-ipc_controller:
+# /**/ipc_controller: this node under any namespace (a plain `ipc_controller:` key matches only the root's)
+/**/ipc_controller:
   ros__parameters:
     use_sim_time: true
     hand: thesis

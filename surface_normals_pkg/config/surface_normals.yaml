@@ -1,6 +1,7 @@
 # Parameters of the `surface_normals` node
 #   python -m surface_normals_pkg.surface_normals_node --ros-args --params-file surface_normals_pkg/config/surface_normals.yaml
-surface_normals:
+# /**/surface_normals: this node under any namespace (a plain `surface_normals:` key matches only the root's)
+/**/surface_normals:
   ros__parameters:
     use_sim_time: true
     hand: thesis

@@ -160,7 +160,7 @@ def test_metadata_has_offered_qos_and_custom_data(recorded: tuple[Path, Any]) ->
     assert custom["hand"] == "thesis"
     # hand_sim's object, as its parameter file gives it
     params = yaml.safe_load((REPO / "hand_sim_pkg/config/hand_sim.yaml").read_text())
-    assert custom["object"] == params["hand_sim"]["ros__parameters"]["object_shape"]
+    assert custom["object"] == params["/**/hand_sim"]["ros__parameters"]["object_shape"]
     rev = custom["revision"]
     assert rev
     if shutil.which("git") and (REPO / ".git").exists():
