@@ -8,6 +8,7 @@ profiles and the run's ``custom_data``.
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 import subprocess
 from pathlib import Path
@@ -28,11 +29,13 @@ STATE_TOPICS = ("/joint_states", "/clock", "/hand_sim/contacts", "/surface_norma
 
 def _same(a: Any, b: Any, path: str) -> None:
     """Assert a rosbags message (dataclass) equals an mcap_ros2 one (attributes), deeply."""
-    if hasattr(a, "__dataclass_fields__"):
-        for name in a.__dataclass_fields__:
-            if name == "__msgtype__":
+    if dataclasses.is_dataclass(a):
+        # the message fields (ROS field names are lower case, constants upper case;
+        # __msgtype__ is rosbags' own)
+        for f in dataclasses.fields(a):
+            if f.name.startswith("__") or f.name.isupper():
                 continue
-            _same(getattr(a, name), getattr(b, name), f"{path}.{name}")
+            _same(getattr(a, f.name), getattr(b, f.name), f"{path}.{f.name}")
     elif isinstance(a, np.ndarray) or isinstance(b, (bytes, bytearray)):
         got = np.frombuffer(bytes(b), dtype=a.dtype) if isinstance(b, (bytes, bytearray)) \
             else np.asarray(b, dtype=a.dtype)
