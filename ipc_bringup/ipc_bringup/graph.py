@@ -8,6 +8,8 @@ the graph is connected, so nothing published is missed. It stops everything when
 sim duration is reached (hand_sim exits 0), when a node dies, at the wall-time bound, or
 when the caller's ``stop`` event is set. ``GraphOptions.record`` records every topic of
 :data:`TOPICS` into a rosbag2 bag (:class:`ipc_bringup.recorder.Recorder`).
+``GraphOptions.namespace`` runs the whole graph under a ROS namespace (:func:`topic_name`
+gives each topic's name there), so that several graphs share one ROS domain.
 
 Used as a library it leaves the process's global state alone: the node processes get an
 explicit environment, the launcher's own ROS participant gets its domain id explicitly,
