@@ -6,6 +6,8 @@
     scripts/bench.py --graph    also run the ROS-graph lockstep benchmark, if available
                                 (ipc_bringup.lockstep_bench; lockstep_rtf and
                                 lockstep_rate_hz in the JSON)
+    scripts/bench.py --realtime only the real-time graph benchmark (ipc_bringup.realtime_bench:
+                                speed 1.0, quiet and with a busy core; ``realtime`` in the JSON)
 
 What is measured (time.perf_counter_ns, warm-up first, median and p99 over many repetitions):
 
@@ -345,6 +347,13 @@ def bench_graph(duration: float) -> dict[str, Any]:
     return out
 
 
+def bench_realtime(args: argparse.Namespace) -> dict[str, Any]:
+    from ipc_bringup.realtime_bench import benchmark_realtime
+
+    return benchmark_realtime(args.realtime_duration, state_rate=args.state_rate,
+                              busy_core=not args.no_busy_core)
+
+
 # -- environment ------------------------------------------------------------------------------
 def environment() -> dict[str, Any]:
     import mujoco
@@ -369,6 +378,8 @@ def environment() -> dict[str, Any]:
 
 # -- main -------------------------------------------------------------------------------------
 def run(args: argparse.Namespace) -> dict[str, Any]:
+    if args.realtime:
+        return {"environment": environment(), "realtime": bench_realtime(args)}
     reps, warmup = args.reps, max(args.reps // 10, 50)
     runner, states = sample_states()
     result: dict[str, Any] = {"environment": environment(), "states": len(states)}
@@ -412,8 +423,26 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     return result
 
 
+def print_realtime(rt: dict[str, Any]) -> None:
+    print(f"\nreal-time graph ({rt['scenario']} {rt['mode']}, {rt['sim_seconds']} s at speed 1.0; "
+          f"load before {rt['loadavg_before']})")
+    for name, st in (("quiet", rt), ("busy core", rt.get("busy_core"))):
+        if not st:
+            continue
+        lat = st["latency_us"] or {}
+        print(f"  {name:<10} states {st['state_rate_hz']} Hz (physics {st['physics_rate_hz']} "
+              f"Hz), answered {st['answered_fraction']}, latency median {lat.get('median')} "
+              f"p99 {lat.get('p99')} max {lat.get('max')} us, final pose vs lockstep "
+              f"{st['final_position_error_vs_lockstep_m']:.2e} m "
+              f"{st['final_orientation_error_vs_lockstep_rad']:.2e} rad")
+
+
 def print_table(res: dict[str, Any]) -> None:
     env = res["environment"]
+    if "realtime" in res:
+        print(f"cpus {env['cpus']}  load {env.get('loadavg')}")
+        print_realtime(res["realtime"])
+        return
     print(f"numpy {env['numpy']}  mujoco {env['mujoco']}  cpus {env['cpus']}  "
           f"load {env.get('loadavg')}  OPENBLAS_CORETYPE={env['OPENBLAS_CORETYPE']}")
     print(f"\ncontroller tick (IpcController.compute, {res['states']} sampled states, "
@@ -456,6 +485,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rtf-repeats", type=int, default=3, help="runs per RTF (median)")
     ap.add_argument("--loop-steps", type=int, default=2000, help="instrumented loop steps")
     ap.add_argument("--graph-duration", type=float, default=2.0)
+    ap.add_argument("--realtime", action="store_true",
+                    help="only the real-time graph benchmark (speed 1.0, quiet and busy core)")
+    ap.add_argument("--realtime-duration", type=float, default=20.0,
+                    help="simulated s of each real-time run")
+    ap.add_argument("--state-rate", type=float, default=0.0,
+                    help="hand_sim state_rate [Hz] of the real-time runs (0: every step)")
+    ap.add_argument("--no-busy-core", action="store_true",
+                    help="skip the real-time run with one core kept busy")
     args = ap.parse_args(argv)
     res = run(args)
     if args.json:

@@ -11,6 +11,7 @@ hand_sim:
     timestep: 0.0               # [s]; 0 = the hand's default (656.25 us, thesis Table 4.2)
     mode: lockstep              # lockstep | realtime
     speed_factor: 1.0           # realtime: sim seconds per wall second
+    state_rate: 0.0             # realtime: /joint_states per sim second [Hz]; 0 = every step
     command_timeout: 0.5        # watchdog [s] (wall time)
     handshake_period: 0.2       # lockstep: re-publish state 0 until the first command [s]
     watchdog_kp: 1000.0         # watchdog joint hold PD (+ MuJoCo bias forces + last grasp forces)

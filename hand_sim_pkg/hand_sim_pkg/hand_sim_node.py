@@ -13,6 +13,12 @@ for state k has arrived. A command is matched to its state by the tag
 command (a plain ros2_control client) is taken as the answer to the latest state. Until
 the first command ever arrives, state 0 is re-published every ``handshake_period`` s.
 
+Real time (``mode: realtime``): a state at every physics step, or ``state_rate`` states
+per sim second, on an absolute wall schedule; the physics is stepped in between with the
+latest command (zero-order hold). The state rate, late and skipped states, the publication
+interval error and the answer latency are in the stats file and on ``/diagnostics``
+(:mod:`ipc_core.loop.state_schedule`).
+
 Command watchdog: when no (matching) command arrived for ``command_timeout`` seconds of wall
 time (lockstep) or the last command is older than ``command_timeout`` (real time), the hand is
 NOT left limp: the loop holds the joints where they were when the watchdog tripped with the
@@ -64,6 +70,7 @@ from ipc_core.io.input_checks import (
     check_wrench,
 )
 from ipc_core.loop.simulation_loop import SimulationLoop, stamp_ns_of
+from ipc_core.loop.state_schedule import StateSchedule, StateScheduleConfig, TimingStats
 from ipc_core.model.rotations import quat_to_mat
 from ipc_core.sim.simulation import HandSimulation
 from ipc_ros_common.cdr import (
@@ -169,12 +176,20 @@ class HandSimNode(Node):
         self.late_steps = 0
         self.finished = False
         self.done = Future()
-        self.rt_wall0 = 0.0
-        self.rt_sim0 = 0.0
+        # real time: states on an absolute schedule, the physics stepped in between
+        self.schedule = StateSchedule(StateScheduleConfig(
+            hand.timestep, float(g("state_rate").value), self.speed))
+        self.pub_interval_error = TimingStats()  # |publication interval - period| [s]
+        self.answer_latency = TimingStats()  # state published -> its command received [s]
+        self.t_state_out = -math.inf  # when the latest /joint_states went out
+        self.t_state_prev = -math.inf  # the one before (interval of the paced states)
+        self.answered = 0  # paced states whose command arrived before the next state
+        self.answered_ns = -1
+        self.rt_timer: Any = None
         if self.mode == "lockstep":
             self.create_timer(0.02, self._lockstep_watch)
         else:
-            self.create_timer(0.001, self._realtime_tick)
+            self._arm_realtime_timer()
         self.create_timer(2.0, self._report)
         if not self.paused:
             self._start()
@@ -198,7 +213,10 @@ class HandSimNode(Node):
                 self.get_logger().info(f"object gravity {'on' if prm.value else 'off'}")
             elif prm.name == "speed_factor":
                 self.speed = float(prm.value)
-                self.rt_wall0, self.rt_sim0 = time.monotonic(), self.sim.time
+                self.schedule.set_config(replace(self.schedule.config, speed=self.speed),
+                                         time.monotonic(), self.sim.time)
+                if self.mode != "lockstep":
+                    self._arm_realtime_timer()
             elif prm.name == "command_timeout":
                 self.timeout = float(prm.value)
             elif prm.name in ("watchdog_kp", "watchdog_kd"):
@@ -212,8 +230,8 @@ class HandSimNode(Node):
         self.health.event("reset_service")
         self.pending_tau = None
         self.traj.clear()
-        self.rt_wall0, self.rt_sim0 = time.monotonic(), 0.0
         self._publish_state()
+        self.schedule.restart(time.monotonic(), self.sim.time)
         resp.success, resp.message = True, "simulation reset to the initial grasp"
         return resp
 
@@ -226,7 +244,7 @@ class HandSimNode(Node):
         return resp
 
     def _start(self) -> None:
-        self.rt_wall0, self.rt_sim0 = time.monotonic(), self.sim.time
+        self.schedule.restart(time.monotonic(), self.sim.time)
         if self.mode == "lockstep":
             self._publish_state()
 
@@ -255,6 +273,8 @@ class HandSimNode(Node):
         extra = {
             "watchdog_trips": self.loop.watchdog_trips, "steps": self.steps,
             "sim_time": f"{self.sim.time:.6f}", "late_steps": self.late_steps}
+        if self.mode != "lockstep":
+            extra.update(self._realtime_diagnostics())
         publish_health(self, self.pub_diag, self.health, "hand_sim", extra)
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
@@ -320,6 +340,11 @@ class HandSimNode(Node):
                 # only one from the future (a previous run) is dropped
                 self.health.event("stale_command")
                 return
+            if ns == self.state_ns and ns != self.answered_ns and self.loop.ever_commanded:
+                # the answer to the latest state, before the next one went out
+                self.answered_ns = ns
+                self.answered += 1
+                self.answer_latency.add(time.monotonic() - self.t_state_out)
         self.t_last_cmd = time.monotonic()
         if self.wall_start is None or not self.loop.ever_commanded:
             self.wall_start = time.perf_counter()  # RTF counts from the first command
@@ -361,34 +386,83 @@ class HandSimNode(Node):
             if not self.finished:
                 self._publish_state()
 
+    def _arm_realtime_timer(self) -> None:
+        """The pacing timer, one wake-up per state period (rcl timers keep an absolute
+        schedule: a late callback does not delay the next)."""
+        if self.rt_timer is not None:
+            self.destroy_timer(self.rt_timer)
+        self.rt_timer = self.create_timer(self.schedule.config.wall_period,
+                                          self._realtime_tick)
+
     def _realtime_tick(self) -> None:
         if self.paused or self.finished:
             return
+        now = time.monotonic()
+        sched = self.schedule
         if not self.loop.ever_commanded:
             # no physics before the first command: the grasp would run unsqueezed (and an
             # object under gravity slide out) while the controller starts up; re-publish
             # the state every handshake_period, as in lockstep
-            if time.monotonic() - self.t_published >= self.handshake:
+            if now - self.t_published >= self.handshake:
                 self._publish_state()
-            self.rt_wall0, self.rt_sim0 = time.monotonic(), self.sim.time
+            sched.restart(now, self.sim.time)
             return
-        now = time.monotonic()
-        target = self.rt_sim0 + (now - self.rt_wall0) * self.speed
-        dt = self.hand.timestep
+        target = sched.next_state(now)
+        if target is None:
+            return
+        sim = self.sim
+        step_wall = self.hand.timestep / self.speed
+        fresh = (now - self.t_last_cmd) <= self.timeout
+        cap = sched.config.max_steps_per_wake
         n = 0
-        while self.sim.time + 0.5 * dt <= target and n < 50 and not self.finished:
-            due = self.rt_wall0 + (self.sim.time - self.rt_sim0) / self.speed
-            if now - due > dt / self.speed:
+        while sim.time < target and n < cap and not self.finished:
+            if now - (sched.wall0 + (sim.time - sched.sim0) / self.speed) > step_wall:
                 self.late_steps += 1
-            if (now - self.t_last_cmd) <= self.timeout:
-                self._advance(self.loop.last_tau)
+            if fresh:
+                self._advance(self.loop.last_tau)  # zero-order hold of the latest command
             else:
                 self._advance(None, f"last command older than {self.timeout}s")
             n += 1
         if n and not self.finished:
             self._publish_state()
-        if n >= 50:  # cannot keep up; do not accumulate an unbounded backlog
-            self.rt_wall0, self.rt_sim0 = time.monotonic(), self.sim.time
+            t = self.t_state_out
+            sched.published_at(t)
+            if self.t_state_prev > -math.inf:
+                self.pub_interval_error.add(abs(t - self.t_state_prev
+                                                - sched.config.wall_period))
+            self.t_state_prev = t
+        if n >= cap:  # cannot keep up; do not accumulate an unbounded backlog
+            sched.restart(time.monotonic(), sim.time)
+
+    def _realtime_diagnostics(self) -> dict[str, Any]:
+        """The pacing figures of the latest states (a bounded window: cheap every period)."""
+        st = self._realtime_figures(window=4096)
+        ie, lat = st["interval_error_us"], st["latency_us"]
+        return {"state_rate_hz": f"{st['state_rate_hz']:.1f}",
+                "late_states": st["late_states"], "skipped_states": st["skipped_states"],
+                "jitter_median_us": ie["median"], "jitter_p99_us": ie["p99"],
+                "jitter_max_us": ie["max"],
+                "answered_fraction": f"{st['answered_fraction']:.4f}",
+                "latency_median_us": lat["median"], "latency_p99_us": lat["p99"],
+                "latency_max_us": lat["max"]}
+
+    def _realtime_figures(self, window: int | None = None) -> dict[str, Any]:
+        """State rate, late and skipped states, publication interval error, answers.
+
+        Args:
+            window: summarize only the latest ``window`` samples (None: all kept).
+        """
+        sched = self.schedule
+        wall = (time.perf_counter() - self.wall_start) if self.wall_start else 0.0
+        n = sched.published
+        return {"state_rate_set_hz": sched.config.state_rate,
+                "state_period_s": sched.config.period,
+                "states": n, "state_rate_hz": n / wall if wall > 0 else 0.0,
+                "late_states": sched.late, "skipped_states": sched.skipped,
+                "interval_error_us": self.pub_interval_error.summary_us(window),
+                "answered": self.answered,
+                "answered_fraction": self.answered / n if n else 0.0,
+                "latency_us": self.answer_latency.summary_us(window)}
 
     # -- messages out ------------------------------------------------------------------------
     def _publish_state(self) -> None:
@@ -399,6 +473,7 @@ class HandSimNode(Node):
         # from the previous state's contacts), then the clock (the disturbance answers it)
         self.pub_js.publish(self.enc_js.encode(ns, sim.q, sim.qd,
                                                sim.applied_torque[: self.nj]))
+        self.t_state_out = time.monotonic()
         self.trace.mark(STATE_OUT)
         clock = self.clock_every == 1 or self.steps % self.clock_every == 0 or self.finished
         pub = self.published
@@ -448,7 +523,9 @@ class HandSimNode(Node):
                 "mode": self.mode, "speed_factor": self.speed, "timestep": self.hand.timestep,
                 "published": dict(self.published), "rejected_messages": self.bad_msgs,
                 "divergences": self.health.events.get("divergence", 0),
-                "handshake_republished": self.handshake_republished}
+                "handshake_republished": self.handshake_republished,
+                **({"realtime": self._realtime_figures()}
+                   if self.mode != "lockstep" and with_cpu else {})}
 
     def _finish(self) -> None:
         self.finished = True

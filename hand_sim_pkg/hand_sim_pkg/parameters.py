@@ -26,6 +26,9 @@ def declare(node: Node) -> None:
     p("timestep", 0.0, descriptor("physics step [s]; 0 = the hand's (656.25 us)",
                              read_only=True, lo=0.0, hi=0.1))
     p("mode", "lockstep", descriptor("lockstep or realtime", read_only=True))
+    p("state_rate", 0.0, descriptor("real-time mode: /joint_states per sim second [Hz], on "
+                                 "an absolute schedule; 0 = one per physics step",
+                                 read_only=True, lo=0.0, hi=1e6))
     p("speed_factor", 1.0, descriptor("real-time mode: sim seconds per wall second",
                                  lo=1e-3, hi=1e3))
     p("command_timeout", 0.5, descriptor("watchdog timeout [s] (wall in lockstep)",

@@ -20,6 +20,9 @@ import pytest
 pytestmark = pytest.mark.graph
 REPO = Path(__file__).resolve().parents[2]
 N_FUZZ = 1000
+# the real-time tests run slowed down (room for the Python nodes on a shared 2-core machine)
+# and at speed 1.0, as a hand driver streams its states
+SPEEDS = pytest.mark.parametrize("speed", [0.1, 1.0], ids=["speed0.1", "speed1.0"])
 
 
 # -- helpers ------------------------------------------------------------------------------------
@@ -177,7 +180,9 @@ def _bad_value(kind: str, x: float) -> float:
     return {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}.get(kind, 1e9 * (1.0 + x))
 
 
-def test_fuzz_malformed_inputs_rejected_counted_no_nan(ros_env, probe, tmp_path) -> None:  # noqa: ANN001
+@SPEEDS
+def test_fuzz_malformed_inputs_rejected_counted_no_nan(ros_env, probe, tmp_path,
+                                                       speed) -> None:  # noqa: ANN001
     from geometry_msgs.msg import PoseStamped, WrenchStamped
     from hypothesis import strategies as st
     from sensor_msgs.msg import JointState, PointCloud2, PointField
@@ -356,7 +361,7 @@ def test_fuzz_malformed_inputs_rejected_counted_no_nan(ros_env, probe, tmp_path)
         specs = _fuzz_specs(st.tuples(st.sampled_from(kinds), num, seed, unit), N_FUZZ)
         assert len(specs) >= N_FUZZ
         msgs[topic] = [build(s) for s in specs[:N_FUZZ]]
-    cmds = _cmds(scenario="hold", sim_mode="realtime", speed_factor=0.1, duration=1e6,
+    cmds = _cmds(scenario="hold", sim_mode="realtime", speed_factor=speed, duration=1e6,
                  nodes=("hand_sim", "surface_normals", "ipc_controller"))
     procs = {n: _start(c, ros_env, tmp_path / f"{n}.log") for n, c in cmds.items()}
     try:
@@ -433,16 +438,11 @@ def _desired_msg(pose: np.ndarray) -> Any:
     return msg
 
 
-# real-time runs: slow enough for the Python nodes to answer every state on this shared
-# 2-core machine (at 0.3 the controller fell behind under load: watchdog trips, lost grasp)
-SPEED = 0.1
-DROP_SPEED = 0.1  # 10 s sim in ~100 s wall (at 0.15 the loaded machine lost the loop)
-
-
-def test_controller_killed_mid_grasp_watchdog_holds_and_recovers(ros_env, probe,
-                                                                 tmp_path) -> None:  # noqa: ANN001
+@SPEEDS
+def test_controller_killed_mid_grasp_watchdog_holds_and_recovers(ros_env, probe, tmp_path,
+                                                                 speed) -> None:  # noqa: ANN001
     pr = probe
-    cmds = _cmds(scenario="hold", sim_mode="realtime", speed_factor=SPEED, duration=1e6,
+    cmds = _cmds(scenario="hold", sim_mode="realtime", speed_factor=speed, duration=1e6,
                  nodes=("hand_sim", "surface_normals", "ipc_controller"))
     cmds["ipc_controller"] += ["-p", "gravity_compensation:=true", "-p", "normals_timeout:=0.01"]
     procs = {n: _start(c, ros_env, tmp_path / f"{n}.log") for n, c in cmds.items()}
@@ -493,7 +493,7 @@ def test_controller_killed_mid_grasp_watchdog_holds_and_recovers(ros_env, probe,
             if err < 1e-3 and not reached:
                 reached.append((ns - t0_ns) * 1e-9)
             return bool(reached) and (ns - t0_ns) * 1e-9 > reached[0] + 0.3
-        pr.spin_until(settled, 2.0 / SPEED + 20)
+        pr.spin_until(settled, 2.0 / speed + 20)
         err_end = float(np.linalg.norm(pr.frames[-1][1][:3] - desired[:3]))
         print(f"after the restart: error below 1e-3 after {reached} s sim; final error "
               f"{err_end:.2e}")
@@ -549,15 +549,16 @@ def test_simulator_restart_controller_regrasps_without_spike(ros_env, probe,
 
 
 # -- 4. 20 % of the joint states dropped, real time ----------------------------------------------
-def test_grasp_holds_with_20_percent_joint_states_dropped(ros_env, probe,
-                                                         tmp_path) -> None:  # noqa: ANN001
+@SPEEDS
+def test_grasp_holds_with_20_percent_joint_states_dropped(ros_env, probe, tmp_path,
+                                                         speed) -> None:  # noqa: ANN001
     from sensor_msgs.msg import JointState
 
     pr = probe
     sim_seconds = 10.0
     cmds = _cmds(scenario="hold", sim_mode="realtime", speed_factor=1.0, duration=1e6,
                  nodes=("hand_sim", "surface_normals", "ipc_controller"))
-    cmds["hand_sim"] += ["-p", f"speed_factor:={DROP_SPEED}",
+    cmds["hand_sim"] += ["-p", f"speed_factor:={speed}",
                          "-r", "/joint_states:=/hand_sim/joint_states_raw"]
     cmds["ipc_controller"] += ["-p", "normals_timeout:=0.01"]
     rng = np.random.default_rng(20)
@@ -579,7 +580,7 @@ def test_grasp_holds_with_20_percent_joint_states_dropped(ros_env, probe,
         assert pr.spin_until(lambda: len(pr.poses) > 0, 30)
         pose0 = pr.poses[0][1]
         ok = pr.spin_until(lambda: pr.poses[-1][0] * 1e-9 >= sim_seconds,
-                           sim_seconds / DROP_SPEED + 40)
+                           sim_seconds / speed + 40)
         assert ok, "the run did not reach 10 s sim"
         moved = max(float(np.linalg.norm(p[:3] - pose0[:3])) for _, p in pr.poses)
         dropped = 1 - stats["out"] / max(stats["in"], 1)

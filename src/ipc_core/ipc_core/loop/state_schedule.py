@@ -1,0 +1,183 @@
+"""Real-time pacing of a simulator that streams its state like a hand driver (message-free).
+
+A ros2_control hand publishes its joint state at a fixed rate and applies the last effort
+command until the next one arrives. :class:`StateSchedule` gives a real-time simulator the
+same behaviour:
+
+* **States on an absolute schedule.** State j is due at the wall time
+  ``wall0 + j * period / speed`` (``period`` = ``1 / state_rate``, or the physics timestep
+  when ``state_rate`` is 0: a state at every step). Due times are computed from ``wall0``,
+  never from the previous wake-up, so a late wake-up does not shift the states after it
+  (no drift).
+* **The physics stepped in between.** For state j the simulator steps (with the latest
+  command held: zero-order hold) until its time reaches the state's sim time
+  ``sim0 + j * period``, then publishes the state it reached (stamped with its own time,
+  less than one timestep after the nominal one).
+* **A late wake-up publishes the latest due state only**: the states skipped on the way
+  are counted (``skipped``); a state published more than one period after its due time
+  is counted late.
+
+No clock is read: the caller passes the wall time (``time.monotonic()`` in the node).
+:class:`TimingStats` keeps the figures the node reports (publication interval error, the
+latency of the answers) in bounded ring buffers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..validation import fail, positive
+
+__all__ = ["StateScheduleConfig", "StateSchedule", "TimingStats", "summary_us"]
+
+# a wake-up this fraction of a period before a due time counts as that state's: timers
+# fire with a phase of their own, and a state a little early is better than one period late
+EARLY_FRACTION = 0.25
+TIME_SLACK = 1e-6  # [timesteps]: a sim time this close below a state time has reached it
+
+
+@dataclass(frozen=True)
+class StateScheduleConfig:
+    """Settings of :class:`StateSchedule` (validated).
+
+    Attributes:
+        timestep: physics step [s], > 0.
+        state_rate: states per sim second [Hz], >= 0; 0 = a state at every physics step.
+        speed: sim seconds per wall second, > 0.
+        max_steps_per_wake: physics steps one wake-up may run before the schedule gives up
+            catching up and restarts from the present (>= 1).
+    """
+
+    timestep: float
+    state_rate: float = 0.0
+    speed: float = 1.0
+    max_steps_per_wake: int = 50
+
+    def __post_init__(self) -> None:
+        o = "StateScheduleConfig"
+        positive(o, "timestep", self.timestep)
+        positive(o, "state_rate", self.state_rate, allow_zero=True)
+        positive(o, "speed", self.speed)
+        if self.state_rate * self.timestep > 1.0 + 1e-9:
+            raise fail(o, "state_rate", self.state_rate,
+                       f"<= the physics rate 1/timestep = {1.0 / self.timestep:.6g} Hz "
+                       "(a state needs a step of its own), or 0")
+        if not (isinstance(self.max_steps_per_wake, int) and self.max_steps_per_wake >= 1):
+            raise fail(o, "max_steps_per_wake", self.max_steps_per_wake, "an int >= 1")
+
+    @property
+    def period(self) -> float:
+        """Sim time between two states [s]."""
+        return 1.0 / self.state_rate if self.state_rate > 0 else self.timestep
+
+    @property
+    def wall_period(self) -> float:
+        """Wall time between two states [s]."""
+        return self.period / self.speed
+
+
+class StateSchedule:
+    """When to step and when to publish (see the module docstring).
+
+    Args:
+        config: the settings.
+    """
+
+    def __init__(self, config: StateScheduleConfig) -> None:
+        self.config = config
+        self.wall0 = 0.0
+        self.sim0 = 0.0
+        self.index = 0  # the last state published (0: the one at sim0)
+        self.skipped = 0
+        self.late = 0
+        self.published = 0
+
+    def set_config(self, config: StateScheduleConfig, wall: float, sim_time: float) -> None:
+        """New settings (speed, rate) from now on: the schedule restarts at (wall, sim_time)."""
+        self.config = config
+        self.restart(wall, sim_time)
+
+    def restart(self, wall: float, sim_time: float) -> None:
+        """State 0 is the one at ``sim_time``, due (and taken as published) at ``wall``."""
+        self.wall0 = float(wall)
+        self.sim0 = float(sim_time)
+        self.index = 0
+
+    def due_index(self, wall: float) -> int:
+        """The latest state due at ``wall`` (a wake-up a little early counts)."""
+        c = self.config
+        return int(math.floor((wall - self.wall0) / c.wall_period + EARLY_FRACTION))
+
+    def due_wall(self, index: int) -> float:
+        """The wall time state ``index`` is due."""
+        return self.wall0 + index * self.config.wall_period
+
+    def state_time(self, index: int) -> float:
+        """The nominal sim time of state ``index``."""
+        return self.sim0 + index * self.config.period
+
+    def next_state(self, wall: float) -> float | None:
+        """The sim time to step to for the state due at ``wall``, or None when no new
+        state is due yet. Counts skipped states; call :meth:`published_at` after publishing.
+        """
+        j = self.due_index(wall)
+        if j <= self.index:
+            return None
+        self.skipped += j - self.index - 1
+        self.index = j
+        # the first step time at or past the nominal time (slack for the float sum of steps)
+        return self.state_time(j) - TIME_SLACK * self.config.timestep
+
+    def published_at(self, wall: float) -> None:
+        """The state of the last :meth:`next_state` went out at ``wall``."""
+        self.published += 1
+        if wall - self.due_wall(self.index) > self.config.wall_period:
+            self.late += 1
+
+
+def summary_us(values: np.ndarray) -> dict[str, float]:
+    """median, p99 and max of ``values`` [s] in microseconds (NaN when empty)."""
+    if values.size == 0:
+        return {"median": math.nan, "p99": math.nan, "max": math.nan, "n": 0}
+    us = values * 1e6
+    return {"median": round(float(np.median(us)), 1),
+            "p99": round(float(np.percentile(us, 99)), 1),
+            "max": round(float(us.max()), 1), "n": int(values.size)}
+
+
+class TimingStats:
+    """The most recent ``capacity`` samples of a duration [s] (a ring buffer).
+
+    Args:
+        capacity: samples kept (the summary covers the latest ones).
+    """
+
+    def __init__(self, capacity: int = 1 << 17) -> None:
+        if capacity < 1:
+            raise fail("TimingStats", "capacity", capacity, ">= 1")
+        self._buf = np.empty(capacity)
+        self.count = 0  # samples ever added
+
+    def add(self, seconds: float) -> None:
+        self._buf[self.count % self._buf.size] = seconds
+        self.count += 1
+
+    def clear(self) -> None:
+        self.count = 0
+
+    def values(self, window: int | None = None) -> np.ndarray:
+        """The kept samples, or the latest ``window`` of them (in no particular order)."""
+        size = self._buf.size
+        kept = min(self.count, size)
+        if window is None or window >= kept:
+            return self._buf[:kept].copy()
+        end = self.count % size
+        idx = np.arange(end - window, end) % size
+        return self._buf[idx]
+
+    def summary_us(self, window: int | None = None) -> dict[str, float]:
+        """median, p99, max [us] and n of the kept samples (or the latest ``window``)."""
+        return summary_us(self.values(window))
