@@ -114,8 +114,7 @@ class HandSimNode(Node):
         self.handshake = float(g("handshake_period").value)
         self.handshake_republished = 0  # lockstep states re-published before any command
         self.wrench_lockstep = bool(g("wrench_lockstep").value)
-        self.clock_every = 1 if self.wrench_lockstep or self.mode != "lockstep" \
-            else max(1, int(g("clock_every").value))
+        self.clock_every = 1 if self.wrench_lockstep else max(1, int(g("clock_every").value))
         self.max_steps = (int(round(g("max_sim_time").value / hand.timestep))
                           if g("max_sim_time").value > 0 else -1)
         self.paused = bool(g("start_paused").value)
@@ -475,8 +474,11 @@ class HandSimNode(Node):
                                                sim.applied_torque[: self.nj]))
         self.t_state_out = time.monotonic()
         self.trace.mark(STATE_OUT)
-        clock = self.clock_every == 1 or self.steps % self.clock_every == 0 or self.finished
         pub = self.published
+        # lockstep: by step (a re-published state 0 keeps its clock); real time: by state
+        # (with state_rate a state is not every step)
+        k = self.steps if self.mode == "lockstep" else pub["/joint_states"]
+        clock = self.clock_every == 1 or k % self.clock_every == 0 or self.finished
         pub["/joint_states"] += 1
         if clock:
             self.pub_clock.publish(encode_clock(ns))

@@ -53,9 +53,9 @@ def declare(node: Node) -> None:
                                    read_only=True))
     p("stats_file", "", descriptor("write run statistics (json) here at exit", read_only=True))
     p("clock_every", 1, ParameterDescriptor(
-        description="lockstep: publish /clock with every N-th state (and the first and "
-                    "last); 1 = every state. Forced to 1 with wrench_lockstep (the "
-                    "disturbance node answers each /clock)", read_only=True))
+        description="publish /clock with every N-th state (and the first and last); 1 = "
+                    "every state. Forced to 1 with wrench_lockstep (the disturbance node "
+                    "answers each /clock)", read_only=True))
     p("max_command_abs", 1.0e5, descriptor("reject commands with |tau| above this [N m] "
                                       "(absurd, not saturated)", read_only=True,
                                       lo=1e-9, hi=1e300))

@@ -221,6 +221,11 @@ def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
         # the normals must be ready one cycle later: above everything else on the machine,
         # below the two processes of the critical path
         per["surface_normals"]["rt_priority"] = max(1, int(opts.rt_priority) // 2)
+    if opts.sim_mode == "realtime" and not (wrench and "disturbance" in opts.nodes):
+        # real time: the same sparse sim clock as lockstep (each /clock wakes the three other
+        # processes, CPU the states at 1.5 kHz need); a scenario's wrench keeps one per
+        # state, as the disturbance node plays it at every /clock
+        per["hand_sim"]["clock_every"] = LOCKSTEP_CLOCK_EVERY
     if opts.diagnostics_every is not None:
         per["ipc_controller"]["diagnostics_every"] = int(opts.diagnostics_every)
     if opts.markers_every is not None:
