@@ -414,8 +414,10 @@ class HandSimNode(Node):
         fresh = (now - self.t_last_cmd) <= self.timeout
         cap = sched.config.max_steps_per_wake
         n = 0
+        due0 = sched.wall0 + step_wall - sched.sim0 / self.speed
         while sim.time < target and n < cap and not self.finished:
-            if now - (sched.wall0 + (sim.time - sched.sim0) / self.speed) > step_wall:
+            # a step is due when the wall clock reaches its end time
+            if now - (due0 + sim.time / self.speed) > step_wall:
                 self.late_steps += 1
             if fresh:
                 self._advance(self.loop.last_tau)  # zero-order hold of the latest command
@@ -496,7 +498,7 @@ class HandSimNode(Node):
             pub["/hand_sim/object_pose"] += 1
         if self.traj_file and (not self.traj or self.traj[-1][0] != sim.time):
             self.traj.append(np.concatenate([[sim.time], pos, quat, sim.q, sim.qd]))
-        if self.mode == "lockstep" and not self.finished:
+        if not self.finished:
             # the control-independent half of the next step, while the controller computes
             # (bit-identical to a plain mj_step; after the contacts above were read)
             sim.prepare_step()

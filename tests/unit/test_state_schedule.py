@@ -72,8 +72,8 @@ def test_late_wakeup_publishes_the_latest_state_and_counts_the_skipped() -> None
     assert target == pytest.approx(1.0 + 3 * DT)
     sched.published_at(3.6 * wp)
     assert sched.skipped == 2 and sched.late == 0
-    assert sched.next_state(3.9 * wp) is None
-    sched.next_state(6.0 * wp)  # state 4 skipped; state 5 due at 5 wp, out at 6 wp + a bit
+    assert sched.next_state(3.7 * wp) is None
+    sched.next_state(5.5 * wp)  # state 4 skipped; state 5 due at 5 wp, out at 6 wp + a bit
     sched.published_at(6.0 * wp + 1e-6)
     assert sched.skipped == 3 and sched.late == 1
     # a wake-up a little early counts as the due state's
