@@ -351,7 +351,7 @@ def bench_realtime(args: argparse.Namespace) -> dict[str, Any]:
     from ipc_bringup.realtime_bench import benchmark_realtime
 
     return benchmark_realtime(args.realtime_duration, state_rate=args.state_rate,
-                              busy_core=not args.no_busy_core)
+                              busy_core=not args.no_busy_core, rt_priority=args.rt_priority)
 
 
 # -- environment ------------------------------------------------------------------------------
@@ -493,6 +493,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="hand_sim state_rate [Hz] of the real-time runs (0: every step)")
     ap.add_argument("--no-busy-core", action="store_true",
                     help="skip the real-time run with one core kept busy")
+    ap.add_argument("--rt-priority", type=int, default=0,
+                    help="SCHED_FIFO priority of hand_sim and the controller in the real-time "
+                         "runs (0: normal scheduling)")
     args = ap.parse_args(argv)
     res = run(args)
     if args.json:

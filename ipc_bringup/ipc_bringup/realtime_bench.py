@@ -97,7 +97,7 @@ def _figures(res: dict[str, Any], traj: np.ndarray, ref: np.ndarray) -> dict[str
 
 def benchmark_realtime(sim_seconds: float = 20.0, scenario: str = "rotz",
                        mode: str = "ipc_if", state_rate: float = 0.0,
-                       busy_core: bool = True,
+                       busy_core: bool = True, rt_priority: int = 0,
                        env: Mapping[str, str] | None = None) -> dict[str, Any]:
     """The real-time benchmark (see the module docstring).
 
@@ -107,6 +107,8 @@ def benchmark_realtime(sim_seconds: float = 20.0, scenario: str = "rotz",
         mode: the controller, 'ipc' or 'ipc_if'.
         state_rate: hand_sim's ``state_rate`` [Hz] (0: a state at every physics step).
         busy_core: also run with one core kept busy.
+        rt_priority: SCHED_FIFO priority of hand_sim and the controller in the real-time
+            runs (``GraphOptions.rt_priority``; 0: normal scheduling, the launcher's default).
         env: the node processes' environment (default: this process's).
 
     Returns:
@@ -115,6 +117,7 @@ def benchmark_realtime(sim_seconds: float = 20.0, scenario: str = "rotz",
         ..., "busy_core": {the same}, "lockstep": {...}, "loadavg_before"}``.
     """
     out: dict[str, Any] = {"scenario": scenario, "mode": mode, "sim_seconds": sim_seconds,
+                           "rt_priority": rt_priority,
                            "loadavg_before": [round(v, 2) for v in os.getloadavg()]}
     timeout = 120.0 + 20.0 * sim_seconds
     with tempfile.TemporaryDirectory(prefix="ipc_rtbench_") as tmp:
@@ -124,7 +127,8 @@ def benchmark_realtime(sim_seconds: float = 20.0, scenario: str = "rotz",
             return GraphOptions(scenario=scenario, mode=mode, sim_mode=sim_mode,
                                 speed_factor=1.0, duration=sim_seconds, quiet=True,
                                 trajectory_file=str(Path(tmp) / f"{name}.npz"),
-                                params=params, timeout=timeout)
+                                params=params, timeout=timeout,
+                                rt_priority=rt_priority if sim_mode == "realtime" else 0)
 
         t0 = time.monotonic()
         lock_res, ref = _run(opts("lockstep", "lockstep"), env)
