@@ -93,6 +93,7 @@ STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                        reliability=ReliabilityPolicy.RELIABLE)
 MODES = ("lockstep", "realtime")
 TAG_PREFIX = "joints@"
+UNANSWERED_KEPT = 1024  # real time: recent states whose answer latency can still be taken
 
 
 class HandSimNode(Node):
@@ -180,10 +181,10 @@ class HandSimNode(Node):
             hand.timestep, float(g("state_rate").value), self.speed))
         self.pub_interval_error = TimingStats()  # |publication interval - period| [s]
         self.answer_latency = TimingStats()  # state published -> its command received [s]
+        self.unanswered: dict[int, float] = {}  # stamp -> publication of recent paced states
         self.t_state_out = -math.inf  # when the latest /joint_states went out
         self.t_state_prev = -math.inf  # the one before (interval of the paced states)
         self.answered = 0  # paced states whose command arrived before the next state
-        self.answered_ns = -1
         self.rt_timer: Any = None
         if self.mode == "lockstep":
             self.create_timer(0.02, self._lockstep_watch)
@@ -339,11 +340,11 @@ class HandSimNode(Node):
                 # only one from the future (a previous run) is dropped
                 self.health.event("stale_command")
                 return
-            if ns == self.state_ns and ns != self.answered_ns and self.loop.ever_commanded:
-                # the answer to the latest state, before the next one went out
-                self.answered_ns = ns
-                self.answered += 1
-                self.answer_latency.add(time.monotonic() - self.t_state_out)
+            t_pub = self.unanswered.pop(ns, None)
+            if t_pub is not None:  # the first answer to a paced state, in time or late
+                self.answer_latency.add(time.monotonic() - t_pub)
+                if ns == self.state_ns:  # before the next state went out
+                    self.answered += 1
         self.t_last_cmd = time.monotonic()
         if self.wall_start is None or not self.loop.ever_commanded:
             self.wall_start = time.perf_counter()  # RTF counts from the first command
@@ -428,6 +429,10 @@ class HandSimNode(Node):
             self._publish_state()
             t = self.t_state_out
             sched.published_at(t)
+            pending = self.unanswered
+            pending[self.state_ns] = t
+            if len(pending) > UNANSWERED_KEPT:
+                del pending[next(iter(pending))]  # the oldest: never answered
             if self.t_state_prev > -math.inf:
                 self.pub_interval_error.add(abs(t - self.t_state_prev
                                                 - sched.config.wall_period))

@@ -70,6 +70,6 @@ def test_realtime_states_on_the_schedule_skips_counted(ros_env: dict[str, str],
     assert st["steps"] == round(sim_seconds / dt)
     assert 0 <= rt["answered"] <= rt["states"]
     assert rt["answered_fraction"] == pytest.approx(rt["answered"] / rt["states"])
-    assert rt["latency_us"]["n"] == rt["answered"]
+    assert rt["answered"] <= rt["latency_us"]["n"] <= rt["states"]  # late answers too
     assert math.isfinite(rt["interval_error_us"]["median"])
     assert rt["state_rate_set_hz"] == rate
