@@ -94,6 +94,7 @@ class StateSchedule:
         self.skipped = 0
         self.late = 0
         self.published = 0
+        self._skipping = 0  # skipped on the way to the state being stepped to
 
     def set_config(self, config: StateScheduleConfig, wall: float, sim_time: float) -> None:
         """New settings (speed, rate) from now on: the schedule restarts at (wall, sim_time)."""
@@ -105,6 +106,7 @@ class StateSchedule:
         self.wall0 = float(wall)
         self.sim0 = float(sim_time)
         self.index = 0
+        self._skipping = 0
 
     def due_index(self, wall: float) -> int:
         """The latest state due at ``wall`` (a wake-up a little early counts)."""
@@ -121,12 +123,13 @@ class StateSchedule:
 
     def next_state(self, wall: float) -> float | None:
         """The sim time to step to for the state due at ``wall``, or None when no new
-        state is due yet. Counts skipped states; call :meth:`published_at` after publishing.
+        state is due yet. Call :meth:`published_at` after publishing it: the states skipped
+        on the way are counted then (not when the run ended before the state went out).
         """
         j = self.due_index(wall)
         if j <= self.index:
             return None
-        self.skipped += j - self.index - 1
+        self._skipping = j - self.index - 1
         self.index = j
         # the first step time at or past the nominal time (slack for the float sum of steps)
         return self.state_time(j) - TIME_SLACK * self.config.timestep
@@ -134,6 +137,8 @@ class StateSchedule:
     def published_at(self, wall: float) -> None:
         """The state of the last :meth:`next_state` went out at ``wall``."""
         self.published += 1
+        self.skipped += self._skipping
+        self._skipping = 0
         if wall - self.due_wall(self.index) > self.config.wall_period:
             self.late += 1
 
