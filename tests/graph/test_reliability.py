@@ -203,7 +203,7 @@ def _bad_value(kind: str, x: float) -> float:
 
 @_speeds_known_failing(
     "the probe (normal priority, Python) reads /diagnostics behind the SCHED_FIFO nodes at "
-    "1 kHz: its baseline is one message stale (1001 counted); at normal scheduling the "
+    "1 kHz: its baseline was probably one message stale (1001 counted); at normal scheduling the "
     "controller's 100-deep joint-state queue dropped fuzz messages uncounted (960)")
 def test_fuzz_malformed_inputs_rejected_counted_no_nan(ros_env, probe, tmp_path,
                                                        speed) -> None:  # noqa: ANN001
