@@ -11,6 +11,7 @@ lockstep run is deterministic too.
 from __future__ import annotations
 
 import sys
+import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -34,6 +35,9 @@ QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                  reliability=ReliabilityPolicy.RELIABLE)
 PROFILE_PARAMS = ("kind", "wrench", "start", "duration", "frequency", "force_step",
                   "torque_step", "step_time", "steps_per_axis", "rest_time")
+
+
+MATCH_WAIT = 2.0  # [wall s] the longest the one zero wrench waits for its subscribers
 
 
 class DisturbanceNode(Node):
@@ -125,7 +129,22 @@ class DisturbanceNode(Node):
         m.header.frame_id = self.frame_id
         f, t = m.wrench.force, m.wrench.torque
         f.x, f.y, f.z, t.x, t.y, t.z = (float(v) for v in w)
+        if self.profile.kind == "none" and self._unmatched():
+            # the one zero wrench of a run: a subscriber that this writer has discovered
+            # but not matched yet (a recorder on a loaded machine) would miss it for good
+            self._defer_until = time.monotonic() + MATCH_WAIT
+            self._retry = self.create_timer(0.01, self._publish_when_matched)
+            return
         self.pub.publish(m)
+
+    def _unmatched(self) -> bool:
+        return self.pub.get_subscription_count() < self.count_subscribers(self.pub.topic_name)
+
+    def _publish_when_matched(self) -> None:
+        if self._unmatched() and time.monotonic() < self._defer_until:
+            return
+        self.destroy_timer(self._retry)
+        self.pub.publish(self.msg)
 
 
 def main(args: list[str] | None = None) -> int:

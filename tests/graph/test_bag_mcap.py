@@ -119,12 +119,10 @@ def test_second_reader_counts_and_decodes_every_type(recorded: tuple[Path, Any])
     # carries, equals rosbags' decoding of the same message
     types = set(TOPICS.values())
     assert types <= schemas
-    # the only topic without a publisher in a launcher run is the user's desired pose; the
-    # disturbance's single zero wrench (kind none, at the first /clock it sees) is missed
-    # when its writer has not yet discovered the recorder's reader (a volatile topic; the
-    # launcher sees the publisher, not what the publisher sees), so it may be empty too
+    # the only topic without a publisher in a launcher run is the user's desired pose (the
+    # disturbance's single zero wrench waits until its writer has matched the recorder)
     empty = {t for t, n in meta_counts.items() if n == 0}
-    assert empty - {"/hand_sim/external_wrench"} == {"/ipc_controller/desired_pose"}
+    assert empty == {"/ipc_controller/desired_pose"}
     assert set(decoded) == types
     for msgtype, (topic, msg, raw) in decoded.items():
         assert first_rosbags[msgtype] == (topic, raw), msgtype
