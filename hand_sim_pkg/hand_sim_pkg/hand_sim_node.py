@@ -44,7 +44,6 @@ from rcl_interfaces.msg import (
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, PointCloud2
@@ -81,9 +80,9 @@ from ipc_ros_common.node_runtime import (
     spin,
     watched_publisher,
 )
+from ipc_ros_common.qos import OVERRIDES, control_publisher, newest_input
 
-STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                       reliability=ReliabilityPolicy.RELIABLE)
+STATE_QOS = control_publisher()  # ipc_ros_common.qos: RELIABLE, KEEP_LAST 10
 MODES = ("lockstep", "realtime")
 TAG_PREFIX = "joints@"
 
@@ -122,7 +121,8 @@ class HandSimNode(Node):
         nj = hand.n_joints
         self.nj = nj
         self.joint_names = list(hand.joint_names)
-        self.pub_js = self.create_publisher(JointState, "/joint_states", STATE_QOS)
+        self.pub_js = self.create_publisher(JointState, "/joint_states", STATE_QOS,
+                                            qos_overriding_options=OVERRIDES)
         self.pub_clock = self.create_publisher(Clock, "/clock", STATE_QOS)
         # pose and contacts: built and published while somebody subscribes (SubscriberWatch;
         # the normals node, a recorder); the joint state and the clock always
@@ -131,10 +131,12 @@ class HandSimNode(Node):
         self.pub_contacts, self.contacts_watch = watched_publisher(
             self, PointCloud2, "/hand_sim/contacts", STATE_QOS)
         # raw: the command is decoded by ipc_ros_common.cdr (the lockstep critical path)
+        # the newest command only (a torque that waited behind a newer one is stale)
         self.create_subscription(Float64MultiArray, "/effort_controller/commands",
-                                 self._on_command_raw, STATE_QOS, raw=True)
+                                 self._on_command_raw, newest_input(True), raw=True,
+                                 qos_overriding_options=OVERRIDES)
         self.create_subscription(WrenchStamped, "/hand_sim/external_wrench", self._on_wrench,
-                                 STATE_QOS)
+                                 STATE_QOS, qos_overriding_options=OVERRIDES)
         self.create_service(Trigger, "~/reset", self._srv_reset)
         self.create_service(SetBool, "~/set_pause", self._srv_pause)
 

@@ -209,6 +209,12 @@ def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
         # loaded (a 50 ms wall timeout fires under load and the fallback normals differ);
         # stays below hand_sim's command_timeout (0.5 s) so the watchdog does not trip first
         per["ipc_controller"]["normals_timeout"] = LOCKSTEP_NORMALS_TIMEOUT
+        # the runner's pairing (state k with the normals of state k-1, reliable inputs);
+        # no safe stop: the simulator steps only on answers, so a stopped state stream
+        # leaves nothing to make safe, and a run keeps one command per state
+        per["ipc_controller"]["sensor_pairing"] = "exact"
+        per["ipc_controller"]["safe_command"] = "none"
+        per["surface_normals"]["sensor_pairing"] = "exact"
         # nothing in the lockstep cycle needs /clock (stamps drive it; timers are wall-clock);
         # each /clock wakes three processes on the two CPUs and lengthens its cycle and the
         # next, so every 25th state (61 Hz of sim clock at RTF 1, still

@@ -7,12 +7,19 @@ Outputs: ``/effort_controller/commands`` (Float64MultiArray in the order of the 
 parameter; ``layout.dim[0].label = "joints@<stamp ns>"`` tags the state it answers) and the
 diagnostics ``~/virtual_frame``, ``~/object_wrench``, ``~/internal_forces``, ``~/markers``.
 
-Each joint state k (stamp t_k) is decoded and checked, then ``loop.step`` answers it with the
-normals of the previous state t_{k-1} (its own at the first state: the normals extractor runs
-one step behind, in parallel with the controller, off the critical path). The node waits up
-to ``normals_timeout`` wall seconds only if that cloud has not arrived yet (never without a
-``/surface_normals`` publisher, e.g. against a plain hand driver), publishes the command,
-then the diagnostics. A ``desired_pose`` message overrides the scenario's pose steps.
+Each joint state k (stamp t_k) is decoded and checked, then ``loop.step`` answers it.
+``sensor_pairing: latest`` (the default: real time, a real hand) pairs it with the latest
+normals not newer than t_k within ``sensor_max_age``, never waiting. ``exact`` (lockstep)
+pairs it with the normals of the previous state t_{k-1} (its own at the first state: the
+normals extractor runs one step behind, in parallel with the controller, off the critical
+path) and waits up to ``normals_timeout`` wall seconds only if that cloud has not arrived
+yet (never without a ``/surface_normals`` publisher). The node publishes the command, then
+the diagnostics. A ``desired_pose`` message overrides the scenario's pose steps.
+
+Safe stop: when no joint state came for ``state_timeout`` wall seconds after one was
+answered, and at SIGINT / SIGTERM before the node exits, it publishes ``safe_command``
+(tagged with the last answered state) and reports the ``state_timeout`` or ``shutdown``
+fallback (ERROR) on ``/diagnostics``. QoS: :mod:`ipc_ros_common.qos`.
 """
 
 from __future__ import annotations
@@ -29,6 +36,7 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, PointCloud2
@@ -62,6 +70,7 @@ from ipc_ros_common.node_runtime import (
     run_node,
     watched_publisher,
 )
+from ipc_ros_common.qos import OVERRIDES, control_publisher, newest_input, sensor_input
 
 __all__ = ["IpcControllerNode", "GAINS", "RANGES", "parse_pose_steps", "main"]
 
@@ -112,7 +121,8 @@ class IpcControllerNode(Node):
         self.create_timer(float(gp("diagnostics_period").value), self._publish_health,
                           clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self.pub_cmd = self.create_publisher(Float64MultiArray, "/effort_controller/commands",
-                                             QOS)
+                                             control_publisher(),
+                                             qos_overriding_options=OVERRIDES)
         # diagnostics: built and published only while somebody subscribes (SubscriberWatch)
         self.pub_vf, self.vf_watch = watched_publisher(self, PoseStamped, "~/virtual_frame",
                                                        QOS)
@@ -126,10 +136,15 @@ class IpcControllerNode(Node):
         # path); anything but the expected layout goes through rclpy and the general path
         self.joint_names = tuple(hand.joint_names)
         self.dec_js = JointStateDecoder(self.joint_names)
-        self.create_subscription(JointState, "/joint_states", self._on_joints_raw, QOS,
-                                 raw=True)
-        self.create_subscription(PointCloud2, "/surface_normals", self._on_normals_raw, QOS,
-                                 raw=True)
+        # exact pairing must see every sample (RELIABLE); latest takes them as they come,
+        # from best-effort publishers too
+        exact = self.loop.waits_for_normals
+        self.create_subscription(JointState, "/joint_states", self._on_joints_raw,
+                                 newest_input(exact), raw=True,
+                                 qos_overriding_options=OVERRIDES)
+        self.create_subscription(PointCloud2, "/surface_normals", self._on_normals_raw,
+                                 sensor_input(exact), raw=True,
+                                 qos_overriding_options=OVERRIDES)
         self.create_subscription(PoseStamped, "~/desired_pose", self._on_desired, QOS)
         # wall-clock timer: in lockstep the sim clock does not advance while we wait
         self.wait_timer = self.create_timer(self.normals_timeout or 1e-3, self._on_wait_timeout,
@@ -149,6 +164,12 @@ class IpcControllerNode(Node):
         self._now_ns = 0
         self._has_normals_pub = False
         self.tick_time = 0.0
+        self._state_wall: float | None = None  # wall time of the last new state
+        self.safe_commands = 0
+        if loop_config.safe_command != "none":
+            self.create_timer(min(0.05, 0.5 * loop_config.state_timeout),
+                              self._check_state_age,
+                              clock=RosClock(clock_type=ClockType.STEADY_TIME))
         sc = loop_config.scenario
         self.get_logger().info(f"ipc_controller ready: mode={config.mode} "
                                f"scenario={sc.name} steps={len(sc.pose_steps)}")
@@ -165,6 +186,8 @@ class IpcControllerNode(Node):
         # one logging call site per severity (rclpy refuses a site that changes it)
         if level == "info":
             self.get_logger().info(msg)
+        elif level == "error":
+            self.get_logger().error(msg)
         else:
             self.get_logger().warning(msg)
 
@@ -290,6 +313,7 @@ class IpcControllerNode(Node):
         if ns == answered:
             self.pub_cmd.publish(self.cmd)  # re-published state: same answer
             return
+        self._state_wall = time.monotonic()
         self.need_ns, was_reset = self.loop.expect(ns)
         if was_reset:
             self._first_wait_t = None
@@ -305,7 +329,7 @@ class IpcControllerNode(Node):
             self.wait_timer.reset()
 
     def _wait_for_normals(self) -> bool:
-        if self.normals_timeout <= 0:
+        if self.normals_timeout <= 0 or not self.loop.waits_for_normals:
             return False
         now = time.monotonic()
         if now - self._pub_check_t > 1.0:
@@ -330,6 +354,39 @@ class IpcControllerNode(Node):
                 f"{self.normals_timeout}s; using the latest earlier normals",
                 throttle_duration_sec=2.0)
             self._compute()
+
+    # -- safe stop ---------------------------------------------------------------------------
+    def _check_state_age(self) -> None:
+        """The state watchdog (steady timer): the safe command while the states have stopped
+        (re-published every check, against a lost message; a driver holds it anyway)."""
+        if self._state_wall is None or self.pending is not None:
+            return  # no state yet, or one being answered (waiting for its normals)
+        if self.loop.state_timed_out(time.monotonic() - self._state_wall):
+            self._publish_safe()
+
+    def _publish_safe(self) -> bool:
+        """Publish the loop's safe command, tagged with the last answered state (a lockstep
+        simulator then drops it as the stale answer it is); False if there is none."""
+        tau = self.loop.safe_command()
+        if tau is None:
+            return False
+        self.pub_cmd.publish(encode_float64_array(
+            tau[self.cmd_perm], f"{TAG_PREFIX}{self.loop.last_answered}"))
+        self.safe_commands += 1
+        return True
+
+    def safe_stop(self, why: str) -> None:
+        """At SIGINT/SIGTERM: the safe command, the ``shutdown`` fallback on /diagnostics,
+        both waited for (acknowledged by the subscribers, 0.5 s at most each)."""
+        lc = self.loop.loop_config
+        if lc.safe_command == "none" or not self._publish_safe():
+            return
+        self.health.set_fallback("shutdown", True, f"{why}: safe command {lc.safe_command}")
+        self.get_logger().error(f"{why}: published the safe command {lc.safe_command} "
+                                f"(after state t={self.loop.last_answered * 1e-9:.6f}s)")
+        self._publish_health()
+        for pub in (self.pub_cmd, self.pub_diag):
+            pub.wait_for_all_acked(Duration(seconds=0.5))
 
     # -- the tick ----------------------------------------------------------------------------
     def _compute(self) -> None:
@@ -382,11 +439,13 @@ def _report_ticks(node: IpcControllerNode) -> None:
                      if f.activations}
         print(f"[ipc_controller] {node.ticks} ticks, mean compute+publish "
               f"{1e6 * node.tick_time / node.ticks:.0f} us, fallback activations {fallbacks}, "
-              f"events {dict(node.health.events)}", flush=True)
+              f"events {dict(node.health.events)}, safe commands {node.safe_commands}",
+              flush=True)
 
 
 def main(args: list[str] | None = None) -> int:
-    return run_node("ipc_controller", IpcControllerNode, args, on_exit=_report_ticks)
+    return run_node("ipc_controller", IpcControllerNode, args, on_exit=_report_ticks,
+                    on_signal=lambda node, sig: node.safe_stop(sig))
 
 
 if __name__ == "__main__":

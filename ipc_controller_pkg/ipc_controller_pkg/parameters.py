@@ -124,6 +124,21 @@ def _policy_parameters(hand: HandDescription) -> list[tuple[str, Any, ParameterD
         ("hold_kp", 50.0, _d("fallback hold stiffness", ro)),
         ("hold_kd", 2.0, _d("fallback hold damping", ro)),
         ("diagnostics_period", 1.0, _d("/diagnostics period [wall s]", ro)),
+        ("sensor_pairing", "latest", _d(
+            "how /surface_normals pair with a joint state: latest (real time, a real hand: "
+            "the latest cloud not newer than the state within sensor_max_age, never a "
+            "wait) or exact (lockstep: the previous state's cloud, waited for up to "
+            "normals_timeout; deterministic)", ro)),
+        ("sensor_max_age", 0.1, _d("latest pairing: the oldest normals [s of the stamps' "
+                                   "clock] still paired with a state; older ones are stale "
+                                   "(normals_held, then ipc_springs)", ro, lo=1e-6, hi=1e3)),
+        ("state_timeout", 0.1, _d("no joint state for this long [wall s] after one was "
+                                  "answered: publish safe_command, fallback state_timeout "
+                                  "(ERROR)", ro, lo=1e-3, hi=1e3)),
+        ("safe_command", "gravity_hold", _d(
+            "the command at a state timeout and at SIGINT/SIGTERM: gravity_hold (the hold "
+            "law at the last state: its gravity torques), zero, or none (no safe stop: a "
+            "lockstep simulator steps only on answers)", ro)),
     ]
 
 
@@ -170,5 +185,9 @@ def declare(node: Node, hand_param: str = "hand") -> tuple[ControllerConfig,
         hold_kp=float(g("hold_kp").value), hold_kd=float(g("hold_kd").value),
         tip_force_limit=float(g("fingertip_force_limit").value),
         min_frame_conditioning=float(g("min_frame_conditioning").value),
-        max_inertia_condition=float(g("max_inertia_condition").value))
+        max_inertia_condition=float(g("max_inertia_condition").value),
+        sensor_pairing=str(g("sensor_pairing").value),
+        sensor_max_age=float(g("sensor_max_age").value),
+        state_timeout=float(g("state_timeout").value),
+        safe_command=str(g("safe_command").value))
     return config, loop_config

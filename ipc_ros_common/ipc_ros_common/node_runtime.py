@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import gc
 import os
+import signal
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -176,7 +177,8 @@ def run_node(name: str, make_node: Callable[[], Any], args: list[str] | None = N
              make_executor: Callable[[], Any] = default_executor,
              run: Callable[[Any, Any], None] | None = None,
              on_interrupt: Callable[[Any], None] | None = None,
-             on_exit: Callable[[Any], None] | None = None) -> int:
+             on_exit: Callable[[Any], None] | None = None,
+             on_signal: Callable[[Any, str], None] | None = None) -> int:
     """Init rclpy, build the node, spin it, and shut down cleanly.
 
     Args:
@@ -187,14 +189,44 @@ def run_node(name: str, make_node: Callable[[], Any], args: list[str] | None = N
         run: spins (node, executor) itself; default: spin until shutdown.
         on_interrupt: called with the node on Ctrl-C / external shutdown.
         on_exit: called with the node before it is destroyed.
+        on_signal: called with the node and the signal's name at SIGINT or SIGTERM, while
+            the node can still publish (before ``on_exit``). With it, rclpy's own signal
+            handlers (which shut the context down at once, so nothing could be published
+            any more) are replaced: the first signal ends the spin, ``on_signal`` runs, and
+            the node shuts down as usual; a second signal ends the process the default way.
+            Only with the default ``run``.
 
     Returns:
         The process exit code: 0, or 2 on a configuration error.
     """
-    rclpy.init(args=args if args is not None else sys.argv)
+    argv = args if args is not None else sys.argv
+    stop = Future()
+    caught: list[str] = []
+    if on_signal is not None and run is None:
+        from rclpy.signals import SignalHandlerOptions
+
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    else:
+        on_signal = None
+        rclpy.init(args=argv)
     node = None
     executor = None
     code = 0
+
+    def _on_signal(signum: int, _frame: Any) -> None:
+        # a flag and a wake-up only: the handler may run in the middle of a callback
+        caught.append(signal.Signals(signum).name)
+        signal.signal(signum, signal.default_int_handler if signum == signal.SIGINT
+                      else signal.SIG_DFL)
+        if not stop.done():
+            stop.set_result(True)
+        if executor is not None:
+            with contextlib.suppress(Exception):
+                executor.wake()
+
+    if on_signal is not None:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, _on_signal)
     try:
         node = make_node()
         executor = make_executor()
@@ -211,9 +243,11 @@ def run_node(name: str, make_node: Callable[[], Any], args: list[str] | None = N
             (log.info if text.startswith("SCHED_FIFO") else log.warning)(text)
         with _profiled(name):
             if run is None:
-                spin(executor)
+                spin(executor, stop)
             else:
                 run(node, executor)
+        if caught and on_signal is not None:
+            on_signal(node, caught[0])
     except (KeyboardInterrupt, ExternalShutdownException):
         if node is not None and on_interrupt is not None:
             on_interrupt(node)

@@ -3,10 +3,13 @@
 ``source: contacts`` converts each ``/hand_sim/contacts`` cloud (stamp t_k) into one
 ``/surface_normals`` cloud with the same stamp (force-weighted mean per finger, last normal
 held for ``hold_time`` while a contact flickers, optional seeded angular noise).
-``source: geometry`` is the vision stand-in: it uses ``/hand_sim/object_pose`` and the
-fingertips computed from ``/joint_states`` (DH kinematics) of the same stamp and the known
-object shape. A re-published input stamp is answered with the cached output (no noise drawn
-twice), and a stamp going backwards (simulator reset) resets the extractor. A scenario's
+``source: geometry`` is the vision stand-in: it uses ``/hand_sim/object_pose``, the
+fingertips computed from ``/joint_states`` (DH kinematics) and the known object shape. With
+``sensor_pairing: exact`` (lockstep) the pose and the joint state of the same stamp; with
+``latest`` (the default) each joint state with the latest pose not newer than it within
+``sensor_max_age`` (an object tracker at its own rate), the cloud stamped as the state.
+A re-published input stamp is answered with the cached output (no noise drawn twice), and a
+stamp going backwards (simulator reset) resets the extractor. A scenario's
 normals dropouts (``scenario`` or ``normals_dropouts``) mark a finger's normal invalid while
 they last, with the in-process runner's ``apply_dropout``: a sensor failure both backends
 play identically.
@@ -30,6 +33,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
 
 from ipc_core.control.safety import friction_margin, margin_from_sums
+from ipc_core.errors import IpcError
 from ipc_core.io.cloud_layout import (
     CONTACT_FIELDS,
     NORMAL_FIELDS,
@@ -48,6 +52,7 @@ from ipc_core.io.input_checks import (
 )
 from ipc_core.jit import load_kernel
 from ipc_core.loop.scenario import Scenario, apply_dropout, parse_dropouts, scenario_by_name
+from ipc_core.loop.sensor_buffer import PAIRINGS, SensorBuffer
 from ipc_core.model.dh_kinematics import hand_tips_and_jacobian
 from ipc_core.model.hand_description import hand_by_name
 from ipc_core.model.objects import ObjectSpec
@@ -61,6 +66,7 @@ from ipc_ros_common.node_runtime import (
     run_node,
     watched_publisher,
 )
+from ipc_ros_common.qos import OVERRIDES, control_publisher, newest_input, sensor_input
 
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                  reliability=ReliabilityPolicy.RELIABLE)
@@ -94,9 +100,23 @@ class SurfaceNormalsNode(Node):
             description="[finger, start, duration] * k: report the finger's normal invalid "
                         "from start for duration [sim s] (nan = unused; overrides the "
                         "scenario's)", read_only=True))
+        p("sensor_pairing", "latest", descriptor(
+            "geometry source: pair the object pose with a joint state by exact stamp "
+            "(lockstep) or the latest not newer than the state within sensor_max_age",
+            read_only=True))
+        p("sensor_max_age", 0.1, descriptor("latest pairing: the oldest object pose [s] "
+                                            "still paired with a joint state",
+                                            read_only=True, lo=1e-6, hi=1e3))
         self.declare_parameter("rt_priority", 0, rt_priority_descriptor())
         g = self.get_parameter
         self.rt_priority = int(g("rt_priority").value)
+        self.pairing = str(g("sensor_pairing").value)
+        if self.pairing not in PAIRINGS:
+            raise IpcError(f"surface_normals.sensor_pairing = {self.pairing!r}: must be one "
+                           f"of {PAIRINGS}")
+        self.pose_max_age_ns = int(round(float(g("sensor_max_age").value) * 1e9))
+        exact = self.pairing == "exact"
+        self._poses: SensorBuffer[tuple[np.ndarray, np.ndarray]] = SensorBuffer(8)
         self.hand = hand_by_name(g("hand").value)
         obj = ObjectSpec(g("object_shape").value, tuple(g("object_size").value))
         name = g("scenario").value
@@ -111,7 +131,8 @@ class SurfaceNormalsNode(Node):
                                     noise_std=float(g("noise_std").value),
                                     seed=int(g("seed").value))
         self.extractor = NormalExtractor(self.config, obj, self.hand.tip_radius)
-        self.pub = self.create_publisher(PointCloud2, "/surface_normals", QOS)
+        self.pub = self.create_publisher(PointCloud2, "/surface_normals", control_publisher(),
+                                         qos_overriding_options=OVERRIDES)
         # compiled cloud check and force sums (None: the numpy reference functions)
         self.kern = load_kernel("sim.contact_kernels")
         if self.kern is not None:
@@ -120,10 +141,13 @@ class SurfaceNormalsNode(Node):
             # raw: decoded by ipc_ros_common.cdr; other layouts go through rclpy
             self.dec_contacts = CloudCodec(CONTACT_FIELDS)
             self.create_subscription(PointCloud2, "/hand_sim/contacts", self._on_contacts_raw,
-                                     QOS, raw=True)
+                                     sensor_input(exact), raw=True,
+                                     qos_overriding_options=OVERRIDES)
         else:
-            self.create_subscription(PoseStamped, "/hand_sim/object_pose", self._on_pose, QOS)
-            self.create_subscription(JointState, "/joint_states", self._on_joints, QOS)
+            self.create_subscription(PoseStamped, "/hand_sim/object_pose", self._on_pose,
+                                     sensor_input(exact), qos_overriding_options=OVERRIDES)
+            self.create_subscription(JointState, "/joint_states", self._on_joints,
+                                     newest_input(exact), qos_overriding_options=OVERRIDES)
         self._pose: tuple[int, np.ndarray, np.ndarray] | None = None
         self._joints: tuple[int, np.ndarray] | None = None
         self.last_ns = -1
@@ -296,7 +320,13 @@ class SurfaceNormalsNode(Node):
             self._reject("/hand_sim/object_pose", chk)
             return
         self._pose = (_ns(msg.header.stamp), pos, quat)
-        self._try_geometry()
+        if self.pairing == "exact":
+            self._try_geometry()
+        else:
+            newest = self._poses.newest
+            if newest is not None and self._pose[0] < newest - self.pose_max_age_ns:
+                self._poses.clear()  # the stamp went back (a simulator reset), not a reorder
+            self._poses.offer(self._pose[0], (pos, quat))
 
     def _on_joints(self, msg: JointState) -> None:
         chk, q, _ = check_joint_state(msg.name, np.asarray(msg.position, dtype=float),
@@ -309,13 +339,25 @@ class SurfaceNormalsNode(Node):
         self._try_geometry()
 
     def _try_geometry(self) -> None:
-        if self._pose is None or self._joints is None or self._pose[0] != self._joints[0]:
+        if self._joints is None:
             return
-        ns = self._pose[0]
+        ns = self._joints[0]
+        if self.pairing == "exact":
+            if self._pose is None or self._pose[0] != ns:
+                return
+            pos, quat = self._pose[1], self._pose[2]
+        else:  # the latest pose not newer than the state, within sensor_max_age
+            got = self._poses.paired(ns, self.pose_max_age_ns)
+            if got is None:
+                if self._poses:
+                    self.health.event("object_pose_stale")
+                return
+            pos, quat = got[1]
+            self._poses.forget_before(got[0])
         if not self._stamp_ok(ns):
             return
         tips, _ = hand_tips_and_jacobian(self.hand.fingers, self._joints[1])
-        res = self.extractor.from_geometry(self._pose[1], self._pose[2], tips, ns * 1e-9)
+        res = self.extractor.from_geometry(pos, quat, tips, ns * 1e-9)
         self._publish(ns, pack_normals(res.points, res.normals, res.valid))
 
 

@@ -177,6 +177,22 @@ def _bad_value(kind: str, x: float) -> float:
     return {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}.get(kind, 1e9 * (1.0 + x))
 
 
+# the fuzz counts every malformed message, so every input it feeds gets a reliable, deep
+# queue through the QoS override parameters (the graph's real-time inputs keep only the
+# newest message, or take a best-effort link, by design: ipc_ros_common.qos)
+FUZZ_QOS = {"ipc_controller": ("/joint_states", "/surface_normals"),
+            "hand_sim": ("/effort_controller/commands", "/hand_sim/external_wrench"),
+            "surface_normals": ("/hand_sim/contacts",)}
+
+
+def _deep_queues(topics: tuple[str, ...]) -> list[str]:
+    out: list[str] = []
+    for topic in topics:
+        key = f"qos_overrides.{topic}.subscription"
+        out += ["-p", f"{key}.reliability:=reliable", "-p", f"{key}.depth:=1000"]
+    return out
+
+
 def test_fuzz_malformed_inputs_rejected_counted_no_nan(ros_env, probe, tmp_path) -> None:  # noqa: ANN001
     from geometry_msgs.msg import PoseStamped, WrenchStamped
     from hypothesis import strategies as st
@@ -358,6 +374,8 @@ def test_fuzz_malformed_inputs_rejected_counted_no_nan(ros_env, probe, tmp_path)
         msgs[topic] = [build(s) for s in specs[:N_FUZZ]]
     cmds = _cmds(scenario="hold", sim_mode="realtime", speed_factor=0.1, duration=1e6,
                  nodes=("hand_sim", "surface_normals", "ipc_controller"))
+    for node, topics in FUZZ_QOS.items():
+        cmds[node] += _deep_queues(topics)
     procs = {n: _start(c, ros_env, tmp_path / f"{n}.log") for n, c in cmds.items()}
     try:
         _wait_connected(pr)

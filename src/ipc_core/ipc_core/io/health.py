@@ -18,7 +18,11 @@ from .input_checks import CheckResult
 
 OK_LEVEL, WARN_LEVEL, ERROR_LEVEL = 0, 1, 2
 
-__all__ = ["Health", "OK_LEVEL", "WARN_LEVEL", "ERROR_LEVEL"]
+#: fallbacks reported at ERROR while active (the others at WARN): the hand is no longer
+#: under control
+ERROR_FALLBACKS = frozenset({"state_timeout", "shutdown"})
+
+__all__ = ["Health", "OK_LEVEL", "WARN_LEVEL", "ERROR_LEVEL", "ERROR_FALLBACKS"]
 
 
 @dataclass
@@ -107,6 +111,8 @@ class Health:
         """(level, message, key/value pairs) for a DiagnosticStatus."""
         active = self.active_fallbacks
         level = WARN_LEVEL if active else OK_LEVEL
+        if not ERROR_FALLBACKS.isdisjoint(active):
+            level = ERROR_LEVEL
         if active:
             msg = "fallback active: " + ", ".join(
                 f"{k} ({self.fallbacks[k].reason})" if self.fallbacks[k].reason else k

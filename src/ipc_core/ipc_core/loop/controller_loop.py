@@ -6,9 +6,14 @@ backends agree by construction, fallbacks included. One tick, for the joint stat
 
 1. **Reset detection**: a stamp older than the last answered one means the simulator was
    reset: the normals, the initial frame and the desired pose are forgotten.
-2. **Normals latency**: the tick uses the normals of the previous state (the state's own
-   at the first tick), offered with :meth:`ControllerLoop.offer_normals`; the latest
-   earlier cloud if that one is missing.
+2. **Normals pairing** (:class:`~ipc_core.loop.sensor_buffer.SensorBuffer`), offered with
+   :meth:`ControllerLoop.offer_normals`: ``sensor_pairing = "exact"`` (lockstep): the
+   normals of the previous state (the state's own at the first tick); the latest earlier
+   cloud if that one is missing. ``"latest"`` (real time): the latest cloud not newer than
+   the state, paired if at most ``sensor_max_age`` older; an older one is stale (the
+   degradation below). In ``latest`` the initial frame captured before any paired normals
+   is captured again at the first tick that has them (the normals move the contact points
+   the frame is built from).
 3. **Scenario playback** at ``t = ns * 1e-9``: the desired pose (initial virtual frame +
    the scenario's offset, until :meth:`ControllerLoop.set_desired` overrides it) and the
    gravity-compensation switch.
@@ -19,6 +24,11 @@ backends agree by construction, fallbacks included. One tick, for the joint stat
 6. **Safety**: the hold fallback (:func:`~ipc_core.control.safety.hold_torque`) when the
    law raises, its output is not finite, the virtual frame is near-singular or cond(M) is
    too large; the torque saturation report; the fingertip-force limit.
+
+Between ticks, :meth:`ControllerLoop.state_timed_out` (the age of the last state, measured
+by the caller: wall seconds in real time) starts the ``state_timeout`` fallback (an ERROR
+on ``/diagnostics``) and :meth:`ControllerLoop.safe_command` gives the command that makes
+the hand safe (``safe_command``): the next state ends the fallback.
 
 :meth:`ControllerLoop.after_tick` does the work that may wait until the command is out
 (the cond(M) check every ``inertia_check_every`` ticks, whose hold applies from the next
@@ -48,20 +58,26 @@ from ..control.safety import (
     tip_force_peak,
 )
 from ..errors import IpcError
-from ..io.health import Health
+from ..io.health import ERROR_FALLBACKS, Health
 from ..model.hand_description import HandDescription
 from ..model.rotations import mat_to_quat
 from ..validation import fail, positive
 from .scenario import Scenario, desired_pose
+from .sensor_buffer import PAIRINGS, SensorBuffer
 
 __all__ = ["ControllerLoopConfig", "ControllerLoop", "TickResult", "Normals",
-           "default_tip_force_limit"]
+           "default_tip_force_limit", "SAFE_COMMANDS"]
 
 #: (points (N, 3), outward normals (N, 3), valid (N,)) of one normals cloud
 Normals = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]
 Notify = Callable[[str, str, str], None]
 
 _TIME_EPS = 1e-12  # an event at t fires at the state stamped t (float rounding of t)
+
+#: what :meth:`ControllerLoop.safe_command` commands: the hold law at the last state (its
+#: gravity torques), zero torques, or nothing (no safe stop: a lockstep simulator steps only
+#: on the controller's answers)
+SAFE_COMMANDS = ("gravity_hold", "zero", "none")
 
 
 def default_tip_force_limit(hand: HandDescription) -> float:
@@ -88,6 +104,14 @@ class ControllerLoopConfig:
             of the 4N x 4N mass matrix costs about as much as a control tick; M changes
             with the posture, slowly at the tick rate: 50 ticks are 33 ms of the thesis
             hand).
+        sensor_pairing: how the normals pair with a state, one of :data:`~ipc_core.loop.
+            sensor_buffer.PAIRINGS`: ``exact`` (lockstep, deterministic) or ``latest``
+            (real time: the latest not newer than the state within ``sensor_max_age``).
+        sensor_max_age: ``latest``: the oldest normals [s of the stamps' clock] that still
+            pair with a state, > 0 (the default 0.1 s: three frames of a 30 Hz tracker).
+        state_timeout: the age of the last state [s, as the caller measures it: wall time
+            in real time] beyond which the hand is put in the safe command, > 0.
+        safe_command: one of :data:`SAFE_COMMANDS`.
     """
 
     scenario: Scenario = field(default_factory=lambda: Scenario("topic", 1.0))
@@ -98,6 +122,10 @@ class ControllerLoopConfig:
     min_frame_conditioning: float = 0.02
     max_inertia_condition: float = 1.0e6
     inertia_check_every: int = 50
+    sensor_pairing: str = "exact"
+    sensor_max_age: float = 0.1
+    state_timeout: float = 0.1
+    safe_command: str = "gravity_hold"
 
     def __post_init__(self) -> None:
         o = "ControllerLoopConfig"
@@ -114,6 +142,12 @@ class ControllerLoopConfig:
             raise fail(o, "max_inertia_condition", self.max_inertia_condition, "finite, > 1")
         if not (isinstance(self.inertia_check_every, int) and self.inertia_check_every >= 1):
             raise fail(o, "inertia_check_every", self.inertia_check_every, "an int >= 1")
+        if self.sensor_pairing not in PAIRINGS:
+            raise fail(o, "sensor_pairing", self.sensor_pairing, f"one of {PAIRINGS}")
+        positive(o, "sensor_max_age", self.sensor_max_age)
+        positive(o, "state_timeout", self.state_timeout)
+        if self.safe_command not in SAFE_COMMANDS:
+            raise fail(o, "safe_command", self.safe_command, f"one of {SAFE_COMMANDS}")
 
     @classmethod
     def for_hand(cls, hand: HandDescription, **changes: object) -> ControllerLoopConfig:
@@ -152,7 +186,8 @@ class ControllerLoop:
         loop_config: the policy settings.
         controller: the controller to drive (default: a new one for ``config``).
         health: the counters to report fallbacks and events to (default: a new one).
-        notify: ``notify(level, key, text)`` for warnings ("warning") and fallback ends
+        notify: ``notify(level, key, text)`` for warnings ("warning"), the start of an
+            :data:`~ipc_core.io.health.ERROR_FALLBACKS` fallback ("error") and fallback ends
             ("info"); ``key`` names the throttling class. None = silent.
     """
 
@@ -175,13 +210,16 @@ class ControllerLoop:
         self._mass = np.zeros((hand.n_joints, hand.n_joints))
         self._zeros = np.zeros(hand.n_joints)
         self._n_fingers = hand.n_fingers
-        self._normals: dict[int, Normals] = {}
+        self._normals: SensorBuffer[Normals] = SensorBuffer(8)
         self._set_scenario(self.loop_config.scenario)
         self._need = -1
         self.reset()
 
     # -- configuration -------------------------------------------------------------------
     def _set_scenario(self, scenario: Scenario) -> None:
+        lc = self.loop_config
+        self._latest = lc.sensor_pairing == "latest"
+        self._max_age_ns = int(round(lc.sensor_max_age * 1e9))
         self._scenario = scenario
         self._pose_times = sorted(s.time for s in scenario.pose_steps)
         # a Scenario subclass may vary the offset between steps: evaluate it every tick
@@ -202,13 +240,19 @@ class ControllerLoop:
     # -- run state ---------------------------------------------------------------------------
     def reset(self) -> None:
         """Forget the run: normals, initial frame, desired pose, holds (a simulator reset)."""
+        self._reset(clear_normals=True)
+
+    def _reset(self, clear_normals: bool) -> None:
         self.controller.reset()
         self.frame0: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+        self._frame0_provisional = False  # latest pairing: captured without paired normals
+        self._q_last: NDArray[np.float64] | None = None
         self._last_offset: tuple[float, ...] | None = None
         self._pose_index = -2
         self.topic_desired = False
         self._compensation = False
-        self._normals.clear()
+        if clear_normals:
+            self._normals.clear()
         self._q_hold: NDArray[np.float64] | None = None
         self._normals_ok_ns = -1
         self.last_answered = -1
@@ -223,7 +267,7 @@ class ControllerLoop:
         if self.health.set_fallback(name, active, reason) and self.notify is not None:
             if active:
                 n = self.health.fallbacks[name].activations
-                self.notify("warning", f"fb:{name}",
+                self.notify("error" if name in ERROR_FALLBACKS else "warning", f"fb:{name}",
                             f"fallback {name} active: {reason} (activation {n})")
             else:
                 self.notify("info", f"fb_end:{name}", f"fallback {name} ended")
@@ -234,14 +278,17 @@ class ControllerLoop:
 
     # -- inputs ------------------------------------------------------------------------------
     def offer_normals(self, ns: int, normals: Normals) -> None:
-        """The normals cloud of the state stamped ``ns`` (points, normals, valid)."""
-        store = self._normals
-        store[ns] = normals
-        if len(store) > 8:
-            del store[min(store)]
+        """The normals cloud stamped ``ns`` (points, normals, valid)."""
+        self._normals.offer(ns, normals)
 
     def has_normals(self, ns: int) -> bool:
         return ns in self._normals
+
+    @property
+    def waits_for_normals(self) -> bool:
+        """Whether a state is worth holding back for its normals (``exact`` pairing only:
+        ``latest`` never waits)."""
+        return not self._latest
 
     def set_desired(self, pos: NDArray[np.float64], quat: NDArray[np.float64]) -> None:
         """A desired pose from outside: it overrides the scenario's pose steps from now on."""
@@ -257,13 +304,12 @@ class ControllerLoop:
         """
         was_reset = False
         if 0 <= ns < self.last_answered:
-            fresh = {k: v for k, v in self._normals.items() if k <= ns}  # the new run's
+            self._normals.keep_not_newer(ns)  # the new run's
             self.health.event("sim_reset_detected")
-            self.reset()
-            self._normals.update(fresh)
+            self._reset(clear_normals=False)
             was_reset = True
         prev = self._prev_ns
-        self._need = ns if prev < 0 or prev > ns else prev
+        self._need = ns if prev < 0 or prev > ns or self._latest else prev
         self._prev_ns = ns
         self._expected = ns
         return self._need, was_reset
@@ -282,12 +328,23 @@ class ControllerLoop:
         nrm = store.get(need)
         used = need
         if nrm is None and store:
-            older = [k for k in store if k <= need]
-            used = max(older) if older else -1
-            nrm = store[used] if older else None
+            got = store.latest(need)
+            used, nrm = got if got is not None else (-1, None)
+        # exact: the cloud asked for; latest: one at most sensor_max_age older than the state
+        paired = nrm is not None and (ns - used <= self._max_age_ns if self._latest
+                                      else used == need)
+        fresh = nrm is not None and False not in nrm[2].tolist()
         if self.frame0 is None:
             self.frame0 = ctl.current_frame(
                 q.copy(), nrm[1] if nrm is not None and nrm[2].all() else None)
+            self._frame0_provisional = self._latest and not (fresh and paired)
+        elif self._frame0_provisional and fresh and paired:
+            # the first paired normals of a real-time run: the frame of the contact points
+            # the control law will use (the springs ran on the fingertip centres until now)
+            self.frame0 = ctl.current_frame(q.copy(), nrm[1])
+            self._frame0_provisional = False
+            self._pose_index = -2
+            self._last_offset = None
         if not self.topic_desired:
             self._play_pose(t)
         sc = self._scenario
@@ -296,12 +353,15 @@ class ControllerLoop:
             self._compensation = True
             self.config = self.config.with_changes(gravity_compensation=True)
             ctl.set_config(self.config)
-        fresh = nrm is not None and False not in nrm[2].tolist()
+        if self.health.any_active:
+            fb = self.health.fallbacks.get("state_timeout")
+            if fb is not None and fb.active:
+                self._fallback("state_timeout", False)
         if self.config.mode == "ipc_if":
-            if fresh and used == need and not self.health.any_active:
+            if fresh and paired and not self.health.any_active:
                 self._normals_ok_ns = used  # the usual tick (what _degrade does for it)
             else:
-                fresh = self._degrade(ns, nrm, fresh, used, need)
+                fresh = self._degrade(ns, nrm, fresh, used, paired)
         out = None
         why = ""
         try:
@@ -310,9 +370,16 @@ class ControllerLoop:
             why = f"control law undefined ({type(exc).__name__}: {exc})"
         result = self._safe(q, qd, out, why, nrm)
         self.last_answered = ns
+        self._q_last = q
         self.ticks += 1
-        for k in [k for k in store if k < ns]:
-            del store[k]
+        if self._latest:
+            # keep the latest cloud not newer than this state: it pairs with the next one
+            # until a newer cloud comes (or it is too old)
+            got = store.latest(ns)
+            if got is not None:
+                store.forget_before(got[0])
+        else:
+            store.forget_before(ns)
         return result
 
     def _play_pose(self, t: float) -> None:
@@ -329,22 +396,26 @@ class ControllerLoop:
             self.controller.set_desired(pos_d, mat_to_quat(rot_d))
             self._last_offset = offset
 
-    def _degrade(self, ns: int, nrm: Normals | None, valid: bool, used: int, need: int
+    def _degrade(self, ns: int, nrm: Normals | None, valid: bool, used: int, paired: bool
                  ) -> bool:
-        """IPC-IF degradation: fresh normals; else the last ones (lost contact or missing
-        normals) for normals_max_age; then the IPC springs (the controller forgets them).
+        """IPC-IF degradation: fresh normals; else the last ones (lost contact, missing or
+        stale normals) for normals_max_age; then the IPC springs (the controller forgets
+        them).
 
-        ``used`` is the stamp of the cloud ``nrm`` (``need`` the one wanted); the age that
-        counts is that of the last valid cloud used. Returns whether ``nrm`` is to be passed
-        to the control law."""
-        if valid:
+        ``used`` is the stamp of the cloud ``nrm``, ``paired`` whether it is the one the
+        pairing rule wants; the age that counts is that of the last valid cloud used.
+        Returns whether ``nrm`` is to be passed to the control law."""
+        if valid and self._latest and not paired:
+            # a stale cloud: held like missing normals, it ends no fallback
+            self._normals_ok_ns = max(self._normals_ok_ns, used)
+        elif valid:
             self._normals_ok_ns = used
             if self.health.any_active:
                 self._fallback("ipc_springs", False)
                 self._fallback("contact_lost", False)
-                if used == need:
+                if paired:
                     self._fallback("normals_held", False)
-            if used == need:
+            if paired:
                 return True
         if nrm is not None and not nrm[2].all():
             lost = [int(i) for i in np.flatnonzero(~nrm[2])]
@@ -439,6 +510,51 @@ class ControllerLoop:
         limit = self.loop_config.max_inertia_condition
         self._fallback("inertia_ill_conditioned", cond > limit,
                        f"cond(M) = {cond:.3g} > {limit:g}")
+
+    # -- safe stop -----------------------------------------------------------------------------
+    def state_timed_out(self, age: float) -> bool:
+        """Whether the hand must be put in the safe command: a state was answered, the
+        last one is older than ``state_timeout`` and ``safe_command`` is not ``none``.
+
+        Starts the ``state_timeout`` fallback (reported at ERROR; the next state ends it).
+
+        Args:
+            age: the time since the last state [s] as the caller measures it (wall time in
+                real time: the sim clock of a stopped simulator stands still too).
+        """
+        lc = self.loop_config
+        if self._q_last is None or lc.safe_command == "none" or not age > lc.state_timeout:
+            return False
+        self._fallback("state_timeout", True, f"no joint state for {age:.3g} s (> "
+                       f"state_timeout {lc.state_timeout:g} s): safe command "
+                       f"{lc.safe_command}")
+        return True
+
+    def safe_command(self) -> NDArray[np.float64] | None:
+        """The command that makes the hand safe, hand order (4N,), or None (no state
+        answered yet, or ``safe_command`` is ``none``).
+
+        ``gravity_hold``: the hold law (:func:`~ipc_core.control.safety.hold_torque`) at
+        the last state, holding its configuration. A driver applies a command until the
+        next one, with no new state to feed back, so the law is evaluated at ``q = q_hold``
+        and zero velocity: its PD terms vanish and the hand carries its own weight (the
+        model's gravity torques, clipped to the torque limit). ``zero``: zero torques.
+        """
+        q = self._q_last
+        kind = self.loop_config.safe_command
+        if q is None or kind == "none":
+            return None
+        if kind == "zero":
+            return np.zeros(self.hand.n_joints)
+        model = self.controller.model
+        try:
+            model.update(q)
+            grav = model.gravity
+        except (FloatingPointError, ValueError, IpcError):
+            grav = np.zeros_like(q)
+        lc = self.loop_config
+        return hold_torque(q, self._zeros, q, grav, lc.hold_kp, lc.hold_kd,
+                           self.config.torque_limit)
 
     @property
     def torque_peak(self) -> float:

@@ -1,0 +1,381 @@
+"""The controller against inputs out of lockstep, as a real hand gives them (issue 12).
+
+The real ``ipc_controller`` process (``sensor_pairing: latest``, its default) against a
+stand-in hand driver and normals source (tests/graph/helpers/standin_driver.py), a
+best-effort state publisher, states that stop, SIGTERM, and normals that go stale. Every
+process is bounded in wall time and ended by its own PID; each test has its own
+ROS_DOMAIN_ID (conftest.py).
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import re
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.graph
+REPO = Path(__file__).resolve().parents[2]
+HELPER = Path(__file__).resolve().parent / "helpers" / "standin_driver.py"
+# a held object stays within this distance of its pose at the first command [thesis length
+# units]: the reliability tests' bound, 3.7 % of the sphere's 0.54 diameter; a sphere that
+# slips out falls away from the hand without bound
+HELD = 0.02
+
+
+def _controller_cmd(*extra: str) -> list[str]:
+    return [sys.executable, "-m", "ipc_controller_pkg.ipc_controller_node", "--ros-args",
+            "--params-file", str(REPO / "ipc_controller_pkg/config/ipc_controller.yaml"),
+            "-p", "use_sim_time:=false", *extra]
+
+
+def _start(cmd: list[str], env: dict[str, str], log: Path) -> subprocess.Popen[bytes]:
+    fh = open(log, "ab")  # noqa: SIM115 - closed with the process
+    return subprocess.Popen(cmd, env=env, stdout=fh, stderr=subprocess.STDOUT, cwd=log.parent)
+
+
+def _stop(proc: subprocess.Popen[bytes], sig: int = signal.SIGINT) -> int:
+    if proc.poll() is None:
+        proc.send_signal(sig)
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return int(proc.returncode)
+
+
+def _exit_report(log: Path) -> tuple[dict[str, int], int]:
+    """(fallback activations, safe commands) from the controller's exit line."""
+    text = log.read_text(encoding="utf-8", errors="replace")
+    m = re.search(r"fallback activations (\{.*?\}), events \{.*?\}, safe commands (\d+)", text)
+    assert m is not None, f"no exit report in the controller's log:\n{text[-2000:]}"
+    return ast.literal_eval(m.group(1)), int(m.group(2))
+
+
+class Probe:
+    """The test's node: commands (arrival time, tag, data) and /diagnostics by status name."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.executors import SingleThreadedExecutor
+        from std_msgs.msg import Float64MultiArray
+
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node("realtime_probe", context=self.ctx)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self.commands: list[tuple[float, int, np.ndarray]] = []
+        self.diag: list[tuple[float, str, int, dict[str, str]]] = []
+        self.node.create_subscription(Float64MultiArray, "/effort_controller/commands",
+                                      self._on_cmd, 100)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 100)
+
+    def _on_cmd(self, msg: Any) -> None:
+        label = msg.layout.dim[0].label if msg.layout.dim else ""
+        tag = int(label[7:]) if label.startswith("joints@") else -1
+        self.commands.append((time.monotonic(), tag, np.array(msg.data, dtype=float)))
+
+    def _on_diag(self, msg: Any) -> None:
+        for st in msg.status:
+            level = st.level[0] if isinstance(st.level, bytes) else int(st.level)
+            self.diag.append((time.monotonic(), st.name, level,
+                              {kv.key: kv.value for kv in st.values}))
+
+    def spin_until(self, cond: Callable[[], bool], timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.ex.spin_once(timeout_sec=0.01)
+            if cond():
+                return True
+        return False
+
+    def controller_status(self, since: float = 0.0) -> list[tuple[int, dict[str, str]]]:
+        return [(lv, kv) for t, name, lv, kv in self.diag
+                if name == "ipc_controller" and t >= since]
+
+    def close(self) -> None:
+        import rclpy
+
+        self.ex.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.ctx)
+
+
+@pytest.fixture()
+def probe(ros_env):  # noqa: ANN001, ANN201
+    pr = Probe()
+    yield pr
+    pr.close()
+
+
+def _setup() -> tuple[Any, Any, Any]:
+    from ipc_core.model.grasp import solve_initial_grasp
+    from ipc_core.model.hand_description import thesis_hand
+    from ipc_core.model.objects import ObjectSpec
+
+    hand = thesis_hand()
+    obj = ObjectSpec()
+    return hand, obj, solve_initial_grasp(hand, obj)
+
+
+def _state_bytes(hand: Any, ns: int, q: np.ndarray, qd: np.ndarray) -> bytes:
+    from ipc_ros_common.cdr import JointStateCodec
+
+    return JointStateCodec(tuple(hand.joint_names)).encode(ns, q, qd, np.zeros(q.size))
+
+
+def _gravity_hold(hand: Any, obj: Any, q: np.ndarray, limit: float) -> np.ndarray:
+    """The expected gravity hold: the hand's gravity torques at q from the simulator's
+    MuJoCo model (built by the simulation, not the controller's model), clipped."""
+    import mujoco
+
+    from ipc_core.sim.simulation import HandSimulation
+
+    sim = HandSimulation(hand, obj)
+    d = mujoco.MjData(sim.model)
+    d.qpos[:] = sim.model.key_qpos[0]
+    d.qpos[: q.size] = q
+    mujoco.mj_forward(sim.model, d)
+    return np.clip(d.qfrc_bias[: q.size], -limit, limit)
+
+
+# -- (a) a stand-in driver at 200 Hz with jitter, normals at 30 Hz ---------------------------------
+def test_standin_driver_200hz_jittered_and_30hz_normals_keep_the_sphere_held(
+        ros_env: dict[str, str], tmp_path: Path) -> None:
+    """10 s of sim (object gravity on from 0.5 s) with the real controller process."""
+    ctl = _start(_controller_cmd("-p", "gravity_compensation:=true"), ros_env,
+                 tmp_path / "ipc_controller.log")
+    out = tmp_path / "standin.json"
+    drv = _start([sys.executable, str(HELPER), "--duration", "10", "--state-rate", "200",
+                  "--jitter", "0.3", "--normals-rate", "30", "--seed", "12",
+                  "--wall-limit", "60", "--start-timeout", "90", "--out", str(out)],
+                 ros_env, tmp_path / "standin.log")
+    try:
+        drv.wait(timeout=200)  # start-up (<= 90 s) + 10 s sim (<= 60 s wall) + slack
+        assert ctl.poll() is None, "the controller died"
+    finally:
+        _stop(drv, signal.SIGKILL)
+        code = _stop(ctl)
+    res = json.loads(out.read_text())
+    fallbacks, safe = _exit_report(tmp_path / "ipc_controller.log")
+    print(f"stand-in driver: {res}; controller exit {code}, fallback activations "
+          f"{fallbacks}, safe commands {safe}")
+    assert res["status"] == "done", res
+    assert res["sim_time"] >= 10.0 and res["object_gravity"]
+    assert res["commands"] > 0 and res["bad_commands"] == 0
+    assert res["min_fingers_in_contact"] == 4, "a finger lost its contact"
+    assert res["max_object_displacement"] < HELD
+    assert code == 0
+
+
+# -- (b) a best-effort publisher of joint states -----------------------------------------------
+def test_best_effort_joint_states_are_taken(ros_env: dict[str, str], probe: Probe,
+                                            tmp_path: Path) -> None:
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    hand, _obj, initial = _setup()
+    best_effort = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                             reliability=ReliabilityPolicy.BEST_EFFORT)
+    reliable = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                          reliability=ReliabilityPolicy.RELIABLE)
+    pub_be = probe.node.create_publisher(JointState, "/joint_states", best_effort)
+    ctl = _start(_controller_cmd(), ros_env, tmp_path / "ipc_controller.log")
+    try:
+        assert probe.spin_until(lambda: pub_be.get_subscription_count() > 0
+                                and probe.node.count_publishers(
+                                    "/effort_controller/commands") > 0, 60)
+        probe.spin_until(lambda: False, 0.3)
+        for k in range(5):
+            ns = 1_000_000 * (k + 1)
+            pub_be.publish(_state_bytes(hand, ns, initial.q, np.zeros(hand.n_joints)))
+            assert probe.spin_until(lambda ns=ns: any(t == ns for _, t, _ in probe.commands),
+                                    10), f"best-effort state {k} not answered"
+    finally:
+        _stop(ctl)
+    # the same controller with its state input overridden to RELIABLE (the QoS override
+    # parameters): a best-effort publisher no longer matches it, a reliable one does
+    pub_rel = probe.node.create_publisher(JointState, "/joint_states", reliable)
+    ctl = _start(_controller_cmd(
+        "-p", "qos_overrides./joint_states.subscription.reliability:=reliable"), ros_env,
+        tmp_path / "ipc_controller_reliable.log")
+    try:
+        assert probe.spin_until(lambda: pub_rel.get_subscription_count() > 0, 60)
+        probe.spin_until(lambda: False, 1.0)  # discovery has settled
+        assert pub_be.get_subscription_count() == 0
+    finally:
+        _stop(ctl)
+
+
+# -- (c) the safe command after the states stop, and at SIGTERM ---------------------------------
+STATE_TIMEOUT = 0.2  # [wall s]
+# the bound on when the safe command arrives after the last state: state_timeout plus the
+# watchdog's check period (0.05 s) and the scheduling and delivery of a shared, loaded
+# 2-core machine, generously: what is shown is that it comes, after the timeout
+MARGIN = 2.0
+
+
+def test_safe_command_after_states_stop_and_at_sigterm(ros_env: dict[str, str],
+                                                      probe: Probe, tmp_path: Path) -> None:
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    hand, obj, initial = _setup()
+    limit = 500.0  # the thesis hand's torque_limit (the yaml's default)
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                     reliability=ReliabilityPolicy.RELIABLE)
+    pub = probe.node.create_publisher(JointState, "/joint_states", qos)
+    log = tmp_path / "ipc_controller.log"
+    ctl = _start(_controller_cmd("-p", f"state_timeout:={STATE_TIMEOUT}",
+                                 "-p", "diagnostics_period:=0.2"), ros_env, log)
+    rng = np.random.default_rng(5)
+    sent: dict[int, np.ndarray] = {}
+    k = 0
+
+    def send() -> tuple[int, float]:
+        nonlocal k
+        k += 1
+        ns = 2_000_000 * k
+        q = initial.q + 0.01 * rng.standard_normal(hand.n_joints)
+        sent[ns] = q
+        pub.publish(_state_bytes(hand, ns, q, np.zeros(hand.n_joints)))
+        return ns, time.monotonic()
+
+    def answered(ns: int) -> bool:
+        return any(t == ns for _, t, _ in probe.commands)
+
+    try:
+        assert probe.spin_until(lambda: pub.get_subscription_count() > 0
+                                and probe.node.count_publishers(
+                                    "/effort_controller/commands") > 0, 60)
+        probe.spin_until(lambda: False, 0.3)
+        for _ in range(20):  # states, each answered by the control law
+            ns, t_last = send()
+            assert probe.spin_until(lambda ns=ns: answered(ns), 10)
+        n_ctl = len(probe.commands)
+        # the states stop: the safe command, tagged with the last state, after the timeout
+        want = _gravity_hold(hand, obj, sent[ns], limit)
+        assert probe.spin_until(lambda: len(probe.commands) > n_ctl, STATE_TIMEOUT + MARGIN)
+        t_safe, tag, tau = probe.commands[n_ctl]
+        print(f"safe command {t_safe - t_last:.3f} s after the last state (state_timeout "
+              f"{STATE_TIMEOUT} s)")
+        assert tag == ns
+        np.testing.assert_allclose(tau, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
+        assert STATE_TIMEOUT <= t_safe - t_last <= STATE_TIMEOUT + MARGIN
+        # ... reported at ERROR on /diagnostics while the states stay away
+        assert probe.spin_until(lambda: any(
+            lv == 2 and "state_timeout" in kv.get("active_fallback_names", "")
+            for lv, kv in probe.controller_status()), 10), probe.controller_status()[-3:]
+        # the states come back: the control law again, the error ends
+        for _ in range(5):
+            ns, _t = send()
+            assert probe.spin_until(lambda ns=ns: answered(ns), 10)
+        _, tag, tau = probe.commands[-1]
+        assert tag == ns and not np.allclose(tau, _gravity_hold(hand, obj, sent[ns], limit))
+        t_back = time.monotonic()
+        # SIGTERM while states still come: the last command out is the safe command
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            ns, _t = send()
+            probe.spin_until(lambda ns=ns: answered(ns), 1.0)
+        ctl.send_signal(signal.SIGTERM)
+        t_term = time.monotonic()
+        end = time.monotonic() + 15
+        while ctl.poll() is None and time.monotonic() < end:
+            send()
+            probe.spin_until(lambda: False, 0.01)
+        probe.spin_until(lambda: False, 1.0)  # what is still in flight
+        assert ctl.poll() == 0, f"exit {ctl.poll()}"
+        after = [c for c in probe.commands if c[0] > t_term]
+        assert after, "nothing published after SIGTERM"
+        _, tag, tau = after[-1]
+        np.testing.assert_allclose(tau, _gravity_hold(hand, obj, sent[tag], limit), rtol=1e-9,
+                                   atol=1e-9 * np.abs(tau).max())
+        statuses = probe.controller_status(since=t_back)
+        assert any(lv == 2 and "shutdown" in kv.get("active_fallback_names", "")
+                   for lv, kv in statuses), statuses[-3:]
+        assert any(lv < 2 and "state_timeout" not in kv.get("active_fallback_names", "")
+                   for lv, kv in statuses), "the state timeout did not end"  # states back
+    finally:
+        _stop(ctl)
+    fallbacks, safe = _exit_report(log)
+    print(f"fallback activations {fallbacks}, safe commands {safe}")
+    assert fallbacks.get("state_timeout", 0) >= 1 and fallbacks.get("shutdown") == 1
+
+
+# -- (d) stale normals beyond sensor_max_age ---------------------------------------------------
+def test_stale_normals_fall_back_as_documented(ros_env: dict[str, str], probe: Probe,
+                                               tmp_path: Path) -> None:
+    """Normals at stamps 0 and 0.3 s, states every 10 ms: fresh while at most sensor_max_age
+    (0.05 s) old, then held (normals_held) until normals_max_age (0.2 s), then the IPC
+    springs, fresh again from 0.3 s. The commands equal the core loop's fed the same
+    inputs, bit for bit, and the exit report counts one activation of each fallback."""
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState, PointCloud2
+
+    from ipc_core.io.cloud_layout import NORMAL_FIELDS, pack_normals
+    from ipc_core.loop.controller_loop import ControllerLoop, ControllerLoopConfig
+    from ipc_core.loop.runner import InProcessRunner
+    from ipc_ros_common.cdr import CloudCodec
+
+    runner = InProcessRunner(config_overrides={"mode": "ipc_if"})
+    hand = runner.hand
+    res = runner.extractor.from_contacts(runner.sim.contacts(), 0.0)
+    cloud = (res.points.copy(), res.normals.copy(), res.valid.copy())
+    assert cloud[2].all()
+    loop = ControllerLoop(hand, runner.config, ControllerLoopConfig.for_hand(
+        hand, sensor_pairing="latest", sensor_max_age=0.05, normals_max_age=0.2,
+        state_timeout=10.0))
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                     reliability=ReliabilityPolicy.RELIABLE)
+    pub_js = probe.node.create_publisher(JointState, "/joint_states", qos)
+    pub_n = probe.node.create_publisher(PointCloud2, "/surface_normals", qos)
+    enc = CloudCodec(NORMAL_FIELDS, "world")
+    log = tmp_path / "ipc_controller.log"
+    ctl = _start(_controller_cmd("-p", "sensor_max_age:=0.05", "-p", "normals_max_age:=0.2",
+                                 "-p", "state_timeout:=10.0"), ros_env, log)
+    rng = np.random.default_rng(7)
+    q0, qd0 = runner.sim.q.copy(), runner.sim.qd.copy()
+    try:
+        assert probe.spin_until(lambda: pub_js.get_subscription_count() > 0
+                                and pub_n.get_subscription_count() > 0
+                                and probe.node.count_publishers(
+                                    "/effort_controller/commands") > 0, 60)
+        probe.spin_until(lambda: False, 0.3)
+        for k in range(40):
+            ns = 10_000_000 * k
+            if k in (0, 30):  # the cloud well before the state it pairs with
+                pub_n.publish(enc.encode(ns, pack_normals(*cloud)))
+                loop.offer_normals(ns, cloud)
+                probe.spin_until(lambda: False, 0.3)
+            q = q0 + 1e-3 * rng.standard_normal(hand.n_joints)
+            qd = qd0 + 1e-3 * rng.standard_normal(hand.n_joints)
+            n = len(probe.commands)
+            pub_js.publish(_state_bytes(hand, ns, q, qd))
+            assert probe.spin_until(lambda n=n: len(probe.commands) > n, 10), k
+            _, tag, tau = probe.commands[-1]
+            want = loop.step(ns, q, qd)
+            loop.after_tick(want)
+            assert tag == ns
+            assert np.array_equal(tau, want.tau), f"state {k}: the node differs from the core"
+    finally:
+        code = _stop(ctl)
+    fallbacks, safe = _exit_report(log)
+    core = {k: f.activations for k, f in loop.health.fallbacks.items() if f.activations}
+    print(f"graph fallback activations {fallbacks}, core {core}")
+    assert code == 0
+    assert core["normals_held"] == 1 and core["ipc_springs"] == 1, core
+    for name in ("normals_held", "ipc_springs"):
+        assert fallbacks.get(name) == core[name], (name, fallbacks, core)
