@@ -10,4 +10,6 @@ surface_normals:
     hold_time: 0.05             # keep a vanished finger's last normal for [s]
     noise_std: 0.0              # angular noise [rad]
     seed: 0
+    sensor_pairing: latest      # geometry: object pose with the joint state: latest (within sensor_max_age) | exact (lockstep)
+    sensor_max_age: 0.1         # [s]
     rt_priority: 0              # SCHED_FIFO priority once started (0 = normal; README "Real-time priority")
