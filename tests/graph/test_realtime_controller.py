@@ -27,8 +27,10 @@ pytestmark = pytest.mark.graph
 REPO = Path(__file__).resolve().parents[2]
 HELPER = Path(__file__).resolve().parent / "helpers" / "standin_driver.py"
 # a held object stays within this distance of its pose at the first command [thesis length
-# units]: the reliability tests' bound, 3.7 % of the sphere's 0.54 diameter; a sphere that
-# slips out falls away from the hand without bound
+# units]: the reliability tests' bound, 3.7 % of the sphere's 0.54 diameter. It covers the
+# sag when object gravity switches on (the in-process lockstep runner's peak under the same
+# switch is the same transient, below it); a sphere that slips out falls away from the hand
+# without bound
 HELD = 0.02
 
 
@@ -177,6 +179,7 @@ def test_standin_driver_200hz_jittered_and_30hz_normals_keep_the_sphere_held(
     assert res["commands"] > 0 and res["bad_commands"] == 0
     assert res["min_fingers_in_contact"] == 4, "a finger lost its contact"
     assert res["max_object_displacement"] < HELD
+    assert res["final_object_displacement"] < HELD
     assert code == 0
 
 
@@ -354,7 +357,7 @@ def test_stale_normals_fall_back_as_documented(ros_env: dict[str, str], probe: P
                                 and probe.node.count_publishers(
                                     "/effort_controller/commands") > 0, 60)
         probe.spin_until(lambda: False, 0.3)
-        for k in range(40):
+        for k in range(36):  # the last state pairs with the cloud of 0.3 s, 0.05 s old
             ns = 10_000_000 * k
             if k in (0, 30):  # the cloud well before the state it pairs with
                 pub_n.publish(enc.encode(ns, pack_normals(*cloud)))

@@ -186,7 +186,9 @@ def run(args: argparse.Namespace, sim: Any, got: dict[str, Any], lock: threading
     iv = np.array(intervals[1:]) if len(intervals) > 1 else np.array([period])
     return {"status": status, "sim_time": sim.time, "states": states,
             "commands": got["commands"], "bad_commands": got["bad"],
-            "max_object_displacement": moved, "min_fingers_in_contact": fingers_min,
+            "max_object_displacement": moved,
+            "final_object_displacement": float(np.linalg.norm(sim.object_pos - pos0)),
+            "min_fingers_in_contact": fingers_min,
             "object_gravity": gravity, "physics_backlog_ticks": late,
             "state_interval_s": {"median": float(np.median(iv)), "min": float(iv.min()),
                                  "max": float(iv.max())}}
