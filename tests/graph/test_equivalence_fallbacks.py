@@ -33,8 +33,7 @@ def _controller_report(log: Path) -> tuple[dict[str, int], dict[str, int]]:
 
 def test_lockstep_graph_equals_runner_with_fallbacks(ros_env: dict[str, str],
                                                      tmp_path: Path) -> None:
-    import launch
-
+    from ipc_bringup.graph import GraphOptions, run_graph
     from ipc_core.loop.controller_loop import ControllerLoopConfig
     from ipc_core.loop.runner import InProcessRunner
     from ipc_core.loop.scenario import scenario_by_name
@@ -42,12 +41,12 @@ def test_lockstep_graph_equals_runner_with_fallbacks(ros_env: dict[str, str],
 
     scenario = scenario_by_name("fallbacks")
     traj = tmp_path / "traj.npz"
-    opts = launch.GraphOptions(
+    opts = GraphOptions(
         scenario="fallbacks", mode="ipc_if", trajectory_file=str(traj), quiet=True,
         timeout=300.0,
         params={"ipc_controller": [f"normals_max_age:={MAX_AGE!r}"],
                 "surface_normals": ["scenario:=fallbacks"]})
-    res = launch.run_graph(opts, ros_env)
+    res = run_graph(opts, ros_env)
     assert res["status"] == "done", res
     got = np.load(traj)["traj"]
     graph_fallbacks, graph_events = _controller_report(Path(res["logs"]) / "ipc_controller.log")

@@ -382,3 +382,78 @@ def test_stale_normals_fall_back_as_documented(ros_env: dict[str, str], probe: P
     assert core["normals_held"] == 1 and core["ipc_springs"] == 1, core
     for name in ("normals_held", "ipc_springs"):
         assert fallbacks.get(name) == core[name], (name, fallbacks, core)
+
+
+# -- the geometry source pairs the object pose the same way ---------------------------------------
+def test_geometry_normals_pair_the_latest_pose_not_newer_than_the_state(
+        ros_env: dict[str, str], probe: Probe, tmp_path: Path) -> None:
+    """surface_normals (geometry, latest): each joint state with the latest object pose not
+    newer than it within sensor_max_age (0.05 s), the cloud stamped as the state and equal
+    to the core extractor's; no cloud for a state whose poses are all stale or newer."""
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState, PointCloud2
+
+    from ipc_core.io.cloud_layout import pack_normals
+    from ipc_core.model.dh_kinematics import hand_tips_and_jacobian
+    from ipc_core.sim.normals import NormalExtractor, NormalsConfig
+
+    hand, obj, initial = _setup()
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                     reliability=ReliabilityPolicy.RELIABLE)
+    pub_pose = probe.node.create_publisher(PoseStamped, "/hand_sim/object_pose", qos)
+    pub_js = probe.node.create_publisher(JointState, "/joint_states", qos)
+    clouds: list[tuple[int, bytes]] = []
+    probe.node.create_subscription(
+        PointCloud2, "/surface_normals",
+        lambda m: clouds.append((m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec,
+                                 bytes(m.data))), qos)
+    cmd = [sys.executable, "-m", "surface_normals_pkg.surface_normals_node", "--ros-args",
+           "--params-file", str(REPO / "surface_normals_pkg/config/surface_normals.yaml"),
+           "-p", "use_sim_time:=false", "-p", "source:=geometry", "-p", "sensor_max_age:=0.05"]
+    proc = _start(cmd, ros_env, tmp_path / "surface_normals.log")
+    ref = NormalExtractor(NormalsConfig(n_fingers=hand.n_fingers, source="geometry"), obj,
+                          hand.tip_radius)
+    poses: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def pose(ns: int, offset: float) -> None:
+        pos = np.asarray(initial.object_pos, dtype=float) + [offset, 0.0, 0.0]
+        quat = np.asarray(initial.object_quat, dtype=float)
+        msg = PoseStamped()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+        p, o = msg.pose.position, msg.pose.orientation
+        p.x, p.y, p.z = (float(v) for v in pos)
+        o.w, o.x, o.y, o.z = (float(v) for v in quat)
+        poses[ns] = (pos, quat)
+        pub_pose.publish(msg)
+        probe.spin_until(lambda: False, 0.3)  # delivered before the states that follow
+
+    def state(ns: int, with_pose: int | None) -> None:
+        q = initial.q + 1e-3 * (ns // 10_000_000)
+        n = len(clouds)
+        pub_js.publish(_state_bytes(hand, ns, q, np.zeros(hand.n_joints)))
+        if with_pose is None:  # stale: no cloud (waited for a while)
+            probe.spin_until(lambda: len(clouds) > n, 1.0)
+            assert len(clouds) == n, f"a cloud for state {ns} without a fresh pose"
+            return
+        assert probe.spin_until(lambda: len(clouds) > n, 10), f"no cloud for state {ns}"
+        stamp, data = clouds[-1]
+        tips, _ = hand_tips_and_jacobian(hand.fingers, q)
+        res = ref.from_geometry(*poses[with_pose], tips, ns * 1e-9)
+        assert stamp == ns
+        assert data == pack_normals(res.points, res.normals, res.valid), ns
+
+    try:
+        assert probe.spin_until(lambda: pub_js.get_subscription_count() > 0
+                                and pub_pose.get_subscription_count() > 0
+                                and probe.node.count_publishers("/surface_normals") > 0, 60)
+        probe.spin_until(lambda: False, 0.3)
+        pose(0, 0.0)
+        for k in range(1, 6):  # up to 0.05 s after the pose
+            state(10_000_000 * k, 0)
+        state(60_000_000, None)  # 0.06 s: stale
+        pose(100_000_000, 0.01)  # a newer pose ...
+        state(90_000_000, None)  # ... does not pair with an older state (0.09 s)
+        state(120_000_000, 100_000_000)
+    finally:
+        _stop(proc)
