@@ -364,10 +364,10 @@ class IpcControllerNode(Node):
         if self.loop.state_timed_out(time.monotonic() - self._state_wall):
             self._publish_safe()
 
-    def _publish_safe(self) -> bool:
-        """Publish the loop's safe command, tagged with the last answered state (a lockstep
-        simulator then drops it as the stale answer it is); False if there is none."""
-        tau = self.loop.safe_command()
+    def _publish_safe(self, tau: np.ndarray | None = None) -> bool:
+        """Publish the loop's safe command (or ``tau``), tagged with the last answered state
+        (a lockstep simulator then drops it as the stale answer it is); False if none."""
+        tau = self.loop.safe_command() if tau is None else tau
         if tau is None:
             return False
         self.pub_cmd.publish(encode_float64_array(
@@ -376,14 +376,12 @@ class IpcControllerNode(Node):
         return True
 
     def safe_stop(self, why: str) -> None:
-        """At SIGINT/SIGTERM: the safe command, the ``shutdown`` fallback on /diagnostics,
+        """At SIGINT/SIGTERM: the safe command and the ``shutdown`` fallback on /diagnostics,
         both waited for (acknowledged by the subscribers, 0.5 s at most each)."""
-        lc = self.loop.loop_config
-        if lc.safe_command == "none" or not self._publish_safe():
+        tau = self.loop.shutdown(why)
+        if tau is None:
             return
-        self.health.set_fallback("shutdown", True, f"{why}: safe command {lc.safe_command}")
-        self.get_logger().error(f"{why}: published the safe command {lc.safe_command} "
-                                f"(after state t={self.loop.last_answered * 1e-9:.6f}s)")
+        self._publish_safe(tau)
         self._publish_health()
         for pub in (self.pub_cmd, self.pub_diag):
             pub.wait_for_all_acked(Duration(seconds=0.5))

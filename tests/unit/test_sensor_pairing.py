@@ -214,3 +214,17 @@ def test_safe_command_kinds(runner: InProcessRunner) -> None:
     off.step(0, q, qd)
     assert off.safe_command() is None and not off.state_timed_out(1e9)
     assert "state_timeout" not in off.health.fallbacks
+
+
+def test_shutdown_reports_an_error_with_the_safe_command(runner: InProcessRunner) -> None:
+    q, qd = runner.sim.q.copy(), runner.sim.qd.copy()
+    loop = _loop(runner, safe_command="zero")
+    assert loop.shutdown("SIGTERM") is None  # nothing answered: nothing to make safe
+    assert "shutdown" not in loop.health.fallbacks
+    loop.step(0, q, qd)
+    assert np.array_equal(loop.shutdown("SIGTERM"), np.zeros(runner.hand.n_joints))
+    level, message, _ = loop.health.status()
+    assert level == ERROR_LEVEL and "shutdown (SIGTERM" in message
+    off = _loop(runner, safe_command="none")
+    off.step(0, q, qd)
+    assert off.shutdown("SIGINT") is None and "shutdown" not in off.health.fallbacks

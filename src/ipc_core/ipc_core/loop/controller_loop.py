@@ -530,6 +530,15 @@ class ControllerLoop:
                        f"{lc.safe_command}")
         return True
 
+    def shutdown(self, reason: str) -> NDArray[np.float64] | None:
+        """The node is stopping (``reason``, e.g. the signal): :meth:`safe_command`, with
+        the ``shutdown`` fallback (ERROR) started when there is one to send."""
+        tau = self.safe_command()
+        if tau is not None:
+            self._fallback("shutdown", True, f"{reason}: safe command "
+                           f"{self.loop_config.safe_command}")
+        return tau
+
     def safe_command(self) -> NDArray[np.float64] | None:
         """The command that makes the hand safe, hand order (4N,), or None (no state
         answered yet, or ``safe_command`` is ``none``).
