@@ -25,7 +25,7 @@ ipc_controller:
     first_normals_timeout: 5.0         # [s] wall, at the first state of a run
     sensor_pairing: latest             # latest (real time, a real hand) | exact (lockstep; the launcher sets it)
     sensor_max_age: 0.1                # [s] latest: the oldest normals still paired with a state
-    state_timeout: 0.1                 # [s] wall: no joint state for this long -> safe_command
+    state_timeout: 0.5                 # [s] wall: no joint state for this long -> safe_command
     safe_command: gravity_hold         # gravity_hold | zero | none (lockstep; the launcher sets it)
     diagnostics_every: 1
     markers_every: 50

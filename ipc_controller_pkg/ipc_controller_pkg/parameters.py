@@ -132,7 +132,7 @@ def _policy_parameters(hand: HandDescription) -> list[tuple[str, Any, ParameterD
         ("sensor_max_age", 0.1, _d("latest pairing: the oldest normals [s of the stamps' "
                                    "clock] still paired with a state; older ones are stale "
                                    "(normals_held, then ipc_springs)", ro, lo=1e-6, hi=1e3)),
-        ("state_timeout", 0.1, _d("no joint state for this long [wall s] after one was "
+        ("state_timeout", 0.5, _d("no joint state for this long [wall s] after one was "
                                   "answered: publish safe_command, fallback state_timeout "
                                   "(ERROR)", ro, lo=1e-3, hi=1e3)),
         ("safe_command", "gravity_hold", _d(

@@ -110,7 +110,10 @@ class ControllerLoopConfig:
         sensor_max_age: ``latest``: the oldest normals [s of the stamps' clock] that still
             pair with a state, > 0 (the default 0.1 s: three frames of a 30 Hz tracker).
         state_timeout: the age of the last state [s, as the caller measures it: wall time
-            in real time] beyond which the hand is put in the safe command, > 0.
+            in real time] beyond which the hand is put in the safe command, > 0 (the
+            default 0.5 s, the simulator's command timeout: a stopped driver is caught, a
+            scheduling stall of a loaded machine is not taken for one).
+
         safe_command: one of :data:`SAFE_COMMANDS`.
     """
 
@@ -124,7 +127,7 @@ class ControllerLoopConfig:
     inertia_check_every: int = 50
     sensor_pairing: str = "exact"
     sensor_max_age: float = 0.1
-    state_timeout: float = 0.1
+    state_timeout: float = 0.5
     safe_command: str = "gravity_hold"
 
     def __post_init__(self) -> None:
