@@ -113,7 +113,6 @@ class ControllerLoopConfig:
             in real time] beyond which the hand is put in the safe command, > 0 (the
             default 0.5 s, the simulator's command timeout: a stopped driver is caught, a
             scheduling stall of a loaded machine is not taken for one).
-
         safe_command: one of :data:`SAFE_COMMANDS`.
     """
 
@@ -373,7 +372,7 @@ class ControllerLoop:
             why = f"control law undefined ({type(exc).__name__}: {exc})"
         result = self._safe(q, qd, out, why, nrm)
         self.last_answered = ns
-        self._q_last = q
+        self._q_last = q  # not copied: read only by safe_command, before the next state
         self.ticks += 1
         if self._latest:
             # keep the latest cloud not newer than this state: it pairs with the next one
