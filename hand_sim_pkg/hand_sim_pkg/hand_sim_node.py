@@ -82,7 +82,7 @@ from ipc_ros_common.node_runtime import (
 )
 from ipc_ros_common.qos import OVERRIDES, control_publisher, newest_input
 
-STATE_QOS = control_publisher()  # ipc_ros_common.qos: RELIABLE, KEEP_LAST 10
+STATE_QOS = control_publisher()  # ipc_ros_common.qos: RELIABLE, KEEP_LAST 100
 MODES = ("lockstep", "realtime")
 TAG_PREFIX = "joints@"
 

@@ -1,10 +1,12 @@
 """The QoS profiles of the graph's control and sensor topics (see docs/interfaces.md).
 
-ros2_control's conventions: the joint state and the command are RELIABLE KEEP_LAST with a
-small depth (its ``SystemDefaultsQoS``, depth 10, for the publishers). A subscriber that
-only ever uses the newest message (the controller's state input, the simulator's command
-input) keeps one: a state or a torque that waited behind a newer one is stale, and
-answering or applying it would only delay the newer one. Sensor-style inputs take a
+The joint state and the command are RELIABLE KEEP_LAST. A subscriber that only ever uses
+the newest message (the controller's state input, the simulator's command input) keeps
+one: a state or a torque that waited behind a newer one is stale, and answering or
+applying it would only delay the newer one. The publishers keep a history of
+:data:`PUBLISHER_DEPTH` for the reliable readers that must see every message and may fall
+behind for a moment (a bag recorder: with ros2_control's depth 10 a loaded machine's
+recorder lost messages). Sensor-style inputs take a
 best-effort publisher (REP 2003's SensorDataQoS) as a best-effort subscription matches
 both kinds of publisher; they are RELIABLE only where every sample counts (lockstep, whose
 exact pairing must see each cloud). Every profile can be overridden by the node's
@@ -17,12 +19,12 @@ from __future__ import annotations
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
 
-__all__ = ["STATE_DEPTH", "SENSOR_DEPTH", "control_publisher", "newest_input", "sensor_input",
+__all__ = ["PUBLISHER_DEPTH", "SENSOR_DEPTH", "control_publisher", "newest_input", "sensor_input",
            "OVERRIDES"]
 
 #: publishers of the joint state and the command, and of the sensor clouds: a reliable
 #: reader that falls this many messages behind loses the oldest (never the newest)
-STATE_DEPTH = 10
+PUBLISHER_DEPTH = 100
 #: sensor-style subscriptions (normals, contacts, object pose): a few frames of slack
 SENSOR_DEPTH = 10
 
@@ -35,8 +37,8 @@ def _profile(depth: int, reliable: bool) -> QoSProfile:
 
 def control_publisher() -> QoSProfile:
     """The joint state and command publishers (and the sensor clouds'): RELIABLE,
-    KEEP_LAST :data:`STATE_DEPTH`; matches reliable and best-effort subscriptions."""
-    return _profile(STATE_DEPTH, True)
+    KEEP_LAST :data:`PUBLISHER_DEPTH`; matches reliable and best-effort subscriptions."""
+    return _profile(PUBLISHER_DEPTH, True)
 
 
 def newest_input(reliable: bool) -> QoSProfile:

@@ -224,10 +224,14 @@ def test_best_effort_joint_states_are_taken(ros_env: dict[str, str], probe: Prob
 
 # -- (c) the safe command after the states stop, and at SIGTERM ---------------------------------
 STATE_TIMEOUT = 0.2  # [wall s]
-# the bound on when the safe command arrives after the last state: state_timeout plus the
-# watchdog's check period (0.05 s) and the scheduling and delivery of a shared, loaded
-# 2-core machine, generously: what is shown is that it comes, after the timeout
+# the bound on the age of the last state when the controller publishes its safe command (the
+# age it logs, on its own wall clock): state_timeout plus the watchdog's check period
+# (0.05 s) and the scheduling of a shared, loaded 2-core machine, generously: what is shown
+# is that it comes, after the timeout
 MARGIN = 2.0
+# the bound on its arrival at the test's node: delivery adds DDS's repair of a lost sample
+# (heartbeat periods of seconds) and the stalls of the test process itself
+DELIVERY = 30.0
 
 
 def test_safe_command_after_states_stop_and_at_sigterm(ros_env: dict[str, str],
@@ -270,13 +274,13 @@ def test_safe_command_after_states_stop_and_at_sigterm(ros_env: dict[str, str],
         n_ctl = len(probe.commands)
         # the states stop: the safe command, tagged with the last state, after the timeout
         want = _gravity_hold(hand, obj, sent[ns], limit)
-        assert probe.spin_until(lambda: len(probe.commands) > n_ctl, STATE_TIMEOUT + MARGIN)
+        assert probe.spin_until(lambda: len(probe.commands) > n_ctl, STATE_TIMEOUT + DELIVERY)
         t_safe, tag, tau = probe.commands[n_ctl]
         print(f"safe command {t_safe - t_last:.3f} s after the last state (state_timeout "
               f"{STATE_TIMEOUT} s)")
         assert tag == ns
         np.testing.assert_allclose(tau, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
-        assert STATE_TIMEOUT <= t_safe - t_last <= STATE_TIMEOUT + MARGIN
+        assert t_safe - t_last >= STATE_TIMEOUT  # never before the timeout
         # ... reported at ERROR on /diagnostics while the states stay away
         assert probe.spin_until(lambda: any(
             lv == 2 and "state_timeout" in kv.get("active_fallback_names", "")
@@ -314,7 +318,13 @@ def test_safe_command_after_states_stop_and_at_sigterm(ros_env: dict[str, str],
     finally:
         _stop(ctl)
     fallbacks, safe = _exit_report(log)
-    print(f"fallback activations {fallbacks}, safe commands {safe}")
+    fired = re.search(r"fallback state_timeout active: no joint state for ([0-9.]+) s",
+                      log.read_text(encoding="utf-8", errors="replace"))
+    assert fired is not None
+    age = float(fired.group(1))
+    print(f"fallback activations {fallbacks}, safe commands {safe}; the first safe command "
+          f"went out with the last state {age} s old")
+    assert STATE_TIMEOUT < age <= STATE_TIMEOUT + MARGIN
     assert fallbacks.get("state_timeout", 0) >= 1 and fallbacks.get("shutdown") == 1
 
 

@@ -11,7 +11,11 @@ JointGroupEffortController and a vision pipeline beside it, not like ``hand_sim`
   core's geometry extractor on the true object pose and the fingertips), stamped with the
   sim time it was computed at: not the stamp of any joint state;
 * before the first command it does not step (the grasp would run unsqueezed) and
-  re-publishes the initial state.
+  re-publishes the initial state;
+* when this process falls more than two state periods behind the wall clock (a stall of a
+  loaded machine), the simulated world pauses with it instead of catching up in one burst
+  of open-loop steps that no controller could see (``hand_sim`` drops a backlog alike): a
+  real hand's physics never stalls, the controller then sees a late state.
 
 It ends by itself when the simulation reaches ``--duration`` sim seconds after the first
 command (or ``--wall-limit`` wall seconds passed) and writes what it measured to ``--out``
@@ -137,11 +141,11 @@ def run(args: argparse.Namespace, sim: Any, got: dict[str, Any], lock: threading
         publish_state: Any, publish_normals: Any) -> dict[str, Any]:
     """The real-time loop: physics on the wall clock, states and normals on their schedules."""
     pos0 = sim.object_pos.copy()
-    t0 = time.monotonic()
+    t0 = t_start = time.monotonic()  # t0: the wall time of sim time 0 (moves at a pause)
     k_state, k_normals = 1, 1
     next_state = t0 + period * (1 + rng.uniform(-args.jitter, args.jitter))
     next_normals = t0 + n_period
-    moved, states, late = 0.0, 0, 0
+    moved, states, late, paused = 0.0, 0, 0, 0
     fingers_min = sim.hand.n_fingers
     intervals: list[float] = []
     last_pub = t0
@@ -151,11 +155,14 @@ def run(args: argparse.Namespace, sim: Any, got: dict[str, Any], lock: threading
         now = time.monotonic()
         if sim.time >= args.duration:
             break
-        if now - t0 >= args.wall_limit:
+        if now - t_start >= args.wall_limit:
             status = "wall limit"
             break
         with lock:
             tau = got["tau"]
+        if now - t0 - sim.time > 2 * period:  # stalled: the world paused meanwhile
+            t0 = now - sim.time
+            paused += 1
         # the physics follows the wall clock, each step with the last command received
         n = 0
         while sim.time + 0.5 * dt <= now - t0 and n < 100:
@@ -189,7 +196,7 @@ def run(args: argparse.Namespace, sim: Any, got: dict[str, Any], lock: threading
             "max_object_displacement": moved,
             "final_object_displacement": float(np.linalg.norm(sim.object_pos - pos0)),
             "min_fingers_in_contact": fingers_min,
-            "object_gravity": gravity, "physics_backlog_ticks": late,
+            "object_gravity": gravity, "physics_backlog_ticks": late, "pauses": paused,
             "state_interval_s": {"median": float(np.median(iv)), "min": float(iv.min()),
                                  "max": float(iv.max())}}
 

@@ -221,6 +221,9 @@ class ControllerLoop:
     def _set_scenario(self, scenario: Scenario) -> None:
         lc = self.loop_config
         self._latest = lc.sensor_pairing == "latest"
+        # latest: states may come late behind their sensors (a relay, a loaded machine);
+        # the clouds newer than the state must not push out the ones it pairs with
+        self._normals.capacity = 64 if self._latest else 8
         self._max_age_ns = int(round(lc.sensor_max_age * 1e9))
         self._scenario = scenario
         self._pose_times = sorted(s.time for s in scenario.pose_steps)

@@ -56,7 +56,7 @@ class SensorBuffer(Generic[T]):
         """The sample stamped ``ns`` (a repeated stamp replaces the earlier sample)."""
         store = self._samples
         store[ns] = value
-        if len(store) > self.capacity:
+        while len(store) > self.capacity:
             del store[min(store)]
 
     def get(self, ns: int) -> T | None:
