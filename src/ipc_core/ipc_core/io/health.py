@@ -37,7 +37,7 @@ __all__ = ["Health", "OK_LEVEL", "WARN_LEVEL", "ERROR_LEVEL", "ERROR_FALLBACKS",
            "ERROR_EVENTS", "fallback_level"]
 
 #: fallbacks during which the hand is not under the control law: level ERROR
-ERROR_FALLBACKS = frozenset({"watchdog_hold", "hold"})
+ERROR_FALLBACKS = frozenset({"watchdog_hold", "hold", "state_timeout", "shutdown"})
 #: events that make the next report ERROR (counted, then recovered from)
 ERROR_EVENTS = frozenset({"divergence"})
 
