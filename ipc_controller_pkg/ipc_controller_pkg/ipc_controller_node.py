@@ -77,6 +77,9 @@ __all__ = ["IpcControllerNode", "GAINS", "RANGES", "main"]
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                  reliability=ReliabilityPolicy.RELIABLE)
 TAG_PREFIX = "joints@"
+# [wall s] at the first state, how long a normals node that is not discovered yet is waited
+# for (without one, the run starts on the IPC springs after this)
+NORMALS_DISCOVERY_WAIT = 1.0
 
 
 def _ns(stamp: Any) -> int:
@@ -331,6 +334,11 @@ class IpcControllerNode(Node):
     def _wait_for_normals(self) -> bool:
         if self.normals_timeout <= 0 or not self.loop.waits_for_normals:
             return False
+        if self.loop.last_answered < 0:
+            # the first state of a run: the normals node may be running but not discovered
+            # yet by this participant (a loaded machine); _on_wait_timeout gives discovery
+            # NORMALS_DISCOVERY_WAIT before it decides there is no normals node
+            return True
         now = time.monotonic()
         if now - self._pub_check_t > 1.0:
             self._pub_check_t = now
@@ -341,13 +349,17 @@ class IpcControllerNode(Node):
         self.wait_timer.cancel()
         self._waiting = False
         if self.pending is not None and self.loop.last_answered < 0 and \
-                self._first_wait_t is not None and \
-                time.monotonic() - self._first_wait_t < self.first_normals_timeout:
-            # the first state: its normals are worth waiting for (the run would otherwise
-            # start on fallback normals and differ from the runner); hand_sim holds
-            self._waiting = True
-            self.wait_timer.reset()
-            return
+                self._first_wait_t is not None:
+            waited = time.monotonic() - self._first_wait_t
+            if waited < NORMALS_DISCOVERY_WAIT or (
+                    waited < self.first_normals_timeout
+                    and self.count_publishers("surface_normals") > 0):
+                # the first state: its normals are worth waiting for (the run would
+                # otherwise start on fallback normals and differ from the runner); hand_sim
+                # holds
+                self._waiting = True
+                self.wait_timer.reset()
+                return
         if self.pending is not None:
             self.get_logger().warning(
                 f"no /surface_normals for t={self.need_ns * 1e-9:.6f}s within "
