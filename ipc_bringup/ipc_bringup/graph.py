@@ -357,6 +357,17 @@ def _wait_graph(node: Any, executor: Any, opts: GraphOptions, procs: dict[str, A
     raise TimeoutError("the graph did not connect in time")
 
 
+def _wait_recorder(recorder: Recorder, executor: Any, deadline: float) -> None:
+    """Block until the recorder's subscriptions have matched every publisher the graph
+    knows: discovered is not matched, and a message published in between (the one zero
+    wrench of a run, state 0) would be missing from the bag."""
+    while recorder.unmatched():
+        if time.monotonic() > deadline:
+            raise TimeoutError("the recorder did not match the publishers of "
+                               f"{', '.join(recorder.unmatched())} in time")
+        executor.spin_once(timeout_sec=0.02)
+
+
 def _call_pause(node: Any, executor: Any, paused: bool, deadline: float,
                 namespace: str = "") -> None:
     from std_srvs.srv import SetBool
@@ -490,8 +501,9 @@ def run_graph(opts: GraphOptions, env: Mapping[str, str] | None = None, *,
         _wait_graph(node, executor, opts, procs, min(deadline, time.monotonic() + 60.0))
         if "hand_sim" in procs:
             time.sleep(0.3)  # endpoint matching lags the graph counts slightly
-        if recorder is not None:  # every publisher is known: their offered QoS profiles
-            recorder.open_connections()
+        if recorder is not None:
+            _wait_recorder(recorder, executor, min(deadline, time.monotonic() + 10.0))
+            recorder.open_connections()  # every publisher is known: their offered QoS
         if "hand_sim" in procs:
             _call_pause(node, executor, False, time.monotonic() + 30.0, ns)
         t_run = time.monotonic()

@@ -106,19 +106,26 @@ class Recorder:
         self.topics = dict(topics)
         self.counts: dict[str, int] = {}
         self.conns: dict[str, Any] = {}
+        self.subscriptions: dict[str, Any] = {}
         self._early: list[tuple[str, int, bytes]] = []  # before open_connections
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10000,
                          reliability=ReliabilityPolicy.RELIABLE)
         for topic, msgtype in self.topics.items():
             self.counts[topic] = 0
-            node.create_subscription(message_class(msgtype), topic, self._cb(topic), qos,
-                                     raw=True)
+            self.subscriptions[topic] = node.create_subscription(
+                message_class(msgtype), topic, self._cb(topic), qos, raw=True)
         self.closed = False
 
     def offered_qos(self, topic: str) -> list[Any]:
         """The QoS profiles the publishers of ``topic`` known now offer (one per publisher)."""
         return [bag_qos(info.qos_profile)
                 for info in self.node.get_publishers_info_by_topic(topic)]
+
+    def unmatched(self) -> list[str]:
+        """The topics with a publisher the graph knows that the recorder's subscription has
+        not matched yet: its messages from now on would not reach the bag."""
+        return [t for t, sub in self.subscriptions.items()
+                if sub.get_publisher_count() < self.node.count_publishers(t)]
 
     def open_connections(self) -> None:
         """Add every topic's connection with its offered QoS profiles; write the messages

@@ -7,6 +7,7 @@ import gc
 import os
 import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator
 from typing import Any
@@ -183,6 +184,53 @@ def set_realtime_priority(priority: int) -> str:
     return f"SCHED_FIFO priority {priority} on {done} threads"
 
 
+TEARDOWN_BOUND_S = 8.0  # [wall s] the longest a node may take to end once it is asked to
+
+
+class TeardownWatchdog:
+    """Ends the process with its exit code when its teardown outlasts :data:`TEARDOWN_BOUND_S`.
+
+    Once a node is done (its spin ended, a signal came, or its context was shut down), what
+    is left is middleware teardown: destroying the DDS entities and the participant. That
+    has hung in this rclpy/rmw build a few times in hundreds of runs (an executor or a DDS
+    listener thread holding a lock at exit), until the launcher's SIGKILL turned a finished
+    run into a failed one. The watchdog is a daemon thread: it waits for the node to be done,
+    then gives the teardown the bound, and only then says so on stderr and ``os._exit``\ s.
+    """
+
+    def __init__(self, name: str, context_ok: Callable[[], bool],
+                 bound_s: float = TEARDOWN_BOUND_S) -> None:
+        self.name = name
+        self.bound_s = bound_s
+        self.code = 0
+        self._ok = context_ok
+        self._ending = threading.Event()
+        self._ended = threading.Event()
+        threading.Thread(target=self._watch, name="teardown_watchdog", daemon=True).start()
+
+    def ending(self, code: int = 0) -> None:
+        """The node is done: from now on its teardown is timed."""
+        self.code = code
+        self._ending.set()
+
+    def ended(self) -> None:
+        """The teardown is complete: the process ends the normal way."""
+        self._ended.set()
+
+    def _watch(self) -> None:
+        while not self._ending.wait(0.2):
+            if not self._ok():  # a signal shut the context down; the spin may be stuck
+                break
+        if self._ended.wait(self.bound_s):
+            return
+        sys.stderr.write(f"[{self.name}] teardown did not end within {self.bound_s:.0f} s "
+                         f"(middleware); exiting with code {self.code}\n")
+        with contextlib.suppress(Exception):
+            sys.stdout.flush()
+            sys.stderr.flush()
+        os._exit(self.code)
+
+
 def run_node(name: str, make_node: Callable[[], Any], args: list[str] | None = None, *,
              make_executor: Callable[[], Any] = default_executor,
              run: Callable[[Any, Any], None] | None = None,
@@ -222,10 +270,12 @@ def run_node(name: str, make_node: Callable[[], Any], args: list[str] | None = N
     node = None
     executor = None
     code = 0
+    watchdog = TeardownWatchdog(name, rclpy.ok)
 
     def _on_signal(signum: int, _frame: Any) -> None:
         # a flag and a wake-up only: the handler may run in the middle of a callback
         caught.append(signal.Signals(signum).name)
+        watchdog.ending()
         signal.signal(signum, signal.default_int_handler if signum == signal.SIGINT
                       else signal.SIG_DFL)
         if not stop.done():
@@ -265,6 +315,7 @@ def run_node(name: str, make_node: Callable[[], Any], args: list[str] | None = N
         print(f"[{name}] configuration error: {exc}", file=sys.stderr, flush=True)
         code = 2
     finally:
+        watchdog.ending(code)
         if node is not None:
             if on_exit is not None:
                 on_exit(node)
@@ -276,6 +327,7 @@ def run_node(name: str, make_node: Callable[[], Any], args: list[str] | None = N
                     executor.remove_node(node)
             node.destroy_node()
         shutdown_quietly()
+        watchdog.ended()
     return code
 
 

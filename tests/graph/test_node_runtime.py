@@ -25,3 +25,39 @@ def test_shutdown_already_done_by_the_signal_handler_is_clean(
     monkeypatch.setattr(rclpy, "try_shutdown", broken)
     with pytest.raises(impl.RCLError):
         node_runtime.shutdown_quietly()
+
+
+_WATCHED = """
+import sys, time
+from ipc_ros_common.node_runtime import TeardownWatchdog
+ok = [True]
+w = TeardownWatchdog("probe", lambda: ok[0], bound_s=0.5)
+mode = sys.argv[1]
+if mode == "hang":          # done, then a teardown that never returns
+    w.ending(0)
+    time.sleep(60)
+elif mode == "signal":      # the context went down (a signal) while the spin is stuck
+    ok[0] = False
+    time.sleep(60)
+else:                       # a teardown that completes: the normal exit, code 3
+    w.ending(3)
+    w.ended()
+    time.sleep(1.0)
+    sys.exit(3)
+"""
+
+
+@pytest.mark.parametrize(("mode", "code", "said"), [("hang", 0, True), ("signal", 0, True),
+                                                    ("clean", 3, False)])
+def test_teardown_watchdog_ends_a_hung_teardown_only(mode: str, code: int, said: bool) -> None:
+    import subprocess
+    import sys
+    import time
+
+    t0 = time.monotonic()
+    out = subprocess.run([sys.executable, "-c", _WATCHED, mode], capture_output=True,
+                         text=True, timeout=30.0, check=False)
+    took = time.monotonic() - t0
+    assert out.returncode == code, out.stderr
+    assert ("teardown did not end within" in out.stderr) == said, out.stderr
+    assert took < 20.0  # the hung cases end at the bound, not at the 60 s sleep
