@@ -69,8 +69,14 @@ from ipc_core.io.input_checks import (
     check_stamp_age,
     check_wrench,
 )
-from ipc_core.loop.simulation_loop import SimulationLoop, stamp_ns_of
-from ipc_core.loop.state_schedule import StateSchedule, StateScheduleConfig, TimingStats
+from ipc_core.loop.simulation_loop import (
+    HOLD,
+    REPUBLISH,
+    SimulationLoop,
+    answer_matches,
+    stamp_ns_of,
+)
+from ipc_core.loop.state_schedule import StateSchedule, StateScheduleConfig
 from ipc_core.model.rotations import quat_to_mat
 from ipc_core.sim.simulation import HandSimulation
 from ipc_ros_common.cdr import (
@@ -93,7 +99,6 @@ from ipc_ros_common.qos import OVERRIDES, control_publisher, newest_input
 STATE_QOS = control_publisher()  # ipc_ros_common.qos: RELIABLE, KEEP_LAST 100
 MODES = ("lockstep", "realtime")
 TAG_PREFIX = "joints@"
-UNANSWERED_KEPT = 1024  # real time: recent states whose answer latency can still be taken
 
 
 class HandSimNode(Node):
@@ -179,18 +184,13 @@ class HandSimNode(Node):
         self.wall_start: float | None = None
         self.steps_at_start = 0
         self.cpu_at_start = 0.0
-        self.late_steps = 0
         self.finished = False
         self.done = Future()
-        # real time: states on an absolute schedule, the physics stepped in between
+        # real time: states on an absolute schedule, the physics stepped in between; the
+        # late steps and the answers to the states are counted there too
         self.schedule = StateSchedule(StateScheduleConfig(
             hand.timestep, float(g("state_rate").value), self.speed))
-        self.pub_interval_error = TimingStats()  # |publication interval - period| [s]
-        self.answer_latency = TimingStats()  # state published -> its command received [s]
-        self.unanswered: dict[int, float] = {}  # stamp -> publication of recent paced states
         self.t_state_out = -math.inf  # when the latest /joint_states went out
-        self.t_state_prev = -math.inf  # the one before (interval of the paced states)
-        self.answered = 0  # paced states whose command arrived before the next state
         self.rt_timer: Any = None
         if self.mode == "lockstep":
             self.create_timer(0.02, self._lockstep_watch)
@@ -278,9 +278,9 @@ class HandSimNode(Node):
     def _publish_health(self) -> None:
         extra = {
             "watchdog_trips": self.loop.watchdog_trips, "steps": self.steps,
-            "sim_time": f"{self.sim.time:.6f}", "late_steps": self.late_steps}
+            "sim_time": f"{self.sim.time:.6f}", "late_steps": self.schedule.late_steps}
         if self.mode != "lockstep":
-            extra.update(self._realtime_diagnostics())
+            extra.update(self.schedule.diagnostics(self._elapsed()))
         publish_health(self, self.pub_diag, self.health, self.hand.name, extra)
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
@@ -340,17 +340,10 @@ class HandSimNode(Node):
                 self._reject("/effort_controller/commands", CheckResult.bad(
                     "layout.dim[0].label", tag, "must be joints@<stamp ns>"))
                 return
-            if ns != self.state_ns and (self.mode == "lockstep" or ns > self.state_ns):
-                # lockstep: a stale answer to an earlier (re-published) state; real time: an
-                # answer to an earlier state is still the latest command (zero-order hold),
-                # only one from the future (a previous run) is dropped
+            if not answer_matches(ns, self.state_ns, self.mode == "lockstep"):
                 self.health.event("stale_command")
                 return
-            t_pub = self.unanswered.pop(ns, None)
-            if t_pub is not None:  # the first answer to a paced state, in time or late
-                self.answer_latency.add(time.monotonic() - t_pub)
-                if ns == self.state_ns:  # before the next state went out
-                    self.answered += 1
+            self.schedule.answer(ns, self.state_ns, time.monotonic())
         self.t_last_cmd = time.monotonic()
         if self.wall_start is None or not self.loop.ever_commanded:
             self.wall_start = time.perf_counter()  # RTF counts from the first command
@@ -380,12 +373,11 @@ class HandSimNode(Node):
         if self.paused or self.finished:
             return
         waited = time.monotonic() - self.t_published
-        if not self.loop.ever_commanded:
-            if waited >= self.handshake:
-                self._publish_state()  # handshake: somebody may have subscribed late
-                self.handshake_republished += 1
-            return
-        if waited >= self.timeout:
+        act = self.loop.lockstep_wait(waited, self.handshake, self.timeout)
+        if act == REPUBLISH:
+            self._publish_state()  # handshake: somebody may have subscribed late
+            self.handshake_republished += 1
+        elif act == HOLD:
             self.pending_tau = None
             self._advance(None, f"no command for state t={self.state_ns * 1e-9:.6f}s within "
                                 f"{self.timeout}s")
@@ -407,74 +399,30 @@ class HandSimNode(Node):
         sched = self.schedule
         if not self.loop.ever_commanded:
             # no physics before the first command: the grasp would run unsqueezed (and an
-            # object under gravity slide out) while the controller starts up; re-publish
-            # the state every handshake_period, as in lockstep
-            if now - self.t_published >= self.handshake:
+            # object under gravity slide out) while the controller starts up; the state is
+            # re-published every handshake_period, as in lockstep
+            if self.loop.lockstep_wait(now - self.t_published, self.handshake,
+                                       self.timeout) == REPUBLISH:
                 self._publish_state()
             sched.restart(now, self.sim.time)
             return
         target = sched.next_state(now)
         if target is None:
             return
-        sim = self.sim
-        step_wall = self.hand.timestep / self.speed
         fresh = (now - self.t_last_cmd) <= self.timeout
-        cap = sched.config.max_steps_per_wake
-        n = 0
-        due0 = sched.wall0 + step_wall - sched.sim0 / self.speed
-        while sim.time < target and n < cap and not self.finished:
-            # a step is due when the wall clock reaches its end time
-            if now - (due0 + sim.time / self.speed) > step_wall:
-                self.late_steps += 1
-            if fresh:
-                self._advance(self.loop.last_tau)  # zero-order hold of the latest command
-            else:
-                self._advance(None, f"last command older than {self.timeout}s")
-            n += 1
-        if n and not self.finished:
+        n = self.loop.advance_to(target, fresh, sched, now, self.max_steps,
+                                 "" if fresh else f"last command older than {self.timeout}s")
+        if 0 <= self.max_steps <= self.steps:
+            self._finish()
+        elif n:
             self._publish_state()
-            t = self.t_state_out
-            sched.published_at(t)
-            pending = self.unanswered
-            pending[self.state_ns] = t
-            if len(pending) > UNANSWERED_KEPT:
-                del pending[next(iter(pending))]  # the oldest: never answered
-            if self.t_state_prev > -math.inf:
-                self.pub_interval_error.add(abs(t - self.t_state_prev
-                                                - sched.config.wall_period))
-            self.t_state_prev = t
-        if n >= cap:  # cannot keep up; do not accumulate an unbounded backlog
-            sched.restart(time.monotonic(), sim.time)
+            sched.state_out(self.state_ns, self.t_state_out)
+        if sched.backlogged(n):  # cannot keep up; do not accumulate an unbounded backlog
+            sched.restart(time.monotonic(), self.sim.time)
 
-    def _realtime_diagnostics(self) -> dict[str, Any]:
-        """The pacing figures of the latest states (a bounded window: cheap every period)."""
-        st = self._realtime_figures(window=4096)
-        ie, lat = st["interval_error_us"], st["latency_us"]
-        return {"state_rate_hz": f"{st['state_rate_hz']:.1f}",
-                "late_states": st["late_states"], "skipped_states": st["skipped_states"],
-                "jitter_median_us": ie["median"], "jitter_p99_us": ie["p99"],
-                "jitter_max_us": ie["max"],
-                "answered_fraction": f"{st['answered_fraction']:.4f}",
-                "latency_median_us": lat["median"], "latency_p99_us": lat["p99"],
-                "latency_max_us": lat["max"]}
-
-    def _realtime_figures(self, window: int | None = None) -> dict[str, Any]:
-        """State rate, late and skipped states, publication interval error, answers.
-
-        Args:
-            window: summarize only the latest ``window`` samples (None: all kept).
-        """
-        sched = self.schedule
-        wall = (time.perf_counter() - self.wall_start) if self.wall_start else 0.0
-        n = sched.published
-        return {"state_rate_set_hz": sched.config.state_rate,
-                "state_period_s": sched.config.period,
-                "states": n, "state_rate_hz": n / wall if wall > 0 else 0.0,
-                "late_states": sched.late, "skipped_states": sched.skipped,
-                "interval_error_us": self.pub_interval_error.summary_us(window),
-                "answered": self.answered,
-                "answered_fraction": self.answered / n if n else 0.0,
-                "latency_us": self.answer_latency.summary_us(window)}
+    def _elapsed(self) -> float:
+        """Wall seconds since the first command (the window of the rates), 0 before."""
+        return (time.perf_counter() - self.wall_start) if self.wall_start else 0.0
 
     # -- messages out ------------------------------------------------------------------------
     def _publish_state(self) -> None:
@@ -524,7 +472,7 @@ class HandSimNode(Node):
 
     def stats(self, with_cpu: bool = True) -> dict[str, Any]:
         """Run statistics; ``cpu_s`` reads /proc (~20 files): not for the periodic log."""
-        wall = (time.perf_counter() - self.wall_start) if self.wall_start else 0.0
+        wall = self._elapsed()
         simt = self.sim.time
         n = self.steps - self.steps_at_start
         return {"sim_time": simt, "steps": self.steps, "wall_time": wall,
@@ -534,12 +482,12 @@ class HandSimNode(Node):
                 "cpu_s": process_cpu_seconds() - self.cpu_at_start
                 if self.wall_start and with_cpu else 0.0,
                 "rate_hz": n / wall if wall > 0 else 0.0,
-                "late_steps": self.late_steps, "watchdog_trips": self.loop.watchdog_trips,
+                "late_steps": self.schedule.late_steps, "watchdog_trips": self.loop.watchdog_trips,
                 "mode": self.mode, "speed_factor": self.speed, "timestep": self.hand.timestep,
                 "published": dict(self.published), "rejected_messages": self.bad_msgs,
                 "divergences": self.health.events.get("divergence", 0),
                 "handshake_republished": self.handshake_republished,
-                **({"realtime": self._realtime_figures()}
+                **({"realtime": self.schedule.figures(wall)}
                    if self.mode != "lockstep" and with_cpu else {})}
 
     def _finish(self) -> None:

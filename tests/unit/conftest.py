@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ipc_core.loop.controller_loop import ControllerLoop, ControllerLoopConfig
+from ipc_core.loop.runner import InProcessRunner
 from ipc_core.model.hand_description import HandDescription, thesis_hand
 from ipc_core.model.objects import ObjectSpec
 from ipc_core.sim.simulation import HandSimulation
@@ -31,3 +33,24 @@ def random_configurations(hand: HandDescription, rng: np.random.Generator, count
     lo = np.array([lim[0] for f in hand.fingers for lim in f.joint_limits])
     hi = np.array([lim[1] for f in hand.fingers for lim in f.joint_limits])
     return rng.uniform(lo, hi, size=(count, lo.size))
+
+
+# -- the loop objects (tests/unit/test_loops.py, test_sensor_pairing.py, test_normals_loop.py)
+@pytest.fixture(scope="module")
+def runner() -> InProcessRunner:
+    """An IPC-IF runner (its simulation, controller and extractor), one per test module."""
+    return InProcessRunner(config_overrides={"mode": "ipc_if"})
+
+
+def make_loop(runner: InProcessRunner, **changes: object) -> ControllerLoop:
+    """A controller loop on the runner's controller, the simulation at the initial grasp."""
+    runner.sim.reset()
+    cfg = ControllerLoopConfig.for_hand(runner.hand, **changes)
+    return ControllerLoop(runner.hand, runner.config, cfg, runner.controller)
+
+
+def valid_normals(runner: InProcessRunner) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The normals of the simulation's current contacts (all fingers valid)."""
+    res = runner.extractor.from_contacts(runner.sim.contacts(), runner.sim.time)
+    assert res.valid.all()
+    return res.points, res.normals, res.valid

@@ -11,7 +11,7 @@ import pytest
 from ipc_core.control.safety import hold_torque
 from ipc_core.errors import IpcError
 from ipc_core.io.health import ERROR_LEVEL, OK_LEVEL, WARN_LEVEL
-from ipc_core.loop.controller_loop import ControllerLoop, ControllerLoopConfig
+from ipc_core.loop.controller_loop import ControllerLoopConfig
 from ipc_core.loop.runner import InProcessRunner
 from ipc_core.loop.scenario import (
     NormalsDropout,
@@ -22,24 +22,11 @@ from ipc_core.loop.scenario import (
 )
 from ipc_core.loop.simulation_loop import SimulationLoop, SimulationLoopConfig, stamp_ns_of
 
+from .conftest import make_loop, valid_normals
+
 DT_NS = 656_250
 
 
-@pytest.fixture(scope="module")
-def runner() -> InProcessRunner:
-    return InProcessRunner(config_overrides={"mode": "ipc_if"})
-
-
-def _loop(runner: InProcessRunner, **changes: object) -> ControllerLoop:
-    runner.sim.reset()
-    cfg = ControllerLoopConfig.for_hand(runner.hand, **changes)
-    return ControllerLoop(runner.hand, runner.config, cfg, runner.controller)
-
-
-def _normals(runner: InProcessRunner) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    res = runner.extractor.from_contacts(runner.sim.contacts(), runner.sim.time)
-    assert res.valid.all()
-    return res.points, res.normals, res.valid
 
 
 def test_hold_law_with_feedforward_is_the_watchdog_formula() -> None:
@@ -84,8 +71,8 @@ def test_scenario_dropouts() -> None:
 
 
 def test_tick_uses_the_previous_states_normals(runner: InProcessRunner) -> None:
-    loop = _loop(runner)
-    first = _normals(runner)
+    loop = make_loop(runner)
+    first = valid_normals(runner)
     other = (first[0] + 1e-3, first[1], first[2].copy())
     q, qd = runner.sim.q.copy(), runner.sim.qd.copy()
     loop.offer_normals(0, first)
@@ -101,8 +88,8 @@ def test_tick_uses_the_previous_states_normals(runner: InProcessRunner) -> None:
 
 def test_normals_held_then_ipc_springs_then_back(runner: InProcessRunner) -> None:
     max_age = 3 * DT_NS * 1e-9
-    loop = _loop(runner, normals_max_age=max_age)
-    good = _normals(runner)
+    loop = make_loop(runner, normals_max_age=max_age)
+    good = valid_normals(runner)
     lost = (good[0], good[1], np.array([False, True, True, True]))
     q, qd = runner.sim.q.copy(), runner.sim.qd.copy()
     states: list[tuple[bool, bool]] = []
@@ -129,9 +116,9 @@ def test_normals_held_then_ipc_springs_then_back(runner: InProcessRunner) -> Non
 
 def test_hold_fallback_when_the_law_raises(runner: InProcessRunner,
                                            monkeypatch: pytest.MonkeyPatch) -> None:
-    loop = _loop(runner)
+    loop = make_loop(runner)
     q, qd = runner.sim.q.copy(), runner.sim.qd.copy()
-    loop.offer_normals(0, _normals(runner))
+    loop.offer_normals(0, valid_normals(runner))
     loop.step(0, q, qd)
 
     def broken(*_a: object, **_k: object) -> None:
@@ -156,9 +143,9 @@ def test_hold_fallback_when_the_law_raises(runner: InProcessRunner,
 
 
 def test_simulator_reset_is_detected(runner: InProcessRunner) -> None:
-    loop = _loop(runner)
+    loop = make_loop(runner)
     q, qd = runner.sim.q.copy(), runner.sim.qd.copy()
-    nrm = _normals(runner)
+    nrm = valid_normals(runner)
     for k in range(3):
         loop.offer_normals(k * DT_NS, nrm)
         loop.step(k * DT_NS, q, qd)

@@ -14,30 +14,17 @@ import pytest
 
 from ipc_core.errors import IpcError
 from ipc_core.io.health import ERROR_LEVEL, OK_LEVEL, WARN_LEVEL
-from ipc_core.loop.controller_loop import ControllerLoop, ControllerLoopConfig
+from ipc_core.loop.controller_loop import ControllerLoopConfig
 from ipc_core.loop.runner import InProcessRunner
 from ipc_core.loop.sensor_buffer import SensorBuffer
+
+from .conftest import make_loop, valid_normals
 
 DT_NS = 656_250  # the thesis hand's step
 STATE_NS = 5_000_000  # 200 Hz joint states
 NORMALS_NS = 33_333_333  # a 30 Hz normals source
 
 
-@pytest.fixture(scope="module")
-def runner() -> InProcessRunner:
-    return InProcessRunner(config_overrides={"mode": "ipc_if"})
-
-
-def _loop(runner: InProcessRunner, **changes: object) -> ControllerLoop:
-    runner.sim.reset()
-    cfg = ControllerLoopConfig.for_hand(runner.hand, **changes)
-    return ControllerLoop(runner.hand, runner.config, cfg, runner.controller)
-
-
-def _normals(runner: InProcessRunner) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    res = runner.extractor.from_contacts(runner.sim.contacts(), runner.sim.time)
-    assert res.valid.all()
-    return res.points, res.normals, res.valid
 
 
 # -- the buffer ---------------------------------------------------------------------------------
@@ -94,9 +81,9 @@ def test_latest_pairing_uses_the_newest_cloud_not_newer_than_the_state(
     """200 Hz states, 30 Hz normals arriving as they come (some before, some after the
     states they are not newer than): each tick uses the newest cloud stamped <= its state,
     never waits, and none is stale within sensor_max_age 0.1 s."""
-    loop = _loop(runner, sensor_pairing="latest", sensor_max_age=0.1)
+    loop = make_loop(runner, sensor_pairing="latest", sensor_max_age=0.1)
     assert not loop.waits_for_normals
-    base = _normals(runner)
+    base = valid_normals(runner)
     clouds = {k * NORMALS_NS: (base[0] + 1e-6 * k, base[1], base[2].copy())
               for k in range(8)}
     q, qd = runner.sim.q.copy(), runner.sim.qd.copy()
@@ -124,9 +111,9 @@ def test_stale_normals_are_held_then_the_springs(runner: InProcessRunner) -> Non
     (normals_held) until normals_max_age after their stamp, then the IPC springs; a fresh
     cloud ends both (the degradation of docs/failure_behaviour.md)."""
     max_age, hold = 0.02, 0.05  # [s]
-    loop = _loop(runner, sensor_pairing="latest", sensor_max_age=max_age,
+    loop = make_loop(runner, sensor_pairing="latest", sensor_max_age=max_age,
                  normals_max_age=hold)
-    cloud = _normals(runner)
+    cloud = valid_normals(runner)
     q, qd = runner.sim.q.copy(), runner.sim.qd.copy()
     loop.offer_normals(0, cloud)
     seen: list[tuple[int, bool, bool, bool]] = []
@@ -153,13 +140,13 @@ def test_latest_pairing_captures_the_frame_with_the_first_normals(
     """A real-time run may answer its first states before any normals came (never a wait):
     the initial frame is then captured again at the first tick with paired normals, equal to
     the frame the exact pairing captures with those normals at its first tick."""
-    cloud = _normals(runner)
+    cloud = valid_normals(runner)
     q, qd = runner.sim.q.copy(), runner.sim.qd.copy()
-    exact = _loop(runner)
+    exact = make_loop(runner)
     exact.offer_normals(0, cloud)
     exact.step(0, q, qd)
     want = exact.frame0
-    late = _loop(runner, sensor_pairing="latest")
+    late = make_loop(runner, sensor_pairing="latest")
     late.step(0, q, qd)  # no normals yet: the fingertip centres
     assert late.frame0 is not None and not np.allclose(late.frame0[0], want[0], atol=1e-9)
     late.offer_normals(STATE_NS, cloud)
@@ -184,10 +171,10 @@ def _mujoco_gravity(runner: InProcessRunner, q: np.ndarray) -> np.ndarray:
 
 
 def test_state_timeout_gives_the_gravity_hold_and_an_error(runner: InProcessRunner) -> None:
-    loop = _loop(runner, state_timeout=0.1)
+    loop = make_loop(runner, state_timeout=0.1)
     assert not loop.state_timed_out(10.0) and loop.safe_command() is None  # no state yet
     q = runner.sim.q.copy() + 0.02
-    loop.offer_normals(0, _normals(runner))
+    loop.offer_normals(0, valid_normals(runner))
     loop.step(0, q, runner.sim.qd.copy())
     assert not loop.state_timed_out(0.1)  # not older than the timeout
     assert loop.health.status()[0] == OK_LEVEL
@@ -207,10 +194,10 @@ def test_state_timeout_gives_the_gravity_hold_and_an_error(runner: InProcessRunn
 
 def test_safe_command_kinds(runner: InProcessRunner) -> None:
     q, qd = runner.sim.q.copy(), runner.sim.qd.copy()
-    zero = _loop(runner, safe_command="zero")
+    zero = make_loop(runner, safe_command="zero")
     zero.step(0, q, qd)
     assert np.array_equal(zero.safe_command(), np.zeros(runner.hand.n_joints))
-    off = _loop(runner, safe_command="none")
+    off = make_loop(runner, safe_command="none")
     off.step(0, q, qd)
     assert off.safe_command() is None and not off.state_timed_out(1e9)
     assert "state_timeout" not in off.health.fallbacks
@@ -218,13 +205,13 @@ def test_safe_command_kinds(runner: InProcessRunner) -> None:
 
 def test_shutdown_reports_an_error_with_the_safe_command(runner: InProcessRunner) -> None:
     q, qd = runner.sim.q.copy(), runner.sim.qd.copy()
-    loop = _loop(runner, safe_command="zero")
+    loop = make_loop(runner, safe_command="zero")
     assert loop.shutdown("SIGTERM") is None  # nothing answered: nothing to make safe
     assert "shutdown" not in loop.health.fallbacks
     loop.step(0, q, qd)
     assert np.array_equal(loop.shutdown("SIGTERM"), np.zeros(runner.hand.n_joints))
     level, message, _ = loop.health.status()
     assert level == ERROR_LEVEL and "shutdown (SIGTERM" in message
-    off = _loop(runner, safe_command="none")
+    off = make_loop(runner, safe_command="none")
     off.step(0, q, qd)
     assert off.shutdown("SIGINT") is None and "shutdown" not in off.health.fallbacks

@@ -15,6 +15,14 @@ The in-process runner and the ``hand_sim`` node run this same object around a
   last finite checkpoint (taken every ``checkpoint_every`` steps), else the initial grasp;
   time continues monotonically and the external wrench is cleared.
 
+* **Pacing** (the node's timers call these): in lockstep, :meth:`SimulationLoop.
+  lockstep_wait` decides what a wait for the command of the current state has come to
+  (re-publish the state while no command ever came: the handshake; step with the
+  watchdog's hold past ``command_timeout``); in real time, :meth:`SimulationLoop.advance_to`
+  steps to the next state time of a :class:`~ipc_core.loop.state_schedule.StateSchedule`
+  with the latest command (zero-order hold), or the hold once the command is older than
+  ``command_timeout``. :func:`answer_matches` decides which tagged commands answer a state.
+
 Transitions are counted in :attr:`SimulationLoop.health` and reported to an optional
 ``notify(level, key, text)`` callback. No clock is read: the watchdog's timing (wall time
 in lockstep, command age in real time) is the caller's.
@@ -36,8 +44,14 @@ from ..sim.disturbance import WrenchProfile
 from ..sim.simulation import HandSimulation
 from ..validation import fail, positive
 from .scenario import Scenario
+from .state_schedule import StateSchedule
 
-__all__ = ["SimulationLoopConfig", "SimulationLoop", "stamp_ns_of"]
+__all__ = ["SimulationLoopConfig", "SimulationLoop", "stamp_ns_of", "answer_matches",
+           "WAIT", "REPUBLISH", "HOLD"]
+
+#: what :meth:`SimulationLoop.lockstep_wait` decides: keep waiting, re-publish the state
+#: (handshake), or step with the watchdog's hold
+WAIT, REPUBLISH, HOLD = "wait", "republish", "hold"
 
 Notify = Callable[[str, str, str], None]
 
@@ -47,6 +61,17 @@ _TIME_EPS = 1e-12  # an event at t fires at the state stamped t (float rounding 
 def stamp_ns_of(t: float) -> int:
     """A sim time [s] as the integer-nanosecond stamp of the messages of its state."""
     return int(round(t * 1e9))
+
+
+def answer_matches(ns: int, state_ns: int, lockstep: bool) -> bool:
+    """Whether a command tagged with the state stamp ``ns`` is taken while the latest state
+    out is stamped ``state_ns``.
+
+    Lockstep: only the answer to that state (an earlier one answers a re-published state
+    and is stale). Real time: an answer to an earlier state too (it is still the latest
+    command: zero-order hold); only one from the future (a previous run) is dropped.
+    """
+    return ns == state_ns or (not lockstep and ns < state_ns)
 
 
 @dataclass(frozen=True)
@@ -189,6 +214,43 @@ class SimulationLoop:
         c = self.config
         return hold_torque(sim.q, sim.qd, self.q_hold, sim.data.qfrc_bias[: self.nj],
                            c.watchdog_kp, c.watchdog_kd, sim.hand.torque_limit, self.hold_ff)
+
+    # -- pacing ------------------------------------------------------------------------------
+    def lockstep_wait(self, waited: float, handshake: float, timeout: float) -> str:
+        """What a wait of ``waited`` wall seconds for the command of the latest state has
+        come to: :data:`REPUBLISH` it every ``handshake`` s until a command ever came (a
+        late subscriber), then :data:`HOLD` (a step with the watchdog's hold) once
+        ``timeout`` passed without one, else :data:`WAIT`."""
+        if not self.ever_commanded:
+            return REPUBLISH if waited >= handshake else WAIT
+        return HOLD if waited >= timeout else WAIT
+
+    def advance_to(self, target: float, fresh: bool, schedule: StateSchedule, wall: float,
+                   step_limit: int = -1, why: str = "no command") -> int:
+        """Real time: step until the sim time reaches ``target`` (a
+        :meth:`~ipc_core.loop.state_schedule.StateSchedule.next_state`).
+
+        Each step holds the latest command (zero-order hold) while ``fresh``, else the
+        watchdog's hold (``why`` names the cause when it trips). At most the schedule's
+        ``max_steps_per_wake`` steps (then :meth:`~ipc_core.loop.state_schedule.
+        StateSchedule.backlogged`), and none after ``steps`` reached ``step_limit`` (>= 0;
+        -1: no limit). The steps that run after their due time at ``wall`` are counted in
+        the schedule's ``late_steps``.
+
+        Returns:
+            the number of steps run.
+        """
+        sim = self.sim
+        cap = schedule.config.max_steps_per_wake
+        n = 0
+        while sim.time < target and n < cap:
+            if schedule.step_late(wall, sim.time):
+                schedule.late_steps += 1
+            self.step(self.last_tau if fresh else None, why)
+            n += 1
+            if 0 <= step_limit <= self.steps:
+                break
+        return n
 
     # -- the step ---------------------------------------------------------------------------
     def events(self) -> NDArray[np.float64]:

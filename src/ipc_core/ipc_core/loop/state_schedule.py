@@ -17,15 +17,23 @@ same behaviour:
   are counted (``skipped``); a state published more than one period after its due time
   is counted late.
 
+* **Late steps**: a physics step is due when the wall clock reaches its end time
+  (:meth:`StateSchedule.step_late`); the steps run after that are counted
+  (``late_steps``).
+* **Answers**: each paced state waits for its command (:meth:`StateSchedule.state_out`,
+  :meth:`StateSchedule.answer`): the latency of the first answer to a state, and whether it
+  came before the next state went out (``answered``).
+
 No clock is read: the caller passes the wall time (``time.monotonic()`` in the node).
 :class:`TimingStats` keeps the figures the node reports (publication interval error, the
-latency of the answers) in bounded ring buffers.
+latency of the answers) in bounded ring buffers; :meth:`StateSchedule.figures` sums them up.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -37,6 +45,7 @@ __all__ = ["StateScheduleConfig", "StateSchedule", "TimingStats", "summary_us"]
 # fire with a phase of their own, and a state a little early is better than one period late
 EARLY_FRACTION = 0.25
 TIME_SLACK = 1e-6  # [timesteps]: a sim time this close below a state time has reached it
+UNANSWERED_KEPT = 1024  # recent states whose answer latency can still be taken
 
 
 @dataclass(frozen=True)
@@ -95,6 +104,12 @@ class StateSchedule:
         self.late = 0
         self.published = 0
         self._skipping = 0  # skipped on the way to the state being stepped to
+        self.late_steps = 0  # physics steps run after their due wall time
+        self.interval_error = TimingStats()  # |publication interval - period| [s]
+        self.answer_latency = TimingStats()  # state published -> its command received [s]
+        self.answered = 0  # paced states whose command arrived before the next state
+        self._unanswered: dict[int, float] = {}  # stamp -> publication of recent states
+        self._last_out = -math.inf  # publication wall time of the latest paced state
 
     def set_config(self, config: StateScheduleConfig, wall: float, sim_time: float) -> None:
         """New settings (speed, rate) from now on: the schedule restarts at (wall, sim_time)."""
@@ -141,6 +156,73 @@ class StateSchedule:
         self._skipping = 0
         if wall - self.due_wall(self.index) > self.config.wall_period:
             self.late += 1
+
+    def step_late(self, wall: float, sim_time: float) -> bool:
+        """Whether the physics step starting at ``sim_time`` runs late at ``wall``: a step
+        is due when the wall clock reaches its end time."""
+        c = self.config
+        step_wall = c.timestep / c.speed
+        due0 = self.wall0 + step_wall - self.sim0 / c.speed
+        return wall - (due0 + sim_time / c.speed) > step_wall
+
+    def backlogged(self, steps: int) -> bool:
+        """A wake-up that ran ``steps`` physics steps could not keep up: the caller restarts
+        the schedule from the present (no unbounded backlog)."""
+        return steps >= self.config.max_steps_per_wake
+
+    # -- the answers -------------------------------------------------------------------------
+    def state_out(self, ns: int, wall: float) -> None:
+        """The state of the last :meth:`next_state`, stamped ``ns``, went out at ``wall``:
+        :meth:`published_at`, its publication interval, and it awaits its answer."""
+        self.published_at(wall)
+        pending = self._unanswered
+        pending[ns] = wall
+        if len(pending) > UNANSWERED_KEPT:
+            del pending[next(iter(pending))]  # the oldest: never answered
+        if self._last_out > -math.inf:
+            self.interval_error.add(abs(wall - self._last_out - self.config.wall_period))
+        self._last_out = wall
+
+    def answer(self, ns: int, latest_ns: int, wall: float) -> None:
+        """A command answering the state stamped ``ns`` arrived at ``wall`` while the latest
+        state out is stamped ``latest_ns``: the first answer to a paced state gives its
+        latency; it counts as answered when it came before the next state went out."""
+        t_pub = self._unanswered.pop(ns, None)
+        if t_pub is not None:
+            self.answer_latency.add(wall - t_pub)
+            if ns == latest_ns:
+                self.answered += 1
+
+    def figures(self, elapsed: float, window: int | None = None) -> dict[str, Any]:
+        """State rate (over ``elapsed`` wall s), late and skipped states, the publication
+        interval error and the answers.
+
+        Args:
+            elapsed: the wall time the states were published over [s] (0: no rate).
+            window: summarize only the latest ``window`` samples (None: all kept).
+        """
+        c = self.config
+        n = self.published
+        return {"state_rate_set_hz": c.state_rate, "state_period_s": c.period,
+                "states": n, "state_rate_hz": n / elapsed if elapsed > 0 else 0.0,
+                "late_states": self.late, "skipped_states": self.skipped,
+                "interval_error_us": self.interval_error.summary_us(window),
+                "answered": self.answered,
+                "answered_fraction": self.answered / n if n else 0.0,
+                "latency_us": self.answer_latency.summary_us(window)}
+
+    def diagnostics(self, elapsed: float, window: int = 4096) -> dict[str, Any]:
+        """:meth:`figures` of the latest ``window`` samples as /diagnostics values (a
+        bounded window: cheap every period)."""
+        st = self.figures(elapsed, window)
+        ie, lat = st["interval_error_us"], st["latency_us"]
+        return {"state_rate_hz": f"{st['state_rate_hz']:.1f}",
+                "late_states": st["late_states"], "skipped_states": st["skipped_states"],
+                "jitter_median_us": ie["median"], "jitter_p99_us": ie["p99"],
+                "jitter_max_us": ie["max"],
+                "answered_fraction": f"{st['answered_fraction']:.4f}",
+                "latency_median_us": lat["median"], "latency_p99_us": lat["p99"],
+                "latency_max_us": lat["max"]}
 
 
 def summary_us(values: np.ndarray) -> dict[str, float]:
