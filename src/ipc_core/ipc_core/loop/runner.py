@@ -42,7 +42,8 @@ from ..sim.normals import (
 )
 from ..sim.simulation import HandSimulation
 from .controller_loop import ControllerLoop, ControllerLoopConfig, Normals
-from .scenario import Scenario, apply_dropout
+from .normals_loop import NormalsLoop, NormalsLoopConfig
+from .scenario import Scenario
 from .simulation_loop import SimulationLoop, SimulationLoopConfig, stamp_ns_of
 
 
@@ -245,16 +246,17 @@ class InProcessRunner:
 
 
 class _NormalsStage:
-    """The normals of each new state, as the ``surface_normals`` node makes them: the
-    extractor on the contacts (or the geometry), then the scenario's normals dropouts.
+    """The normals of each new state, as the ``surface_normals`` node makes them: its
+    :class:`~ipc_core.loop.normals_loop.NormalsLoop` (the extractor on the contacts, or the
+    geometry, then the scenario's normals dropouts), on the simulation's contacts.
 
     Also writes each step's per-finger contact force sums and counts into the recording.
     """
 
     def __init__(self, runner: InProcessRunner, scenario: Scenario) -> None:
         self.sim, self.ext, self.hand = runner.sim, runner.extractor, runner.hand
-        self.scenario = scenario
-        self.dropouts = bool(scenario.normals_dropouts)
+        self.loop = NormalsLoop(self.ext, self.hand.fingers,
+                                NormalsLoopConfig(dropouts=tuple(scenario.normals_dropouts)))
         self.geometry = self.ext.config.source == "geometry"
         self.sums = np.empty((SUM_ROWS, self.hand.n_fingers))
         # from_simulation gives what contacts() and from_contacts() give; it is taken unless
@@ -263,46 +265,34 @@ class _NormalsStage:
                          and _is_method(self.sim.contacts, HandSimulation.contacts)
                          and _is_method(self.ext.from_contacts, NormalExtractor.from_contacts))
 
-    def _extract(self) -> Normals:
+    def _extract(self, ns: int) -> Normals:
         sim = self.sim
         if self.geometry:
             tips = np.array([sim.data.site(s).xpos for s in self.hand.tip_sites])
-            res = self.ext.from_geometry(sim.object_pos, sim.object_quat, tips, sim.time)
-        else:
-            res = self.ext.from_contacts(sim.contacts(), sim.time)
-        return res.points, res.normals, res.valid
-
-    def _dropped(self, ns: int, normals: Normals) -> Normals:
-        if not self.dropouts:
-            return normals
-        fingers = self.scenario.dropped_fingers(ns * 1e-9)
-        return (normals[0], normals[1], apply_dropout(normals[2], fingers))
+            return self.loop.from_geometry(ns, sim.object_pos, sim.object_quat, tips, sim.time)
+        return self.loop.from_contacts(ns, sim.contacts(), sim.time)
 
     def initial(self, ns: int) -> Normals:
         """The normals of the initial state (stamped ``ns``)."""
-        return self._dropped(ns, self._extract())
+        return self._extract(ns)
 
     def after_step(self, ns: int, totals: NDArray[np.float64]) -> Normals:
         """The normals of the state just stepped to (stamped ``ns``); its per-finger
         contact force sums and counts into ``totals`` (2N,)."""
-        sim, ext, sums = self.sim, self.ext, self.sums
+        sim, sums = self.sim, self.sums
         n = self.hand.n_fingers
         if self.one_call:
             # contacts -> normals and per-finger sums (one compiled call when the kernels
             # apply; no Contacts object in between)
-            res = ext.from_simulation(sim, sums)
-            fresh: Normals = (res.points, res.normals, res.valid)
+            fresh = self.loop.from_simulation(ns, sim, sums)
         else:
             contacts = sim.contacts()
             sums[:] = finger_sums(contact_rows(contacts), n)
-            if self.geometry:
-                fresh = self._extract()
-            else:
-                res = ext.from_contacts(contacts, sim.time)
-                fresh = (res.points, res.normals, res.valid)
+            fresh = (self._extract(ns) if self.geometry
+                     else self.loop.from_contacts(ns, contacts, sim.time))
         totals[:n] = sums[SUM_NORMAL]
         totals[n:] = sums[SUM_COUNT]
-        return self._dropped(ns, fresh)
+        return fresh
 
 
 def _undefined_output(tau: NDArray[np.float64], n: int) -> ControlOutput:
