@@ -77,9 +77,6 @@ __all__ = ["IpcControllerNode", "GAINS", "RANGES", "main"]
 QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                  reliability=ReliabilityPolicy.RELIABLE)
 TAG_PREFIX = "joints@"
-# [wall s] at the first state, how long a normals node that is not discovered yet is waited
-# for (without one, the run starts on the IPC springs after this)
-NORMALS_DISCOVERY_WAIT = 1.0
 
 
 def _ns(stamp: Any) -> int:
@@ -111,9 +108,6 @@ class IpcControllerNode(Node):
         ctl = self.loop.controller
         self.get_logger().info(f"controller tick path {ctl.tick_path}, warm-up "
                                f"{ctl.warm_up() + time.perf_counter() - t_warm:.2f} s")
-        self.normals_timeout = float(gp("normals_timeout").value)
-        self.first_normals_timeout = float(gp("first_normals_timeout").value)
-        self._first_wait_t: float | None = None  # wall time the first state began waiting
         self.diag_every = max(1, int(gp("diagnostics_every").value))
         self.markers_every = int(gp("markers_every").value)
         self.add_on_set_parameters_callback(self._on_set)
@@ -150,7 +144,8 @@ class IpcControllerNode(Node):
                                  qos_overriding_options=OVERRIDES)
         self.create_subscription(PoseStamped, "~/desired_pose", self._on_desired, QOS)
         # wall-clock timer: in lockstep the sim clock does not advance while we wait
-        self.wait_timer = self.create_timer(self.normals_timeout or 1e-3, self._on_wait_timeout,
+        self.wait_timer = self.create_timer(loop_config.normals_timeout or 1e-3,
+                                            self._on_wait_timeout,
                                             clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self.wait_timer.cancel()
         self._waiting = False  # wait_timer armed (cancel() costs a lock and a C call)
@@ -162,12 +157,9 @@ class IpcControllerNode(Node):
         self.trace = CycleTrace("ipc_controller")  # IPC_TRACE_DIR: bench.py cycle budget
         self.pending: tuple[int, np.ndarray, np.ndarray] | None = None
         self.need_ns = -1  # stamp of the normals the pending state waits for
-        self._pub_check_t = -math.inf
         self._now_read_at = -math.inf
         self._now_ns = 0
-        self._has_normals_pub = False
         self.tick_time = 0.0
-        self._state_wall: float | None = None  # wall time of the last new state
         self.safe_commands = 0
         if loop_config.safe_command != "none":
             self.create_timer(min(0.05, 0.5 * loop_config.state_timeout),
@@ -243,7 +235,8 @@ class IpcControllerNode(Node):
                         successful=False,
                         reason=f"fingertip_force_limit = {tip_limit}: must be > 0")
             elif prm.name == "normals_timeout":
-                self.normals_timeout = float(prm.value)
+                self.loop.set_loop_config(replace(self.loop.loop_config,
+                                                  normals_timeout=float(prm.value)))
             elif prm.name == "diagnostics_every":
                 if int(prm.value) < 1:
                     return SetParametersResult(successful=False,
@@ -316,64 +309,40 @@ class IpcControllerNode(Node):
         if ns == answered:
             self.pub_cmd.publish(self.cmd)  # re-published state: same answer
             return
-        self._state_wall = time.monotonic()
-        self.need_ns, was_reset = self.loop.expect(ns)
+        self.need_ns, was_reset = self.loop.expect(ns, time.monotonic())
         if was_reset:
-            self._first_wait_t = None
             self.get_logger().info("joint state time went backwards: simulator reset, "
                                    "restarting from the initial frame")
         self.pending = (ns, q.copy(), qd.copy())
-        if self.loop.has_normals(self.need_ns) or not self._wait_for_normals():
-            self._compute()
-        else:
-            if self.loop.last_answered < 0 and self._first_wait_t is None:
-                self._first_wait_t = time.monotonic()
+        if self.loop.wait_for_normals(time.monotonic(), self._normals_publishers):
             self._waiting = True
             self.wait_timer.reset()
+        else:
+            self._compute()
 
-    def _wait_for_normals(self) -> bool:
-        if self.normals_timeout <= 0 or not self.loop.waits_for_normals:
-            return False
-        if self.loop.last_answered < 0:
-            # the first state of a run: the normals node may be running but not discovered
-            # yet by this participant (a loaded machine); _on_wait_timeout gives discovery
-            # NORMALS_DISCOVERY_WAIT before it decides there is no normals node
-            return True
-        now = time.monotonic()
-        if now - self._pub_check_t > 1.0:
-            self._pub_check_t = now
-            self._has_normals_pub = self.count_publishers("surface_normals") > 0
-        return self._has_normals_pub
+    def _normals_publishers(self) -> int:
+        return self.count_publishers("surface_normals")
 
     def _on_wait_timeout(self) -> None:
         self.wait_timer.cancel()
         self._waiting = False
-        if self.pending is not None and self.loop.last_answered < 0 and \
-                self._first_wait_t is not None:
-            waited = time.monotonic() - self._first_wait_t
-            if waited < NORMALS_DISCOVERY_WAIT or (
-                    waited < self.first_normals_timeout
-                    and self.count_publishers("surface_normals") > 0):
-                # the first state: its normals are worth waiting for (the run would
-                # otherwise start on fallback normals and differ from the runner); hand_sim
-                # holds
-                self._waiting = True
-                self.wait_timer.reset()
-                return
-        if self.pending is not None:
-            self.get_logger().warning(
-                f"no /surface_normals for t={self.need_ns * 1e-9:.6f}s within "
-                f"{self.normals_timeout}s; using the latest earlier normals",
-                throttle_duration_sec=2.0)
-            self._compute()
+        if self.pending is None:
+            return
+        if not self.loop.wait_expired(time.monotonic(), self._normals_publishers):
+            self._waiting = True  # the first state: hand_sim holds
+            self.wait_timer.reset()
+            return
+        self.get_logger().warning(
+            f"no /surface_normals for t={self.need_ns * 1e-9:.6f}s within "
+            f"{self.loop.loop_config.normals_timeout}s; using the latest earlier normals",
+            throttle_duration_sec=2.0)
+        self._compute()
 
     # -- safe stop ---------------------------------------------------------------------------
     def _check_state_age(self) -> None:
         """The state watchdog (steady timer): the safe command while the states have stopped
         (re-published every check, against a lost message; a driver holds it anyway)."""
-        if self._state_wall is None or self.pending is not None:
-            return  # no state yet, or one being answered (waiting for its normals)
-        if self.loop.state_timed_out(time.monotonic() - self._state_wall):
+        if self.loop.safe_stop_due(time.monotonic()):
             self._publish_safe()
 
     def _publish_safe(self, tau: np.ndarray | None = None) -> bool:
@@ -400,7 +369,6 @@ class IpcControllerNode(Node):
 
     # -- the tick ----------------------------------------------------------------------------
     def _compute(self) -> None:
-        self._first_wait_t = None
         if self._waiting:
             self.wait_timer.cancel()
             self._waiting = False

@@ -179,5 +179,7 @@ def declare(node: Node, hand_param: str = "hand") -> tuple[ControllerConfig,
         sensor_pairing=str(g("sensor_pairing").value),
         sensor_max_age=float(g("sensor_max_age").value),
         state_timeout=float(g("state_timeout").value),
-        safe_command=str(g("safe_command").value))
+        safe_command=str(g("safe_command").value),
+        normals_timeout=float(g("normals_timeout").value),
+        first_normals_timeout=float(g("first_normals_timeout").value))
     return config, loop_config

@@ -25,10 +25,18 @@ backends agree by construction, fallbacks included. One tick, for the joint stat
    law raises, its output is not finite, the virtual frame is near-singular or cond(M) is
    too large; the torque saturation report; the fingertip-force limit.
 
+**Waiting for the normals** (``exact`` pairing): a state whose normals have not arrived is
+held back (:meth:`ControllerLoop.wait_for_normals`) for ``normals_timeout`` wall seconds
+while a normals publisher exists; at the first state of a run, whose normals decide the
+initial frame, :meth:`ControllerLoop.wait_expired` keeps waiting ``NORMALS_DISCOVERY_WAIT``
+for a normals node to be discovered, and up to ``first_normals_timeout`` once one is. Then
+the tick takes the latest earlier normals.
+
 Between ticks, :meth:`ControllerLoop.state_timed_out` (the age of the last state, measured
-by the caller: wall seconds in real time) starts the ``state_timeout`` fallback (an ERROR
-on ``/diagnostics``) and :meth:`ControllerLoop.safe_command` gives the command that makes
-the hand safe (``safe_command``): the next state ends the fallback.
+by the caller: wall seconds in real time; :meth:`ControllerLoop.safe_stop_due` from the
+wall time of the last new state) starts the ``state_timeout`` fallback (an ERROR on
+``/diagnostics``) and :meth:`ControllerLoop.safe_command` gives the command that makes the
+hand safe (``safe_command``): the next state ends the fallback.
 
 :meth:`ControllerLoop.after_tick` does the work that may wait until the command is out
 (the cond(M) check every ``inertia_check_every`` ticks, whose hold applies from the next
@@ -66,7 +74,7 @@ from .scenario import Scenario, desired_pose
 from .sensor_buffer import PAIRINGS, SensorBuffer
 
 __all__ = ["ControllerLoopConfig", "ControllerLoop", "TickResult", "Normals",
-           "default_tip_force_limit", "SAFE_COMMANDS"]
+           "default_tip_force_limit", "SAFE_COMMANDS", "NORMALS_DISCOVERY_WAIT"]
 
 #: (points (N, 3), outward normals (N, 3), valid (N,)) of one normals cloud
 Normals = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]
@@ -78,6 +86,11 @@ _TIME_EPS = 1e-12  # an event at t fires at the state stamped t (float rounding 
 #: gravity torques), zero torques, or nothing (no safe stop: a lockstep simulator steps only
 #: on the controller's answers)
 SAFE_COMMANDS = ("gravity_hold", "zero", "none")
+
+#: [wall s] at the first state, how long a normals node that is not discovered yet is waited
+#: for (without one, the run starts on the IPC springs after this)
+NORMALS_DISCOVERY_WAIT = 1.0
+PUBLISHER_CHECK_PERIOD = 1.0  # [wall s] between two counts of the normals publishers
 
 
 def default_tip_force_limit(hand: HandDescription) -> float:
@@ -114,6 +127,12 @@ class ControllerLoopConfig:
             default 0.5 s, the simulator's command timeout: a stopped driver is caught, a
             scheduling stall of a loaded machine is not taken for one).
         safe_command: one of :data:`SAFE_COMMANDS`.
+        normals_timeout: ``exact``: how long [wall s] a state waits for its normals, >= 0
+            (0: never).
+        first_normals_timeout: ``exact``: how long [wall s] the first state of a run waits
+            for its normals once a normals publisher is discovered, >= 0 (the normals
+            node's subscriptions may still be matching; a lockstep simulator re-publishes
+            the state meanwhile).
     """
 
     scenario: Scenario = field(default_factory=lambda: Scenario("topic", 1.0))
@@ -128,6 +147,8 @@ class ControllerLoopConfig:
     sensor_max_age: float = 0.1
     state_timeout: float = 0.5
     safe_command: str = "gravity_hold"
+    normals_timeout: float = 0.05
+    first_normals_timeout: float = 5.0
 
     def __post_init__(self) -> None:
         o = "ControllerLoopConfig"
@@ -150,6 +171,8 @@ class ControllerLoopConfig:
         positive(o, "state_timeout", self.state_timeout)
         if self.safe_command not in SAFE_COMMANDS:
             raise fail(o, "safe_command", self.safe_command, f"one of {SAFE_COMMANDS}")
+        positive(o, "normals_timeout", self.normals_timeout, allow_zero=True)
+        positive(o, "first_normals_timeout", self.first_normals_timeout, allow_zero=True)
 
     @classmethod
     def for_hand(cls, hand: HandDescription, **changes: object) -> ControllerLoopConfig:
@@ -215,6 +238,9 @@ class ControllerLoop:
         self._normals: SensorBuffer[Normals] = SensorBuffer(8)
         self._set_scenario(self.loop_config.scenario)
         self._need = -1
+        self._state_wall: float | None = None  # wall time of the last new state (expect)
+        self._pub_check = -math.inf  # wall time of the last count of normals publishers
+        self._has_publisher = False
         self.reset()
 
     # -- configuration -------------------------------------------------------------------
@@ -263,6 +289,7 @@ class ControllerLoop:
         self.last_answered = -1
         self._prev_ns = -1
         self._expected = -1
+        self._first_wait: float | None = None  # wall time the first state began waiting
         base = self.base_config.gravity_compensation
         if self.config.gravity_compensation != base:
             self.config = self.config.with_changes(gravity_compensation=base)
@@ -300,8 +327,9 @@ class ControllerLoop:
         self.controller.set_desired(pos, quat)
         self.topic_desired = True
 
-    def expect(self, ns: int) -> tuple[int, bool]:
-        """Register the state stamped ``ns`` before its tick.
+    def expect(self, ns: int, wall: float | None = None) -> tuple[int, bool]:
+        """Register the state stamped ``ns`` before its tick (``wall``: when it arrived, the
+        wall time :meth:`safe_stop_due` measures the age of the states from).
 
         Returns:
             (the stamp of the normals its tick uses, whether a simulator reset was
@@ -317,7 +345,41 @@ class ControllerLoop:
         self._need = ns if prev < 0 or prev > ns or self._latest else prev
         self._prev_ns = ns
         self._expected = ns
+        if wall is not None:
+            self._state_wall = wall
         return self._need, was_reset
+
+    def wait_for_normals(self, wall: float, publishers: Callable[[], int]) -> bool:
+        """Whether the state registered by :meth:`expect` is held back for its normals, at
+        ``wall`` [s]: ``exact`` pairing, ``normals_timeout`` > 0, the normals not here yet,
+        and a normals publisher exists (``publishers()`` counts them; checked at most every
+        second) or it is the first state of the run (:meth:`wait_expired` gives discovery
+        its time). The caller wakes up after ``normals_timeout`` (:meth:`wait_expired`)
+        or when the normals arrive."""
+        if (self._latest or self.loop_config.normals_timeout <= 0
+                or self._need in self._normals):
+            return False
+        if self.last_answered < 0:
+            if self._first_wait is None:
+                self._first_wait = wall
+            return True
+        if wall - self._pub_check > PUBLISHER_CHECK_PERIOD:
+            self._pub_check = wall
+            self._has_publisher = publishers() > 0
+        return self._has_publisher
+
+    def wait_expired(self, wall: float, publishers: Callable[[], int]) -> bool:
+        """``normals_timeout`` passed for a state held back by :meth:`wait_for_normals`:
+        True to tick now (with the latest earlier normals), False to wait another
+        ``normals_timeout``: the first state of a run waits ``NORMALS_DISCOVERY_WAIT`` for
+        a normals node to be discovered, up to ``first_normals_timeout`` once one is (the
+        run would otherwise start on fallback normals and differ from the runner's)."""
+        if self.last_answered < 0 and self._first_wait is not None:
+            waited = wall - self._first_wait
+            if waited < NORMALS_DISCOVERY_WAIT or (
+                    waited < self.loop_config.first_normals_timeout and publishers() > 0):
+                return False
+        return True
 
     # -- the tick ------------------------------------------------------------------------------
     def step(self, ns: int, q: NDArray[np.float64], qd: NDArray[np.float64]) -> TickResult:
@@ -326,6 +388,7 @@ class ControllerLoop:
         if self._expected != ns:
             self.expect(ns)
         self._expected = -1
+        self._first_wait = None
         ctl = self.controller
         t = ns * 1e-9
         need = self._need
@@ -517,6 +580,14 @@ class ControllerLoop:
                        f"cond(M) = {cond:.3g} > {limit:g}")
 
     # -- safe stop -----------------------------------------------------------------------------
+    def safe_stop_due(self, wall: float) -> bool:
+        """The state watchdog at ``wall`` [s]: :meth:`state_timed_out` for the age of the
+        last new state (:meth:`expect`'s ``wall``); never before one, nor while a state is
+        being answered (waiting for its normals)."""
+        if self._state_wall is None or self._expected >= 0:
+            return False
+        return self.state_timed_out(wall - self._state_wall)
+
     def state_timed_out(self, age: float) -> bool:
         """Whether the hand must be put in the safe command: a state was answered, the
         last one is older than ``state_timeout`` and ``safe_command`` is not ``none``.
