@@ -14,7 +14,8 @@ import time
 from typing import Any
 
 import pytest
-from test_reliability import Probe, _cmds, _start, _stop
+from helpers.graph_probe import RecordingProbe as Probe
+from helpers.graph_probe import node_cmds, start, stop
 
 from ipc_core.io.health import ERROR_LEVEL, OK_LEVEL
 from ipc_core.model.hand_description import hand_by_name
@@ -54,11 +55,11 @@ def test_watchdog_hold_and_divergence_are_errors_then_ok(ros_env, tmp_path) -> N
 
     pr = Probe()
     statuses = Statuses(pr)
-    cmd = _cmds(scenario="hold", duration=1e6, nodes=("hand_sim",))["hand_sim"]
+    cmd = node_cmds(scenario="hold", duration=1e6, nodes=("hand_sim",))["hand_sim"]
     cmd += ["-p", "start_paused:=false", "-p", f"diagnostics_period:={PERIOD}",
             "-p", f"command_timeout:={TIMEOUT}", "-p", "max_wrench_abs:=1e300",
             "-p", "checkpoint_every:=50"]
-    proc = _start(cmd, ros_env, tmp_path / "hand_sim.log")
+    proc = start(cmd, ros_env, tmp_path / "hand_sim.log")
     try:
         pub = pr.node.create_publisher(Float64MultiArray, "/effort_controller/commands", pr.qos)
         wpub = pr.node.create_publisher(WrenchStamped, "/hand_sim/external_wrench", pr.qos)
@@ -115,5 +116,5 @@ def test_watchdog_hold_and_divergence_are_errors_then_ok(ros_env, tmp_path) -> N
         print(f"divergence: level {statuses.level(div)}, {div.message!r}; then OK")
         assert proc.poll() is None
     finally:
-        _stop(proc)
+        stop(proc)
         pr.close()

@@ -13,15 +13,15 @@ import ast
 import json
 import re
 import signal
-import subprocess
 import sys
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from helpers.graph_probe import Probe as GraphProbe
+from helpers.graph_probe import start, stop
 
 pytestmark = pytest.mark.graph
 REPO = Path(__file__).resolve().parents[2]
@@ -40,22 +40,6 @@ def _controller_cmd(*extra: str) -> list[str]:
             "-p", "use_sim_time:=false", *extra]
 
 
-def _start(cmd: list[str], env: dict[str, str], log: Path) -> subprocess.Popen[bytes]:
-    fh = open(log, "ab")  # noqa: SIM115 - closed with the process
-    return subprocess.Popen(cmd, env=env, stdout=fh, stderr=subprocess.STDOUT, cwd=log.parent)
-
-
-def _stop(proc: subprocess.Popen[bytes], sig: int = signal.SIGINT) -> int:
-    if proc.poll() is None:
-        proc.send_signal(sig)
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    return int(proc.returncode)
-
-
 def _exit_report(log: Path) -> tuple[dict[str, int], int]:
     """(fallback activations, safe commands) from the controller's exit line."""
     text = log.read_text(encoding="utf-8", errors="replace")
@@ -64,20 +48,14 @@ def _exit_report(log: Path) -> tuple[dict[str, int], int]:
     return ast.literal_eval(m.group(1)), int(m.group(2))
 
 
-class Probe:
+class Probe(GraphProbe):
     """The test's node: commands (arrival time, tag, data) and /diagnostics by status name."""
 
     def __init__(self) -> None:
-        import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.executors import SingleThreadedExecutor
         from std_msgs.msg import Float64MultiArray
 
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx)
-        self.node = rclpy.create_node("realtime_probe", context=self.ctx)
-        self.ex = SingleThreadedExecutor(context=self.ctx)
-        self.ex.add_node(self.node)
+        super().__init__("realtime_probe", spin_period=0.01)
         self.commands: list[tuple[float, int, np.ndarray]] = []
         self.diag: list[tuple[float, str, int, dict[str, str]]] = []
         self.node.create_subscription(Float64MultiArray, "/effort_controller/commands",
@@ -95,24 +73,9 @@ class Probe:
             self.diag.append((time.monotonic(), st.name, level,
                               {kv.key: kv.value for kv in st.values}))
 
-    def spin_until(self, cond: Callable[[], bool], timeout: float) -> bool:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            self.ex.spin_once(timeout_sec=0.01)
-            if cond():
-                return True
-        return False
-
     def controller_status(self, since: float = 0.0) -> list[tuple[int, dict[str, str]]]:
         return [(lv, kv) for t, name, lv, kv in self.diag
                 if name == "ipc_controller" and t >= since]
-
-    def close(self) -> None:
-        import rclpy
-
-        self.ex.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.ctx)
 
 
 @pytest.fixture()
@@ -157,10 +120,10 @@ def _gravity_hold(hand: Any, obj: Any, q: np.ndarray, limit: float) -> np.ndarra
 def test_standin_driver_200hz_jittered_and_30hz_normals_keep_the_sphere_held(
         ros_env: dict[str, str], tmp_path: Path) -> None:
     """10 s of sim (object gravity on from 0.5 s) with the real controller process."""
-    ctl = _start(_controller_cmd("-p", "gravity_compensation:=true"), ros_env,
+    ctl = start(_controller_cmd("-p", "gravity_compensation:=true"), ros_env,
                  tmp_path / "ipc_controller.log")
     out = tmp_path / "standin.json"
-    drv = _start([sys.executable, str(HELPER), "--duration", "10", "--state-rate", "200",
+    drv = start([sys.executable, str(HELPER), "--duration", "10", "--state-rate", "200",
                   "--jitter", "0.3", "--normals-rate", "30", "--seed", "12",
                   "--wall-limit", "60", "--start-timeout", "90", "--out", str(out)],
                  ros_env, tmp_path / "standin.log")
@@ -168,8 +131,8 @@ def test_standin_driver_200hz_jittered_and_30hz_normals_keep_the_sphere_held(
         drv.wait(timeout=200)  # start-up (<= 90 s) + 10 s sim (<= 60 s wall) + slack
         assert ctl.poll() is None, "the controller died"
     finally:
-        _stop(drv, signal.SIGKILL)
-        code = _stop(ctl)
+        stop(drv, signal.SIGKILL)
+        code = stop(ctl)
     res = json.loads(out.read_text())
     fallbacks, safe = _exit_report(tmp_path / "ipc_controller.log")
     print(f"stand-in driver: {res}; controller exit {code}, fallback activations "
@@ -195,7 +158,7 @@ def test_best_effort_joint_states_are_taken(ros_env: dict[str, str], probe: Prob
     reliable = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                           reliability=ReliabilityPolicy.RELIABLE)
     pub_be = probe.node.create_publisher(JointState, "/joint_states", best_effort)
-    ctl = _start(_controller_cmd(), ros_env, tmp_path / "ipc_controller.log")
+    ctl = start(_controller_cmd(), ros_env, tmp_path / "ipc_controller.log")
     try:
         assert probe.spin_until(lambda: pub_be.get_subscription_count() > 0
                                 and probe.node.count_publishers(
@@ -207,11 +170,11 @@ def test_best_effort_joint_states_are_taken(ros_env: dict[str, str], probe: Prob
             assert probe.spin_until(lambda ns=ns: any(t == ns for _, t, _ in probe.commands),
                                     10), f"best-effort state {k} not answered"
     finally:
-        _stop(ctl)
+        stop(ctl)
     # the same controller with its state input overridden to RELIABLE (the QoS override
     # parameters): a best-effort publisher no longer matches it, a reliable one does
     pub_rel = probe.node.create_publisher(JointState, "/joint_states", reliable)
-    ctl = _start(_controller_cmd(
+    ctl = start(_controller_cmd(
         "-p", "qos_overrides./joint_states.subscription.reliability:=reliable"), ros_env,
         tmp_path / "ipc_controller_reliable.log")
     try:
@@ -219,7 +182,7 @@ def test_best_effort_joint_states_are_taken(ros_env: dict[str, str], probe: Prob
         probe.spin_until(lambda: False, 1.0)  # discovery has settled
         assert pub_be.get_subscription_count() == 0
     finally:
-        _stop(ctl)
+        stop(ctl)
 
 
 # -- (c) the safe command after the states stop, and at SIGTERM ---------------------------------
@@ -245,7 +208,7 @@ def test_safe_command_after_states_stop_and_at_sigterm(ros_env: dict[str, str],
                      reliability=ReliabilityPolicy.RELIABLE)
     pub = probe.node.create_publisher(JointState, "/joint_states", qos)
     log = tmp_path / "ipc_controller.log"
-    ctl = _start(_controller_cmd("-p", f"state_timeout:={STATE_TIMEOUT}",
+    ctl = start(_controller_cmd("-p", f"state_timeout:={STATE_TIMEOUT}",
                                  "-p", "diagnostics_period:=0.2"), ros_env, log)
     rng = np.random.default_rng(5)
     sent: dict[int, np.ndarray] = {}
@@ -316,7 +279,7 @@ def test_safe_command_after_states_stop_and_at_sigterm(ros_env: dict[str, str],
         assert any(lv < 2 and "state_timeout" not in kv.get("active_fallback_names", "")
                    for lv, kv in statuses), "the state timeout did not end"  # states back
     finally:
-        _stop(ctl)
+        stop(ctl)
     fallbacks, safe = _exit_report(log)
     fired = re.search(r"fallback state_timeout active: no joint state for ([0-9.]+) s",
                       log.read_text(encoding="utf-8", errors="replace"))
@@ -357,7 +320,7 @@ def test_stale_normals_fall_back_as_documented(ros_env: dict[str, str], probe: P
     pub_n = probe.node.create_publisher(PointCloud2, "/surface_normals", qos)
     enc = CloudCodec(NORMAL_FIELDS, "world")
     log = tmp_path / "ipc_controller.log"
-    ctl = _start(_controller_cmd("-p", "sensor_max_age:=0.05", "-p", "normals_max_age:=0.2",
+    ctl = start(_controller_cmd("-p", "sensor_max_age:=0.05", "-p", "normals_max_age:=0.2",
                                  "-p", "state_timeout:=10.0"), ros_env, log)
     rng = np.random.default_rng(7)
     q0, qd0 = runner.sim.q.copy(), runner.sim.qd.copy()
@@ -384,7 +347,7 @@ def test_stale_normals_fall_back_as_documented(ros_env: dict[str, str], probe: P
             assert tag == ns
             assert np.array_equal(tau, want.tau), f"state {k}: the node differs from the core"
     finally:
-        code = _stop(ctl)
+        code = stop(ctl)
     fallbacks, safe = _exit_report(log)
     core = {k: f.activations for k, f in loop.health.fallbacks.items() if f.activations}
     print(f"graph fallback activations {fallbacks}, core {core}")
@@ -421,7 +384,7 @@ def test_geometry_normals_pair_the_latest_pose_not_newer_than_the_state(
     cmd = [sys.executable, "-m", "surface_normals_pkg.surface_normals_node", "--ros-args",
            "--params-file", str(REPO / "surface_normals_pkg/config/surface_normals.yaml"),
            "-p", "use_sim_time:=false", "-p", "source:=geometry", "-p", "sensor_max_age:=0.05"]
-    proc = _start(cmd, ros_env, tmp_path / "surface_normals.log")
+    proc = start(cmd, ros_env, tmp_path / "surface_normals.log")
     ref = NormalExtractor(NormalsConfig(n_fingers=hand.n_fingers, source="geometry"), obj,
                           hand.tip_radius)
     poses: dict[int, tuple[np.ndarray, np.ndarray]] = {}
@@ -466,4 +429,4 @@ def test_geometry_normals_pair_the_latest_pose_not_newer_than_the_state(
         state(90_000_000, None)  # ... does not pair with an older state (0.09 s)
         state(120_000_000, 100_000_000)
     finally:
-        _stop(proc)
+        stop(proc)

@@ -10,12 +10,13 @@ import math
 import signal
 import subprocess
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from helpers.graph_probe import RecordingProbe as Probe
+from helpers.graph_probe import node_cmds, start, stop
 
 pytestmark = pytest.mark.graph
 REPO = Path(__file__).resolve().parents[2]
@@ -38,7 +39,7 @@ RT_FIFO = 10  # rt_priority of hand_sim and the controller at speed 1.0
 def _realtime_cmds(speed: float, **kw: Any) -> dict[str, list[str]]:
     """The nodes of a real-time test at ``speed`` (1.0: as a hand driver runs it)."""
     fast = speed >= 1.0
-    cmds = _cmds(sim_mode="realtime", speed_factor=speed, duration=1e6,
+    cmds = node_cmds(sim_mode="realtime", speed_factor=speed, duration=1e6,
                  rt_priority=RT_FIFO if fast else 0, **kw)
     if fast:
         cmds["hand_sim"] += ["-p", f"state_rate:={RT_STATE_RATE!r}"]
@@ -46,112 +47,6 @@ def _realtime_cmds(speed: float, **kw: Any) -> dict[str, list[str]]:
 
 
 # -- helpers ------------------------------------------------------------------------------------
-def _cmds(**kw: Any) -> dict[str, list[str]]:
-    from ipc_bringup.graph import GraphOptions, node_commands
-
-    return node_commands(GraphOptions(**kw))
-
-
-def _start(cmd: list[str], env: dict[str, str], log: Path) -> subprocess.Popen[bytes]:
-    fh = open(log, "ab")  # noqa: SIM115 - closed with the process
-    # cwd: MuJoCo writes MUJOCO_LOG.TXT into the working directory on a warning
-    return subprocess.Popen(cmd, env=env, stdout=fh, stderr=subprocess.STDOUT, cwd=log.parent)
-
-
-def _stop(proc: subprocess.Popen[bytes], sig: int = signal.SIGINT) -> None:
-    if proc.poll() is None:
-        proc.send_signal(sig)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-
-
-class Probe:
-    """The test's own node: publishers, recorders of commands, states and /diagnostics."""
-
-    def __init__(self) -> None:
-        import rclpy
-        from diagnostic_msgs.msg import DiagnosticArray
-        from geometry_msgs.msg import PoseStamped
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-        from sensor_msgs.msg import JointState
-        from std_msgs.msg import Float64MultiArray
-
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx)
-        self.node = rclpy.create_node("reliability_probe", context=self.ctx)
-        self.ex = SingleThreadedExecutor(context=self.ctx)
-        self.ex.add_node(self.node)
-        self.qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
-                              reliability=ReliabilityPolicy.RELIABLE)
-        self.diag: dict[str, dict[str, str]] = {}
-        self.commands: list[tuple[float, np.ndarray]] = []  # the controller's (tagged)
-        self.foreign_commands = 0
-        self.states: list[tuple[int, np.ndarray, np.ndarray]] = []
-        self.poses: list[tuple[int, np.ndarray]] = []
-        self.frames: list[tuple[int, np.ndarray]] = []
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 100)
-        self.node.create_subscription(Float64MultiArray, "/effort_controller/commands",
-                                      self._on_cmd, self.qos)
-        self.node.create_subscription(JointState, "/joint_states", self._on_js, self.qos)
-        self.node.create_subscription(PoseStamped, "/hand_sim/object_pose",
-                                      lambda m: self.poses.append(self._pose(m)), self.qos)
-        self.node.create_subscription(PoseStamped, "/ipc_controller/virtual_frame",
-                                      lambda m: self.frames.append(self._pose(m)), self.qos)
-
-    @staticmethod
-    def _pose(m: Any) -> tuple[int, np.ndarray]:
-        p, o = m.pose.position, m.pose.orientation
-        ns = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
-        return ns, np.array([p.x, p.y, p.z, o.w, o.x, o.y, o.z])
-
-    def _on_diag(self, msg: Any) -> None:
-        for st in msg.status:
-            self.diag[st.name] = {kv.key: kv.value for kv in st.values} | {
-                "_level": str(st.level[0] if isinstance(st.level, bytes) else st.level),
-                "_message": st.message}
-
-    def _on_cmd(self, msg: Any) -> None:
-        label = msg.layout.dim[0].label if msg.layout.dim else ""
-        if label.startswith("joints@") and label[7:].isdigit():
-            self.commands.append((time.monotonic(), np.array(msg.data, dtype=float)))
-        else:
-            self.foreign_commands += 1  # e.g. the fuzz's own malformed commands
-
-    def _on_js(self, msg: Any) -> None:
-        if msg.header.frame_id == "fuzz":
-            return  # our own malformed messages
-        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        self.states.append((ns, np.array(msg.position, dtype=float),
-                            np.array(msg.velocity, dtype=float)))
-
-    def spin_for(self, seconds: float) -> None:
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            self.ex.spin_once(timeout_sec=0.01)
-
-    def spin_until(self, cond: Callable[[], bool], timeout: float) -> bool:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            self.ex.spin_once(timeout_sec=0.02)
-            if cond():
-                return True
-        return False
-
-    def counter(self, node: str, key: str) -> int:
-        return int(self.diag.get(node, {}).get(key, "0"))
-
-    def close(self) -> None:
-        import rclpy
-
-        self.ex.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.ctx)
-
-
 @pytest.fixture()
 def probe(ros_env):  # noqa: ANN001, ANN201
     pr = Probe()
@@ -404,7 +299,7 @@ def test_fuzz_malformed_inputs_rejected_counted_no_nan(ros_env, probe, tmp_path,
                           nodes=("hand_sim", "surface_normals", "ipc_controller"))
     for node, topics in FUZZ_QOS.items():
         cmds[node] += _deep_queues(topics)
-    procs = {n: _start(c, ros_env, tmp_path / f"{n}.log") for n, c in cmds.items()}
+    procs = {n: start(c, ros_env, tmp_path / f"{n}.log") for n, c in cmds.items()}
     try:
         _wait_connected(pr)
         _unpause(pr)
@@ -464,7 +359,7 @@ def test_fuzz_malformed_inputs_rejected_counted_no_nan(ros_env, probe, tmp_path,
         assert np.linalg.norm(p1[:3] - p0[:3]) < 0.1
     finally:
         for p in procs.values():
-            _stop(p)
+            stop(p)
 
 
 # -- 2. controller killed mid-grasp -------------------------------------------------------------
@@ -489,7 +384,7 @@ def test_controller_killed_mid_grasp_watchdog_holds_and_recovers(ros_env, probe,
     cmds = _realtime_cmds(speed, scenario="hold",
                           nodes=("hand_sim", "surface_normals", "ipc_controller"))
     cmds["ipc_controller"] += ["-p", "gravity_compensation:=true", "-p", "normals_timeout:=0.01"]
-    procs = {n: _start(c, ros_env, tmp_path / f"{n}.log") for n, c in cmds.items()}
+    procs = {n: start(c, ros_env, tmp_path / f"{n}.log") for n, c in cmds.items()}
     try:
         from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
         from rcl_interfaces.srv import SetParameters
@@ -509,10 +404,10 @@ def test_controller_killed_mid_grasp_watchdog_holds_and_recovers(ros_env, probe,
         pr.spin_for(3.0)  # grasp under gravity (sim ~0.3 s)
         pose_before = pr.poses[-1][1].copy()
         t_sim_kill = pr.poses[-1][0] * 1e-9
-        _stop(procs["ipc_controller"], signal.SIGKILL)
+        stop(procs["ipc_controller"], signal.SIGKILL)
         t_kill = time.monotonic()
         pr.spin_for(1.0)
-        procs["ipc_controller"] = _start(cmds["ipc_controller"], ros_env,
+        procs["ipc_controller"] = start(cmds["ipc_controller"], ros_env,
                                          tmp_path / "ipc_controller_2.log")
         n_frames = len(pr.frames)
         assert pr.spin_until(lambda: len(pr.frames) > n_frames, 60), "no restart"
@@ -549,28 +444,28 @@ def test_controller_killed_mid_grasp_watchdog_holds_and_recovers(ros_env, probe,
             assert proc.poll() is None, f"{name} died"
     finally:
         for p in procs.values():
-            _stop(p)
+            stop(p)
 
 
 # -- 3. simulator restarted under a running controller ------------------------------------------
 def test_simulator_restart_controller_regrasps_without_spike(ros_env, probe,
                                                              tmp_path) -> None:  # noqa: ANN001
     pr = probe
-    cmds = _cmds(scenario="hold", duration=1e6, nodes=("hand_sim", "surface_normals",
+    cmds = node_cmds(scenario="hold", duration=1e6, nodes=("hand_sim", "surface_normals",
                                                        "ipc_controller", "disturbance"))
     sim_cmd = [*cmds.pop("hand_sim"), "-p", "start_paused:=false"]
-    procs = {n: _start(c, ros_env, tmp_path / f"{n}.log") for n, c in cmds.items()}
+    procs = {n: start(c, ros_env, tmp_path / f"{n}.log") for n, c in cmds.items()}
     try:
         assert pr.spin_until(lambda: pr.node.count_subscribers("/joint_states") >= 2
                              and pr.node.count_publishers("/surface_normals") >= 1, 60)
-        procs["hand_sim"] = _start(sim_cmd, ros_env, tmp_path / "hand_sim_1.log")
+        procs["hand_sim"] = start(sim_cmd, ros_env, tmp_path / "hand_sim_1.log")
         assert pr.spin_until(lambda: len(pr.commands) > 200 and len(pr.poses) > 0, 90)
         first = np.array([c for _, c in pr.commands])
         peak_first = float(np.abs(first).max())
         pose0 = pr.poses[0][1]
-        _stop(procs["hand_sim"])
+        stop(procs["hand_sim"])
         n_cmd = len(pr.commands)
-        procs["hand_sim"] = _start(sim_cmd, ros_env, tmp_path / "hand_sim_2.log")
+        procs["hand_sim"] = start(sim_cmd, ros_env, tmp_path / "hand_sim_2.log")
         assert pr.spin_until(lambda: len(pr.commands) > n_cmd + 400, 90), "no regrasp"
         after = np.array([c for _, c in pr.commands[n_cmd:]])
         peak_after = float(np.abs(after).max())
@@ -589,7 +484,7 @@ def test_simulator_restart_controller_regrasps_without_spike(ros_env, probe,
             assert proc.poll() is None, f"{name} died"
     finally:
         for p in procs.values():
-            _stop(p)
+            stop(p)
 
 
 # -- 4. 20 % of the joint states dropped, real time ----------------------------------------------
@@ -618,7 +513,7 @@ def test_grasp_holds_with_20_percent_joint_states_dropped(ros_env, probe, tmp_pa
             stats["out"] += 1
             relay.publish(msg)
     pr.node.create_subscription(JointState, "/hand_sim/joint_states_raw", on_raw, pr.qos)
-    procs = {n: _start(c, ros_env, tmp_path / f"{n}.log") for n, c in cmds.items()}
+    procs = {n: start(c, ros_env, tmp_path / f"{n}.log") for n, c in cmds.items()}
     try:
         _wait_connected(pr)
         assert pr.spin_until(lambda: pr.node.count_publishers(
@@ -640,7 +535,7 @@ def test_grasp_holds_with_20_percent_joint_states_dropped(ros_env, probe, tmp_pa
             assert proc.poll() is None, f"{name} died"
     finally:
         for p in procs.values():
-            _stop(p)
+            stop(p)
 
 
 # -- 5. bag complete on SIGTERM: tests/graph/test_bag.py::test_bag_stopped_by_signal_is_complete
@@ -719,7 +614,7 @@ def test_every_gain_refuses_bad_values_with_a_reason(ros_env, probe) -> None:  #
         print(f"{refused} bad values refused for {len(BAD_GAINS)} parameters")
         assert proc.poll() is None
     finally:
-        _stop(proc)
+        stop(proc)
 
 
 # -- 7. a diverging simulator restores its last good state ----------------------------------
@@ -728,10 +623,10 @@ def test_diverging_simulator_restores_last_good_state(ros_env, probe, tmp_path) 
     from std_msgs.msg import Float64MultiArray
 
     pr = probe
-    cmd = _cmds(scenario="hold", duration=1e6, nodes=("hand_sim",))["hand_sim"]
+    cmd = node_cmds(scenario="hold", duration=1e6, nodes=("hand_sim",))["hand_sim"]
     cmd += ["-p", "start_paused:=false", "-p", "max_wrench_abs:=1e300",
             "-p", "checkpoint_every:=50"]
-    proc = _start(cmd, ros_env, tmp_path / "hand_sim.log")
+    proc = start(cmd, ros_env, tmp_path / "hand_sim.log")
     try:
         pub = pr.node.create_publisher(Float64MultiArray, "/effort_controller/commands", pr.qos)
         wpub = pr.node.create_publisher(WrenchStamped, "/hand_sim/external_wrench", pr.qos)
@@ -759,4 +654,4 @@ def test_diverging_simulator_restores_last_good_state(ros_env, probe, tmp_path) 
         print(f"divergences {pr.counter('hand_sim', 'event:divergence')}; {len(stamps)} "
               "states, all finite, stamps monotonic")
     finally:
-        _stop(proc)
+        stop(proc)

@@ -1,0 +1,1 @@
+"""Helpers of the graph tests (imported as ``helpers``; standin_driver.py runs as a script)."""
