@@ -289,7 +289,9 @@ class ControllerLoop:
         self.last_answered = -1
         self._prev_ns = -1
         self._expected = -1
-        self._first_wait: float | None = None  # wall time the first state began waiting
+        # wall time the first state of the run began waiting (read only before the first
+        # tick: reset with the run)
+        self._first_wait: float | None = None
         base = self.base_config.gravity_compensation
         if self.config.gravity_compensation != base:
             self.config = self.config.with_changes(gravity_compensation=base)
@@ -388,7 +390,6 @@ class ControllerLoop:
         if self._expected != ns:
             self.expect(ns)
         self._expected = -1
-        self._first_wait = None
         ctl = self.controller
         t = ns * 1e-9
         need = self._need
