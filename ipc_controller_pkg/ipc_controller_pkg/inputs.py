@@ -81,19 +81,37 @@ class NormalsDecoder:
 
 
 class JointStateDecoder:
-    """Raw ``/joint_states`` bytes -> (ns, (names, q, qd)) (unchecked: the node checks)."""
+    """Raw ``/joint_states`` bytes -> (ns, (names, position, velocity)), unchecked.
+
+    The node maps and checks them by name (``input_checks.check_joint_state``: any order,
+    extra joints ignored, a missing joint refused). The hand's own layout (``hand_sim``)
+    and the layout of the last other-named message (a real driver sends the same names,
+    in its order, with its extra joints, in every message) both take the compiled CDR
+    path; the names returned for the latter are one tuple, whose mapping the check caches.
+    Anything else goes through rclpy.
+    """
 
     def __init__(self, joint_names: tuple[str, ...]) -> None:
         self.names = joint_names
         self.codec = JointStateCodec(joint_names)
+        self.driver: tuple[tuple[str, ...], JointStateCodec] | None = None
 
     def decode(self, raw: bytes) -> Decoded:
         fast = self.codec.decode(raw)
         if fast is not None:
             ns, q, qd = fast
             return ns, (self.names, q, qd)
+        if self.driver is not None:
+            names, codec = self.driver
+            fast = codec.decode(raw)
+            if fast is not None:
+                ns, q, qd = fast
+                return ns, (names, q, qd)
         # other names or order (a real driver), or malformed
         msg, res = deserialize_or_reason(raw, JointState)
         if msg is None:
             return res
-        return _ns(msg.header.stamp), (msg.name, _array(msg.position), _array(msg.velocity))
+        names = tuple(msg.name)
+        if names and (self.driver is None or self.driver[0] != names):
+            self.driver = (names, JointStateCodec(names))
+        return _ns(msg.header.stamp), (names, _array(msg.position), _array(msg.velocity))

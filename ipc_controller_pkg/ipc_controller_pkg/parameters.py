@@ -149,7 +149,10 @@ def declare(node: Node, hand_param: str = "hand") -> tuple[ControllerConfig,
                      float(g("object_model_mass").value))
     initial = solve_initial_grasp(hand, obj)
     base = controller_config_for(hand, obj, initial)
-    p("joints", list(hand.joint_names), _d("joint order of the command and of q", True))
+    p("joints", list(hand.joint_names), _d(
+        "the joint order of /effort_controller/commands (a permutation of the hand model's "
+        "joint names; a driver's controller expects its own order). /joint_states are "
+        "mapped by name: any order, extra joints ignored, a missing joint refused", True))
     for name, (kind, text) in GAINS.items():
         desc = _d(text)
         if name in RANGES:

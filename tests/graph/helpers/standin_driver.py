@@ -17,6 +17,12 @@ JointGroupEffortController and a vision pipeline beside it, not like ``hand_sim`
   of open-loop steps that no controller could see (``hand_sim`` drops a backlog alike): a
   real hand's physics never stalls, the controller then sees a late state.
 
+* with ``--driver-names``, ``/joint_states`` lists the hand's joints in a seeded shuffled
+  order with extra joints of other devices interleaved (NaN and absurd values: a
+  controller must ignore them, not check them), as a driver of a hand on an arm does; with
+  ``--command-order``, the command is read in that joint order (the controller's
+  ``joints`` parameter), as a JointGroupEffortController's ``joints`` list.
+
 It ends by itself when the simulation reaches ``--duration`` sim seconds after the first
 command (or ``--wall-limit`` wall seconds passed) and writes what it measured to ``--out``
 (JSON): the object's largest displacement from its pose at the first command, the fewest
@@ -34,6 +40,9 @@ from typing import Any
 
 import numpy as np
 
+# joints of other devices a driver may list beside the hand's (an arm, a wrist)
+EXTRA_JOINTS = ("arm_shoulder", "arm_elbow", "wrist_pitch")
+
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -48,6 +57,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--start-timeout", type=float, default=60.0,
                     help="give up if no command came within this [wall s]")
+    ap.add_argument("--driver-names", action="store_true",
+                    help="joint states in a shuffled order, with extra joints")
+    ap.add_argument("--command-order", default="",
+                    help="comma-separated joint names of the command (default: the hand's)")
     ap.add_argument("--out", required=True)
     args = ap.parse_args(argv)
 
@@ -79,7 +92,20 @@ def main(argv: list[str] | None = None) -> int:
                      reliability=ReliabilityPolicy.RELIABLE)
     pub_js = node.create_publisher(JointState, "/joint_states", qos)
     pub_n = node.create_publisher(PointCloud2, "/surface_normals", qos)
-    enc_js = JointStateCodec(tuple(hand.joint_names))
+    names = list(hand.joint_names)
+    state_perm = np.arange(nj)
+    n_extra = 0
+    if args.driver_names:
+        names += list(EXTRA_JOINTS)
+        n_extra = len(EXTRA_JOINTS)
+        state_perm = np.random.default_rng(args.seed + 1).permutation(len(names))
+        names = [names[i] for i in state_perm]
+    extra_values = np.tile([np.nan, 1e12, -np.inf], n_extra)[:n_extra]
+    enc_js = JointStateCodec(tuple(names))
+    order = args.command_order.split(",") if args.command_order else list(hand.joint_names)
+    if sorted(order) != sorted(hand.joint_names):
+        raise SystemExit(f"--command-order must be a permutation of {hand.joint_names}")
+    cmd_to_hand = np.argsort([hand.joint_names.index(j) for j in order])  # tau = data[.]
     enc_n = CloudCodec(NORMAL_FIELDS, "world")
     lock = threading.Lock()
     got: dict[str, Any] = {"tau": None, "commands": 0, "bad": 0, "first": None}
@@ -90,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
             got["bad"] += 1
             return
         with lock:
-            got["tau"] = data
+            got["tau"] = data[cmd_to_hand]
             got["commands"] += 1
             if got["first"] is None:
                 got["first"] = time.monotonic()
@@ -108,7 +134,9 @@ def main(argv: list[str] | None = None) -> int:
         return int(round(sim.time * 1e9))
 
     def publish_state() -> None:
-        pub_js.publish(enc_js.encode(stamp(), sim.q, sim.qd, sim.applied_torque[:nj]))
+        values = [np.concatenate([v, extra_values])[state_perm]
+                  for v in (sim.q, sim.qd, sim.applied_torque[:nj])]
+        pub_js.publish(enc_js.encode(stamp(), *values))
 
     def publish_normals() -> None:
         tips, _ = hand_tips_and_jacobian(hand.fingers, sim.q.copy())

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -128,30 +129,41 @@ def check_vector(field: str, values: NDArray[np.float64], size: int | None,
 
 def reorder_by_name(names: Sequence[str], expected: Sequence[str]
                     ) -> tuple[NDArray[np.intp] | None, CheckResult]:
-    """Index array idx with ``msg_values[idx]`` in the ``expected`` order.
+    """Index array idx with ``msg_values[idx]`` the values of the ``expected`` joints, in
+    that order: a driver's message maps by name, in any order, with extra joints.
 
-    Returns (None, OK) when the names are already in the expected order (no copy needed),
-    (idx, OK) for a permutation, (None, rejection) for missing, unknown or duplicate names.
+    Names not in ``expected`` are another device's joints (a wrist, an arm, a passive
+    joint the hand model does not have): they are ignored, neither their names nor their
+    values are inspected. Returns (None, OK) when the names are the expected ones in the
+    expected order (no copy needed), (idx, OK) otherwise, (None, rejection) when a name is
+    missing or an expected name appears twice (which of the values is meant is unknown).
+    The mapping of a name list is cached: a driver sends the same names in every message.
     """
-    names = list(names)
-    expected = list(expected)
+    return _name_index(tuple(names), tuple(expected))
+
+
+@lru_cache(maxsize=16)
+def _name_index(names: tuple[str, ...], expected: tuple[str, ...]
+                ) -> tuple[NDArray[np.intp] | None, CheckResult]:
     if names == expected:
         return None, OK
     if not names:
-        return None, CheckResult.bad("name", names, f"must list the joints {expected}")
-    if len(set(names)) != len(names):
-        dup = next(n for n in names if names.count(n) > 1)
-        return None, CheckResult.bad("name", dup, "duplicate joint name")
+        return None, CheckResult.bad("name", list(names),
+                                     f"must list the joints {list(expected)}")
+    pos: dict[str, int] = {}
     exp_set = set(expected)
-    unknown = [n for n in names if n not in exp_set]
-    if unknown:
-        return None, CheckResult.bad("name", unknown, "unknown joint name(s)")
-    have = set(names)
-    missing = [n for n in expected if n not in have]
+    for i, n in enumerate(names):
+        if n in pos and n in exp_set:
+            return None, CheckResult.bad("name", n, f"duplicate joint name (name[{pos[n]}] "
+                                         f"and name[{i}])")
+        pos.setdefault(n, i)
+    missing = [n for n in expected if n not in pos]
     if missing:
-        return None, CheckResult.bad("name", missing, "missing joint name(s)")
-    pos = {n: i for i, n in enumerate(names)}
-    return np.array([pos[n] for n in expected], dtype=np.intp), OK
+        return None, CheckResult.bad("name", missing, f"missing joint name(s): the "
+                                     f"controller needs all of {list(expected)}")
+    idx = np.array([pos[n] for n in expected], dtype=np.intp)
+    idx.flags.writeable = False  # shared by every caller of the cache
+    return idx, OK
 
 
 def check_joint_state(names: Sequence[str], position: NDArray[np.float64],
@@ -160,6 +172,9 @@ def check_joint_state(names: Sequence[str], position: NDArray[np.float64],
                       ) -> tuple[CheckResult, NDArray[np.float64], NDArray[np.float64]]:
     """Validate a JointState's arrays; returns (result, q, qd) in the expected order.
 
+    The message maps by name (:func:`reorder_by_name`): any order, extra joints ignored, a
+    missing joint rejected naming it. ``position`` and ``velocity`` need one value per name
+    (the controller needs both). A bound violation names the message index and the joint.
     q and qd are only meaningful when the result is ok.
     """
     q = np.asarray(position, dtype=float).reshape(-1)
@@ -169,13 +184,12 @@ def check_joint_state(names: Sequence[str], position: NDArray[np.float64],
             and np.abs(qd).max() <= bounds.velocity
             and (names is expected or list(names) == list(expected))):
         return OK, q, qd  # fast path of the expected message
-    if len(names) != q.size and len(names) != 0:
-        return (CheckResult.bad("position", f"{q.size} values",
-                                f"must have one value per name ({len(names)})"), q, qd)
+    m = len(names)
     for field, arr in (("position", q), ("velocity", qd)):
-        if arr.size != n:
-            return CheckResult.bad(field, f"{arr.size} values", f"must have {n} values"), q, qd
-    idx, res = reorder_by_name(names, expected)
+        if m and arr.size != m:
+            return (CheckResult.bad(field, f"{arr.size} values",
+                                    f"must have one value per name ({m})"), q, qd)
+    idx, res = reorder_by_name(names, expected)  # no names: rejected here
     if not res.ok:
         return res, q, qd
     if idx is not None:
@@ -184,6 +198,10 @@ def check_joint_state(names: Sequence[str], position: NDArray[np.float64],
                             ("velocity", qd, bounds.velocity)):
         res = check_vector(field, arr, n, lim)
         if not res.ok:
+            if idx is not None:  # name the message's index and the joint
+                k = int(res.field.split("[")[1].rstrip("]"))
+                res = CheckResult(False, f"{field}[{int(idx[k])}]", res.value,
+                                  f"{res.reason} (joint {expected[k]})")
             return res, q, qd
     return OK, q, qd
 

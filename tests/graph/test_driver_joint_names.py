@@ -1,0 +1,166 @@
+"""The controller against a real driver's joint names (issue 11, item 6).
+
+A driver lists the hand's joints in its own order, with joints of other devices beside
+them, and its effort controller expects the command in its own ``joints`` order. The real
+``ipc_controller`` process maps ``/joint_states`` by name and publishes in its ``joints``
+parameter's order: (a) a stand-in driver stepping the simulation in real time is held; (b)
+the commands equal the core loop's on the same states, permuted to ``joints``, bit for bit,
+and a state without one of the hand's joints is refused naming it.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from test_realtime_controller import (  # tests/graph is on sys.path (rootdir conftest)
+    HELD,
+    HELPER,
+    Probe,
+    _controller_cmd,
+    _exit_report,
+    _start,
+    _stop,
+)
+
+pytestmark = pytest.mark.graph
+EXTRAS = ("arm_shoulder", "arm_elbow", "wrist_pitch")
+
+
+@pytest.fixture()
+def probe(ros_env):  # noqa: ANN001, ANN201
+    pr = Probe()
+    yield pr
+    pr.close()
+
+
+def _command_order(names: tuple[str, ...]) -> list[str]:
+    """A driver's command order: not the hand's (each finger's joints reversed, the fingers
+    rotated by one)."""
+    n_f = 4
+    per = len(names) // n_f
+    fingers = [list(reversed(names[k * per:(k + 1) * per])) for k in range(n_f)]
+    return [j for f in fingers[1:] + fingers[:1] for j in f]
+
+
+def _joints_arg(order: list[str]) -> str:
+    return "joints:=[" + ",".join(order) + "]"
+
+
+def test_standin_driver_with_other_order_and_extra_joints_is_held(
+        ros_env: dict[str, str], tmp_path: Path) -> None:
+    from ipc_core.model.hand_description import thesis_hand
+
+    order = _command_order(tuple(thesis_hand().joint_names))
+    ctl = _start(_controller_cmd("-p", "gravity_compensation:=true", "-p", _joints_arg(order)),
+                 ros_env, tmp_path / "ipc_controller.log")
+    out = tmp_path / "standin.json"
+    drv = _start([sys.executable, str(HELPER), "--duration", "5", "--state-rate", "200",
+                  "--jitter", "0.3", "--normals-rate", "30", "--seed", "3",
+                  "--driver-names", "--command-order", ",".join(order),
+                  "--wall-limit", "40", "--start-timeout", "90", "--out", str(out)],
+                 ros_env, tmp_path / "standin.log")
+    try:
+        drv.wait(timeout=180)
+        assert ctl.poll() is None, "the controller died"
+    finally:
+        _stop(drv, signal.SIGKILL)
+        code = _stop(ctl)
+    res = json.loads(out.read_text())
+    fallbacks, _safe = _exit_report(tmp_path / "ipc_controller.log")
+    log = (tmp_path / "ipc_controller.log").read_text(encoding="utf-8", errors="replace")
+    print(f"stand-in driver (other order, extra joints): {res}; controller exit {code}, "
+          f"fallback activations {fallbacks}")
+    assert "rejected /joint_states" not in log, log[-2000:]
+    assert res["status"] == "done", res
+    assert res["sim_time"] >= 5.0 and res["object_gravity"]
+    assert res["commands"] > 0 and res["bad_commands"] == 0
+    assert res["min_fingers_in_contact"] == 4, "a finger lost its contact"
+    assert res["max_object_displacement"] < HELD
+    assert code == 0
+
+
+def _driver_state(hand: Any, ns: int, q: np.ndarray, qd: np.ndarray, perm: np.ndarray,
+                  drop: str | None = None) -> Any:
+    from sensor_msgs.msg import JointState
+
+    names = list(hand.joint_names) + list(EXTRAS)
+    pos = np.concatenate([q, [np.nan, 1e12, 0.3]])
+    vel = np.concatenate([qd, [np.inf, 0.0, np.nan]])
+    names, pos, vel = [names[i] for i in perm], pos[perm], vel[perm]
+    if drop is not None:
+        names[names.index(drop)] = "not_a_hand_joint"
+    msg = JointState(name=names, position=pos.tolist(), velocity=vel.tolist(), effort=[])
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+    return msg
+
+
+def test_commands_in_joints_order_equal_the_core_loop(ros_env: dict[str, str], probe: Probe,
+                                                      tmp_path: Path) -> None:
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState, PointCloud2
+
+    from ipc_core.io.cloud_layout import NORMAL_FIELDS, pack_normals
+    from ipc_core.loop.controller_loop import ControllerLoop, ControllerLoopConfig
+    from ipc_core.loop.runner import InProcessRunner
+    from ipc_ros_common.cdr import CloudCodec
+
+    runner = InProcessRunner(config_overrides={"mode": "ipc_if"})
+    hand = runner.hand
+    order = _command_order(tuple(hand.joint_names))
+    to_cmd = np.array([hand.joint_names.index(j) for j in order])
+    res = runner.extractor.from_contacts(runner.sim.contacts(), 0.0)
+    cloud = (res.points.copy(), res.normals.copy(), res.valid.copy())
+    loop = ControllerLoop(hand, runner.config, ControllerLoopConfig.for_hand(
+        hand, sensor_pairing="latest", sensor_max_age=10.0, normals_max_age=10.0,
+        state_timeout=10.0))
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                     reliability=ReliabilityPolicy.RELIABLE)
+    pub_js = probe.node.create_publisher(JointState, "/joint_states", qos)
+    pub_n = probe.node.create_publisher(PointCloud2, "/surface_normals", qos)
+    log = tmp_path / "ipc_controller.log"
+    ctl = _start(_controller_cmd("-p", "sensor_max_age:=10.0", "-p", "normals_max_age:=10.0",
+                                 "-p", "state_timeout:=10.0", "-p", _joints_arg(order)),
+                 ros_env, log)
+    rng = np.random.default_rng(11)
+    perm = rng.permutation(hand.n_joints + len(EXTRAS))
+    q0, qd0 = runner.sim.q.copy(), runner.sim.qd.copy()
+    try:
+        assert probe.spin_until(lambda: pub_js.get_subscription_count() > 0
+                                and pub_n.get_subscription_count() > 0
+                                and probe.node.count_publishers(
+                                    "/effort_controller/commands") > 0, 60)
+        probe.spin_until(lambda: False, 0.3)
+        pub_n.publish(CloudCodec(NORMAL_FIELDS, "world").encode(0, pack_normals(*cloud)))
+        loop.offer_normals(0, cloud)
+        probe.spin_until(lambda: False, 0.3)
+        for k in range(10):
+            ns = 10_000_000 * k
+            q = q0 + 1e-3 * rng.standard_normal(hand.n_joints)
+            qd = qd0 + 1e-3 * rng.standard_normal(hand.n_joints)
+            n = len(probe.commands)
+            pub_js.publish(_driver_state(hand, ns, q, qd, perm))
+            assert probe.spin_until(lambda n=n: len(probe.commands) > n, 10), k
+            _, tag, tau = probe.commands[-1]
+            want = loop.step(ns, q, qd)
+            loop.after_tick(want)
+            assert tag == ns and tau.size == hand.n_joints
+            assert np.all(np.isfinite(tau))
+            assert np.array_equal(tau, want.tau[to_cmd]), f"state {k}: not the core's, " \
+                "in the joints order"
+        # a state without one of the hand's joints: refused, naming it; no answer
+        gone = hand.joint_names[6]
+        n = len(probe.commands)
+        pub_js.publish(_driver_state(hand, 10_000_000 * 10, q0, qd0, perm, drop=gone))
+        probe.spin_until(lambda: False, 1.0)
+        assert len(probe.commands) == n, "a state without a hand joint was answered"
+    finally:
+        code = _stop(ctl)
+    text = log.read_text(encoding="utf-8", errors="replace")
+    assert code == 0
+    assert "missing joint name" in text and gone in text, text[-2000:]
