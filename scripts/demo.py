@@ -7,35 +7,47 @@ the bag back with rosbags into arrays, prints the final pose errors and writes t
 recording (recording.npz) and a video of the grasp (MP4, rendered offscreen with MuJoCo) to
 ``--out``. ``--backend inprocess`` runs the in-process closed
 loop instead (simulation + normals + controller, no ROS; the same trajectory).
+
+``--out DIR`` also gets ``summary.json``: the run's figures in SI
+(``ipc_core.report.summary.run_summary``: hand, object, scenario, mode, contacts_kept,
+object_displacement_max_m, frame_position_error_final_m, frame_orientation_error_final_rad,
+saturated_fraction, ...; lengths converted to metres with the hand's ``length_unit``).
+``--json`` prints the same summary as the last line of stdout (one JSON object).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
+# offscreen GL for the video, chosen before anything imports mujoco or OpenGL (they read it
+# at import; render.ensure_offscreen_gl in render_video comes too late here)
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    os.environ["MUJOCO_GL"] = "osmesa"
+    os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 
-from ipc_core.control.controller_config import MODES
-from ipc_core.loop.runner import BACKENDS, InProcessRunner
-from ipc_core.loop.scenario import builtin_scenarios, scenario_by_name
-from ipc_core.model.hand_description import hand_by_name
-from ipc_core.model.rotations import quat_to_mat, rotation_angle
-from ipc_core.report.plots import PlotUnits, plot_run
-from ipc_core.report.progress import PhaseLog
-from ipc_core.report.video import render_video
+import numpy as np  # noqa: E402
 
-HAND = "thesis"  # the demo's hand, on both backends
-
-
-def _simulation_xml() -> str:
-    """The MJCF both backends simulate: the demo's hand and the default object."""
-    from ipc_core.model.objects import ObjectSpec
-    from ipc_core.sim.simulation import HandSimulation
-
-    return HandSimulation(hand_by_name(HAND), ObjectSpec()).xml
+from ipc_core.control.controller_config import MODES  # noqa: E402
+from ipc_core.io.cli_specs import (  # noqa: E402
+    OBJECT_SPEC_HELP,
+    hand_arg,
+    hand_help,
+    object_arg,
+)
+from ipc_core.loop.runner import BACKENDS, InProcessRunner  # noqa: E402
+from ipc_core.loop.scenario import builtin_scenarios, scenario_by_name  # noqa: E402
+from ipc_core.model.hand_description import hand_by_name  # noqa: E402
+from ipc_core.model.rotations import quat_to_mat, rotation_angle  # noqa: E402
+from ipc_core.report.plots import PlotUnits, plot_run  # noqa: E402
+from ipc_core.report.progress import PhaseLog  # noqa: E402
+from ipc_core.report.summary import run_summary  # noqa: E402
+from ipc_core.report.video import render_video  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -53,46 +65,73 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--backend", choices=sorted(BACKENDS), default="ros",
                         help="; ".join(f"{k}: {v}" for k, v in sorted(BACKENDS.items()))
                              + " (default ros; the bag goes to OUT/bag)")
+    parser.add_argument("--hand", default="thesis", type=hand_arg, metavar="NAME",
+                        help=hand_help())
+    parser.add_argument("--object", default=None, type=object_arg, metavar="SPEC",
+                        help=OBJECT_SPEC_HELP)
+    parser.add_argument("--duration", type=float, default=None, metavar="S",
+                        help="simulated seconds (default: the scenario's)")
+    parser.add_argument("--json", action="store_true",
+                        help="print the run's summary (OUT/summary.json) as the last line "
+                             "of stdout, one JSON object")
+    parser.add_argument("--no-video", action="store_true", help="skip the MP4")
     args = parser.parse_args(argv)
     log = PhaseLog("demo")
-    hand = hand_by_name(HAND)
-    args.out.mkdir(parents=True, exist_ok=True)
+    hand = hand_by_name(args.hand)
     scenario = scenario_by_name(args.scenario, hand.length_unit)
+    if args.duration is not None:
+        try:
+            scenario = replace(scenario, duration=args.duration)
+        except ValueError as exc:  # ConfigError: names the field and the rule
+            parser.error(str(exc))
+    args.out.mkdir(parents=True, exist_ok=True)
+    # the in-process loop of the run: on the ros backend, the model hand_sim simulates (the
+    # video's) and the controller's configuration (its torque limit), built the same way
+    runner = InProcessRunner(hand, args.object, config_overrides={"mode": args.mode})
+    obj = runner.obj  # --object, else the default
     start = time.perf_counter()
     if args.backend == "ros":
         from ipc_bringup.experiments import run_scenario_ros
 
         with log.phase(f"{scenario.name} ({scenario.duration:g} s sim) through the ROS graph"):
-            arrays = run_scenario_ros(scenario, args.mode, args.out, hand=HAND)
+            arrays = run_scenario_ros(scenario, args.mode, args.out, hand=args.hand)
         where = f"ROS graph, lockstep, bag {args.out / 'bag'}"
     else:
         with log.phase(f"{scenario.name} ({scenario.duration:g} s sim) in-process"):
-            rec = InProcessRunner(hand, config_overrides={"mode": args.mode}).run(scenario)
+            rec = runner.run(scenario)
         rec.save(str(args.out / "recording.npz"))
         arrays = rec.arrays
         where = "in-process"
     wall = time.perf_counter() - start
-    pos_err = arrays["frame_pos"][-1] - arrays["desired_pos"][-1]
-    rot_err = rotation_angle(quat_to_mat(arrays["frame_quat"][-1]),
-                             quat_to_mat(arrays["desired_quat"][-1]))
-    moved = arrays["object_pos"][-1] - arrays["object_pos"][0]
+    summary = run_summary(arrays, hand, obj, hand_name=args.hand, scenario=scenario.name,
+                          mode=args.mode, torque_limit=runner.config.torque_limit,
+                          backend=args.backend)
+    (args.out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n",
+                                           encoding="utf-8")
+    moved = (arrays["object_pos"][-1] - arrays["object_pos"][0]) * hand.length_unit
     turned = rotation_angle(quat_to_mat(arrays["object_quat"][0]),
                             quat_to_mat(arrays["object_quat"][-1]))
     with log.phase("plots"):
         paths = plot_run(arrays, args.out, f"{args.scenario}_{args.mode}",
                          units=PlotUnits.of(hand))
     print(f"scenario {scenario.name} ({scenario.duration:.1f} s simulated, {wall:.1f} s wall, "
-          f"{where}), controller {args.mode}")
-    print(f"final virtual-frame position error [mm]: {np.round(pos_err * 1e3, 3).tolist()}"
-          f"  |e| = {np.linalg.norm(pos_err) * 1e3:.3f} mm")
-    print(f"final virtual-frame orientation error: {rot_err * 1e3:.3f} mrad")
-    print(f"object moved {np.round(moved, 4).tolist()}, turned {turned:.4f} rad")
-    print(f"fingertip contacts kept throughout: {bool(arrays['contact_count'].min() >= 1)}")
-    print(f"recording: {args.out / 'recording.npz'}")
+          f"{where}), controller {args.mode}, hand {args.hand}, object {summary['object']}")
+    print(f"final virtual-frame position error: "
+          f"{summary['frame_position_error_final_m'] * 1e3:.3f} mm")
+    print(f"final virtual-frame orientation error: "
+          f"{summary['frame_orientation_error_final_rad'] * 1e3:.3f} mrad")
+    print(f"object moved {np.round(moved * 1e3, 3).tolist()} mm (at most "
+          f"{summary['object_displacement_max_m'] * 1e3:.3f} mm), turned {turned:.4f} rad")
+    print(f"fingertip contacts kept throughout: {summary['contacts_kept']}")
+    print(f"ticks with a joint at its torque limit: {summary['saturated_fraction']:.2%}")
+    print(f"recording: {args.out / 'recording.npz'}, summary: {args.out / 'summary.json'}")
     print("plots:", ", ".join(str(p) for p in paths))
-    video = render_video(_simulation_xml(), arrays, args.out / f"{args.scenario}_{args.mode}.mp4")
-    print(f"video: {video.path} ({video.size_bytes / 1e3:.0f} kB, {video.frames} frames, "
-          f"{video.seconds:.1f} s simulated)")
+    if not args.no_video:
+        video = render_video(runner.sim.xml, arrays, args.out / f"{args.scenario}_{args.mode}.mp4")
+        print(f"video: {video.path} ({video.size_bytes / 1e3:.0f} kB, {video.frames} frames, "
+              f"{video.seconds:.1f} s simulated)")
+    if args.json:
+        print(json.dumps(summary), flush=True)
     return 0
 
 

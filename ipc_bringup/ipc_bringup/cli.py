@@ -30,8 +30,8 @@ from ipc_bringup.graph import (
     normalize_namespace,
     run_graph,
 )
+from ipc_core.io.cli_specs import hand_arg, hand_help
 from ipc_core.loop.scenario import builtin_scenarios
-from ipc_core.model.hand_description import hand_names
 
 
 @contextmanager
@@ -81,8 +81,8 @@ def parser() -> argparse.ArgumentParser:
                     help="sim seconds (default: the scenario's)")
     ap.add_argument("--timestep", type=float, default=0.0, metavar="S",
                     help="sim timestep [s] (default 0: the hand's)")
-    ap.add_argument("--hand", default="thesis", choices=hand_names(), metavar="NAME",
-                    help=f"hand model: {_names(hand_names())} (default thesis)")
+    ap.add_argument("--hand", default="thesis", type=hand_arg, metavar="NAME",
+                    help=hand_help())
     ap.add_argument("--normals-source", default="contacts", choices=NORMALS_SOURCES,
                     help="surface_normals input: contacts (the simulated contact points; "
                          "default) or geometry (the object pose and its known shape)")

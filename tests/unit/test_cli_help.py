@@ -15,6 +15,7 @@ from typing import Any
 import pytest
 
 from ipc_core.control.controller_config import MODES
+from ipc_core.io.cli_specs import hand_arg
 from ipc_core.loop.runner import BACKENDS
 from ipc_core.loop.scenario import builtin_scenarios
 from ipc_core.model.hand_description import hand_names
@@ -22,7 +23,7 @@ from ipc_core.model.hand_description import hand_names
 REPO = Path(__file__).resolve().parents[2]
 SCRIPTS = ("demo.py", "reproduce_thesis.py", "bench.py", "launch.py")
 NAME_LISTS = {"mode": set(MODES), "scenario": set(builtin_scenarios()),
-              "hand": set(hand_names()), "backend": set(BACKENDS)}
+              "backend": set(BACKENDS)}
 
 
 class _Parsed(Exception):
@@ -59,4 +60,8 @@ def test_every_option_has_help_listing_its_names(script: str,
         if action.dest in NAME_LISTS:
             assert set(action.choices or ()) == NAME_LISTS[action.dest], \
                 f"{script} {flag}: not the library's list of names"
+        if action.dest == "hand":  # validated by hand_by_name (a name or what else it takes)
+            assert action.choices is None and action.type is hand_arg, f"{script} {flag}"
+            for name in hand_names():
+                assert name in action.help, f"{script} {flag}: help omits {name!r}"
 
