@@ -53,9 +53,17 @@ from ipc_core.control import virtual_frame as vfm
 from ipc_core.control.controller import IpcController
 from ipc_core.control.controller_config import MODES
 from ipc_core.control.tick_spec import TickParams, control_tick
+from ipc_core.io.cli_specs import (
+    OBJECT_SPEC_HELP,
+    hand_arg,
+    hand_help,
+    object_arg,
+    object_spec_text,
+)
 from ipc_core.jit import load_kernel
 from ipc_core.loop.runner import InProcessRunner
 from ipc_core.loop.scenario import PoseStep, Scenario, desired_pose
+from ipc_core.model.hand_description import hand_by_name
 from ipc_core.model.hand_model import HandModel
 from ipc_core.model.rotations import mat_to_quat
 from ipc_core.report.progress import PhaseLog
@@ -92,13 +100,17 @@ def time_calls(fn: Callable[[int], Any], reps: int, warmup: int) -> dict[str, fl
 
 
 # -- states -----------------------------------------------------------------------------------
+#: (hand, object) of every in-process figure: --hand, --object (None: the defaults)
+SETUP: list[Any] = [None, None]
+
+
 def rotz(duration: float, at: float = 0.05) -> Scenario:
     return Scenario("rotz_bench", duration, (PoseStep(at, rotation=(0.0, 0.0, 0.6)),))
 
 
 def sample_states(duration: float = 0.25) -> tuple[InProcessRunner, list[tuple]]:
     """Closed-loop IPC-IF run; returns the runner and the (q, qd, normals, points) it saw."""
-    runner = InProcessRunner(config_overrides={"mode": "ipc_if"})
+    runner = InProcessRunner(*SETUP, config_overrides={"mode": "ipc_if"})
     states: list[tuple] = []
     ctl = runner.controller
     orig = ctl.compute
@@ -234,7 +246,7 @@ def bench_tick_breakdown(runner: InProcessRunner, states: list[tuple], reps: int
 
 def bench_loop(steps: int, warmup_steps: int) -> dict[str, Any]:
     """The runner's loop body, instrumented part by part (IPC-IF, rotz, grasp in contact)."""
-    runner = InProcessRunner(config_overrides={"mode": "ipc_if"})
+    runner = InProcessRunner(*SETUP, config_overrides={"mode": "ipc_if"})
     sim, ctl, ext = runner.sim, runner.controller, runner.extractor
     sim.reset()
     ext.reset()
@@ -279,7 +291,7 @@ def bench_loop(steps: int, warmup_steps: int) -> dict[str, Any]:
 
 def bench_rtf(duration: float, mode: str, repeats: int) -> dict[str, Any]:
     """InProcessRunner.run wall time; per-step times from the progress callback."""
-    runner = InProcessRunner(config_overrides={"mode": mode})
+    runner = InProcessRunner(*SETUP, config_overrides={"mode": mode})
     runner.run(rotz(0.05))  # warm-up
     walls = []
     step_ns: list[int] = []
@@ -520,8 +532,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rt-priority", type=int, default=0, metavar="N",
                     help="SCHED_FIFO priority of hand_sim and the controller in the real-time "
                          "runs (0: normal scheduling; default 0)")
+    ap.add_argument("--hand", default="thesis", type=hand_arg, metavar="NAME",
+                    help=hand_help() + "; the in-process figures (the graph benchmarks "
+                         "run their own)")
+    ap.add_argument("--object", default=None, type=object_arg, metavar="SPEC",
+                    help=OBJECT_SPEC_HELP + "; the in-process figures")
     args = ap.parse_args(argv)
+    SETUP[:] = [hand_by_name(args.hand), args.object]
     res = run(args)
+    res["hand"] = args.hand
+    res["object"] = None if args.object is None else object_spec_text(args.object)
     if args.json:
         sys.stdout.flush()
         print(json.dumps(res))

@@ -39,6 +39,7 @@ from ipc_core.io.cli_specs import (  # noqa: E402
     hand_arg,
     hand_help,
     object_arg,
+    object_spec_text,
 )
 from ipc_core.loop.runner import BACKENDS, InProcessRunner  # noqa: E402
 from ipc_core.loop.scenario import builtin_scenarios, scenario_by_name  # noqa: E402
@@ -94,7 +95,8 @@ def main(argv: list[str] | None = None) -> int:
         from ipc_bringup.experiments import run_scenario_ros
 
         with log.phase(f"{scenario.name} ({scenario.duration:g} s sim) through the ROS graph"):
-            arrays = run_scenario_ros(scenario, args.mode, args.out, hand=args.hand)
+            arrays = run_scenario_ros(scenario, args.mode, args.out, hand=args.hand,
+                                      obj=object_spec_text(obj))
         where = f"ROS graph, lockstep, bag {args.out / 'bag'}"
     else:
         with log.phase(f"{scenario.name} ({scenario.duration:g} s sim) in-process"):

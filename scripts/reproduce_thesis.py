@@ -34,6 +34,14 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from ipc_core.control.controller_config import MODES  # noqa: E402
+from ipc_core.io.cli_specs import (  # noqa: E402
+    OBJECT_SPEC_HELP,
+    hand_arg,
+    hand_help,
+    object_arg,
+    object_spec_text,
+    parse_object_spec,
+)
 from ipc_core.loop.runner import BACKENDS  # noqa: E402
 from ipc_core.loop.scenario import Scenario, builtin_scenarios  # noqa: E402
 from ipc_core.report import analysis  # noqa: E402
@@ -76,18 +84,22 @@ def config_overrides_for(mode: str) -> dict[str, Any]:
 def run_scenario_inprocess(scenario: Scenario, mode: str,
                            progress: Callable[[int, int], None] | None = None,
                            config_overrides: dict[str, Any] | None = None,
-                           contact: Any = None, model_options: dict[str, Any] | None = None
+                           contact: Any = None, model_options: dict[str, Any] | None = None,
+                           hand: str = "thesis", obj: str | None = None
                            ) -> dict[str, np.ndarray]:
     """One run with the in-process runner. Also records the normals and contact points the
     controller used (for the IPC-IF internal-force resultant), keys 'normals', 'points'.
 
     ``contact`` (an ``ipc_core.model.mjcf.ContactParams``) and ``model_options`` (MjModel.opt
     fields, e.g. ``noslip_iterations``) change the simulated contact model; they are for the
-    gravity diagnosis only (the ROS backend's hand_sim does not take them)."""
+    gravity diagnosis only (the ROS backend's hand_sim does not take them). ``hand`` and
+    ``obj`` (``sphere:D:M | ...``) are ``--hand`` and ``--object``."""
     from ipc_core.loop.runner import InProcessRunner
+    from ipc_core.model.hand_description import hand_by_name
     from ipc_core.sim.simulation import HandSimulation
 
-    runner = InProcessRunner(config_overrides=config_overrides or {"mode": mode})
+    runner = InProcessRunner(hand_by_name(hand), obj,
+                             config_overrides=config_overrides or {"mode": mode})
     if contact is not None:
         runner.sim = HandSimulation(runner.hand, runner.obj, None, contact)
     for key, value in (model_options or {}).items():
@@ -125,18 +137,20 @@ DIAGNOSIS = {
 }
 
 
-def _job(args: tuple[str, str, Scenario, str, dict[str, Any]]
+def _job(args: tuple[str, str, Scenario, str, dict[str, Any], str, str | None]
          ) -> tuple[str, str, dict[str, np.ndarray], list[str]]:
-    mode, name, scenario, out_dir, overrides = args
+    mode, name, scenario, out_dir, overrides, hand, obj = args
     if name.startswith("diag_"):
         from ipc_core.model.mjcf import ContactParams
 
         d = DIAGNOSIS[name[5:]]
         contact = ContactParams(**d["contact"]) if "contact" in d else None
         rec = run_scenario_inprocess(scenario, mode, config_overrides=overrides,
-                                     contact=contact, model_options=d.get("options"))
+                                     contact=contact, model_options=d.get("options"),
+                                     hand=hand, obj=obj)
         return mode, name, _slim(rec), []
-    rec = run_scenario_inprocess(scenario, mode, config_overrides=overrides)
+    rec = run_scenario_inprocess(scenario, mode, config_overrides=overrides, hand=hand,
+                                 obj=obj)
     paths = _plots(rec, Path(out_dir), name, mode)
     return mode, name, rec, paths
 
@@ -336,13 +350,21 @@ def analyse(recs: dict[tuple[str, str], dict[str, np.ndarray]], scen: dict[str, 
 
 
 # -- renderings -----------------------------------------------------------------------------
-def render_all(recs: dict[tuple[str, str], dict[str, np.ndarray]], out: Path) -> list[str]:
-    from ipc_core.model.hand_description import thesis_hand
+def _simulation(hand: str, obj: str | None) -> Any:
+    """The model the runs simulated (``--hand``, ``--object``; the runner's default object
+    without one)."""
+    from ipc_core.model.hand_description import hand_by_name
     from ipc_core.model.objects import ObjectSpec
-    from ipc_core.report.render import render_state, save_png
     from ipc_core.sim.simulation import HandSimulation
 
-    sim = HandSimulation(thesis_hand(), ObjectSpec())
+    return HandSimulation(hand_by_name(hand), parse_object_spec(obj) if obj else ObjectSpec())
+
+
+def render_all(recs: dict[tuple[str, str], dict[str, np.ndarray]], out: Path,
+               hand: str = "thesis", obj: str | None = None) -> list[str]:
+    from ipc_core.report.render import render_state, save_png
+
+    sim = _simulation(hand, obj)
     names = []
     shots = [("initial", recs[("ipc_if", "rotz")], 0)]
     for mode in CONTROLLERS:
@@ -372,15 +394,12 @@ def _video_job(args: tuple[str, dict[str, np.ndarray], str]) -> tuple[str, int]:
     return info.path.name, info.size_bytes
 
 
-def render_videos(recs: dict[tuple[str, str], dict[str, np.ndarray]], out: Path, jobs: int
-                  ) -> dict[str, int]:
+def render_videos(recs: dict[tuple[str, str], dict[str, np.ndarray]], out: Path, jobs: int,
+                  hand: str = "thesis", obj: str | None = None) -> dict[str, int]:
     """An MP4 of every experiment run (not the diagnosis variants); file name -> bytes."""
-    from ipc_core.model.hand_description import thesis_hand
-    from ipc_core.model.objects import ObjectSpec
     from ipc_core.report.video import REQUIRED_KEYS
-    from ipc_core.sim.simulation import HandSimulation
 
-    xml = HandSimulation(thesis_hand(), ObjectSpec()).xml
+    xml = _simulation(hand, obj).xml
     keys = (*REQUIRED_KEYS, "tau")
     payload = [(xml, {k: rec[k] for k in keys if k in rec}, str(out / f"video_{name}_{mode}.mp4"))
                for (mode, name), rec in sorted(recs.items()) if not name.startswith("diag_")]
@@ -720,7 +739,13 @@ def main(argv: list[str] | None = None) -> int:
                         help="skip the offscreen MuJoCo renderings (no GL needed)")
     parser.add_argument("--no-diagnosis", action="store_true",
                         help="skip the gravity runs with other contact models (in-process)")
+    parser.add_argument("--hand", default="thesis", type=hand_arg, metavar="NAME",
+                        help=hand_help() + "; the runs and the renderings (the analysis "
+                             "and the plot labels assume the thesis hand)")
+    parser.add_argument("--object", default=None, type=object_arg, metavar="SPEC",
+                        help=OBJECT_SPEC_HELP)
     args = parser.parse_args(argv)
+    obj = None if args.object is None else object_spec_text(args.object)
     log = PhaseLog("reproduce")
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -751,11 +776,11 @@ def main(argv: list[str] | None = None) -> int:
 
         for mode, name, s in jobs:
             rec = run_ros(s, mode, out / "bags" / f"{name}_{mode}",
-                          config_overrides=overrides[mode])
+                          config_overrides=overrides[mode], hand=args.hand, obj=obj)
             arrays = {k: np.asarray(v) for k, v in rec.items()}
             collect(mode, name, arrays, _plots(arrays, out, name, mode))
         jobs = []  # the gravity diagnosis (contact-model variants) runs in-process
-    payload = [(m, n, s, str(out), overrides[m]) for m, n, s in jobs + diag]
+    payload = [(m, n, s, str(out), overrides[m], args.hand, obj) for m, n, s in jobs + diag]
     if args.jobs > 1 and len(payload) > 1:
         ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
         with ctx.Pool(args.jobs) as pool:
@@ -770,12 +795,12 @@ def main(argv: list[str] | None = None) -> int:
     renders: list[str] = []
     if not args.no_render:
         try:  # before the renderings: the video workers fork from a process without GL
-            results["videos"] = render_videos(recs, out, args.jobs)
+            results["videos"] = render_videos(recs, out, args.jobs, args.hand, obj)
         except Exception as exc:  # noqa: BLE001 - a missing GL must not lose the numbers
             print(f"video rendering failed ({exc})", file=sys.stderr)
         try:
             with log.phase("renderings"):
-                renders = render_all(recs, out)
+                renders = render_all(recs, out, args.hand, obj)
         except Exception as exc:  # noqa: BLE001 - a missing GL must not lose the numbers
             print(f"rendering failed ({exc}); report without renderings", file=sys.stderr)
     wall = time.perf_counter() - start

@@ -19,9 +19,10 @@ def declare(node: Node) -> None:
     p = node.declare_parameter
     p("hand", "thesis", descriptor("hand model: thesis, thesis3, dlr_hand2", read_only=True))
     p("object_shape", "sphere", descriptor("sphere, cylinder or box", read_only=True))
-    p("object_size", [0.27], descriptor("sphere (r,), cylinder (r, half_h), box (hx, hy, hz)",
-                                   read_only=True))
-    p("object_mass", 0.8, descriptor("object mass", read_only=True, lo=1e-9, hi=1e9))
+    p("object_size", [0.27], descriptor(
+        "half sizes in the hand model's length unit: sphere (r,), cylinder (r, half_h), box "
+        "(hx, hy, hz) (the launcher's --object sphere:D:M etc. sets them)", read_only=True))
+    p("object_mass", 0.8, descriptor("object mass [kg]", read_only=True, lo=1e-9, hi=1e9))
     p("object_friction", 1.0, descriptor("sliding friction", read_only=True, lo=1e-9, hi=1e3))
     p("timestep", 0.0, descriptor("physics step [s]; 0 = the hand's (656.25 us)",
                              read_only=True, lo=0.0, hi=0.1))

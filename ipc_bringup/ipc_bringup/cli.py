@@ -30,7 +30,7 @@ from ipc_bringup.graph import (
     normalize_namespace,
     run_graph,
 )
-from ipc_core.io.cli_specs import hand_arg, hand_help
+from ipc_core.io.cli_specs import OBJECT_SPEC_HELP, hand_arg, hand_help, object_arg
 from ipc_core.loop.scenario import builtin_scenarios
 
 
@@ -60,6 +60,12 @@ def _namespace(text: str) -> str:
         raise argparse.ArgumentTypeError(str(exc).split(": ", 1)[-1]) from None
 
 
+def _object(text: str) -> str:
+    """``--object``: the specification text, once it parses (the nodes get parameters)."""
+    object_arg(text)
+    return text
+
+
 def parser() -> argparse.ArgumentParser:
     """The launcher's argument parser (every option with its valid names)."""
     scenarios = builtin_scenarios()
@@ -83,6 +89,9 @@ def parser() -> argparse.ArgumentParser:
                     help="sim timestep [s] (default 0: the hand's)")
     ap.add_argument("--hand", default="thesis", type=hand_arg, metavar="NAME",
                     help=hand_help())
+    ap.add_argument("--object", default=None, type=_object, metavar="SPEC",
+                    help=OBJECT_SPEC_HELP + "; sets the object parameters of hand_sim, "
+                         "ipc_controller and surface_normals")
     ap.add_argument("--normals-source", default="contacts", choices=NORMALS_SOURCES,
                     help="surface_normals input: contacts (the simulated contact points; "
                          "default) or geometry (the object pose and its known shape)")
@@ -131,7 +140,8 @@ def options(a: argparse.Namespace) -> GraphOptions:
                         params=params, params_files=files, trajectory_file=a.trajectory,
                         timeout=a.timeout, quiet=a.quiet,
                         diagnostics_every=a.diagnostics_every, markers_every=a.markers_every,
-                        rt_priority=a.rt_priority, namespace=a.namespace)
+                        rt_priority=a.rt_priority, namespace=a.namespace,
+                        object=a.object)
 
 
 def print_summary(res: dict[str, Any]) -> None:

@@ -34,7 +34,7 @@ def _config_param(value: Any) -> Any:
 def run_scenario_ros(scenario: Any, mode: str, out_dir: str | Path,
                      config_overrides: dict[str, Any] | None = None, *, hand: str = "thesis",
                      env: Mapping[str, str] | None = None, timeout: float | None = None,
-                     namespace: str = "") -> dict[str, Any]:
+                     namespace: str = "", obj: str | None = None) -> dict[str, Any]:
     """Run an ipc_core ``Scenario`` through the ROS graph in lockstep and read it back.
 
     Pose steps and compensation_on_at go to ipc_controller (``pose_steps``,
@@ -53,6 +53,8 @@ def run_scenario_ros(scenario: Any, mode: str, out_dir: str | Path,
         env: the node processes' environment (see :func:`ipc_bringup.graph.run_graph`).
         timeout: wall-time bound [s] (default: 120 s plus 100 s per simulated second).
         namespace: the graph's ROS namespace ("" = the root).
+        obj: the object as ``sphere:D:M | cylinder:D:H:M | box:X:Y:Z:M`` (None: the nodes'
+            default).
 
     Returns:
         The arrays of :func:`ipc_bringup.bag_reader.read_bag_arrays` (the keys and sampling
@@ -77,7 +79,7 @@ def run_scenario_ros(scenario: Any, mode: str, out_dir: str | Path,
                         quiet=True, diagnostics_every=1, markers_every=0,
                         scenario_obj=scenario,
                         timeout=timeout or 120.0 + 100.0 * scenario.duration,
-                        namespace=namespace)
+                        namespace=namespace, object=obj)
     res = run_graph(opts, env)
     if res["status"] != "done":
         why = res.get("error") or res["status"]

@@ -38,6 +38,8 @@ from typing import Any
 
 from ipc_bringup.recorder import Recorder
 from ipc_core.control.controller_config import MODES as MODES  # the controller's laws
+from ipc_core.io.cli_specs import parse_object_spec
+from ipc_core.model.objects import ObjectSpec
 
 NODES = {  # name -> (python module, package)
     "hand_sim": ("hand_sim_pkg.hand_sim_node", "hand_sim_pkg"),
@@ -182,9 +184,14 @@ class GraphOptions:
     # the ROS namespace of every node, topic and service of the graph ("" = root; see
     # GLOBAL_TOPICS), so that several graphs share one ROS domain
     namespace: str = ""
+    # the grasped object as ``sphere:D:M | cylinder:D:H:M | box:X:Y:Z:M``
+    # (ipc_core.io.cli_specs) for every node that places or models it; None = their yaml's
+    object: str | None = None
 
     def __post_init__(self) -> None:
         normalize_namespace(self.namespace)  # raises ValueError naming the field
+        if self.object is not None:
+            parse_object_spec(self.object)  # raises ConfigError (a ValueError) naming it
 
 
 def _scenario(opts: GraphOptions) -> Any:
@@ -207,6 +214,18 @@ def param_text(v: Any) -> str:
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(param_text(x) for x in v) + "]"
     return str(v)
+
+
+def object_parameters(obj: ObjectSpec) -> dict[str, dict[str, Any]]:
+    """The parameters of each node that needs the object: hand_sim places and simulates it,
+    ipc_controller solves the same initial grasp and takes its mass, surface_normals'
+    geometry source needs its shape."""
+    shape, size = obj.shape, [float(v) for v in obj.size]
+    return {"hand_sim": {"object_shape": shape, "object_size": size,
+                         "object_mass": float(obj.mass)},
+            "surface_normals": {"object_shape": shape, "object_size": size},
+            "ipc_controller": {"object_shape": shape, "object_size": size,
+                               "object_model_mass": float(obj.mass)}}
 
 
 def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
@@ -269,6 +288,9 @@ def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
         # processes, CPU the states at 1.5 kHz need); a scenario's wrench keeps one per
         # state, as the disturbance node plays it at every /clock
         per["hand_sim"]["clock_every"] = LOCKSTEP_CLOCK_EVERY
+    if opts.object is not None:
+        for name, values in object_parameters(parse_object_spec(opts.object)).items():
+            per[name].update(values)
     if opts.diagnostics_every is not None:
         per["ipc_controller"]["diagnostics_every"] = int(opts.diagnostics_every)
     if opts.markers_every is not None:
@@ -313,6 +335,8 @@ def bag_custom_data(opts: GraphOptions) -> dict[str, str]:
         doc = yaml.safe_load(text) or {}
         for key in ("/**", "hand_sim", "/hand_sim", "/**/hand_sim"):
             obj.update((doc.get(key) or {}).get("ros__parameters") or {})
+    if opts.object is not None:
+        obj.update(object_parameters(parse_object_spec(opts.object))["hand_sim"])
     for kv in opts.params.get("hand_sim", []):
         key, _, value = kv.partition(":=")
         obj[key] = yaml.safe_load(value)

@@ -65,3 +65,43 @@ def test_every_option_has_help_listing_its_names(script: str,
             for name in hand_names():
                 assert name in action.help, f"{script} {flag}: help omits {name!r}"
 
+
+
+_PARSE = argparse.ArgumentParser.parse_args  # the real one (the tests above intercept it)
+
+
+def _required(script: str) -> list[str]:
+    return ["--out", "x"] if script == "reproduce_thesis.py" else []
+
+
+@pytest.mark.parametrize("script", SCRIPTS)
+def test_hand_and_object_options(script: str, monkeypatch: pytest.MonkeyPatch,
+                                 capsys: pytest.CaptureFixture[str]) -> None:
+    """Every script takes --hand (validated by hand_by_name, the string passed on) and
+    --object (sphere:D:M | cylinder:D:H:M | box:X:Y:Z:M); a bad value is refused while
+    parsing, with the reason naming the field."""
+    from ipc_core.model.objects import ObjectSpec
+
+    parser = _parser(script, monkeypatch)
+    dests = {a.dest: a for a in parser._actions}
+    assert "hand" in dests and "object" in dests, script
+    for shape in ("sphere:D:M", "cylinder:D:H:M", "box:X:Y:Z:M"):
+        assert shape in dests["object"].help, f"{script} --object: help omits {shape}"
+    base = _required(script)
+    args = _PARSE(parser, [*base, "--hand", "thesis", "--object", "cylinder:0.5:0.6:0.7"])
+    assert args.hand == "thesis"
+    got = args.object if isinstance(args.object, ObjectSpec) else None
+    if got is None:  # launch.py passes the text on to the nodes' parameters
+        assert args.object == "cylinder:0.5:0.6:0.7"
+    else:
+        assert got == ObjectSpec("cylinder", (0.25, 0.3), 0.7)
+    assert _PARSE(parser, base).object is None  # default: the hand's object
+    for bad, words in ((["--object", "sphere:x:0.8"], ("--object", "field D")),
+                       (["--object", "cube:1:1"], ("--object", "shape")),
+                       (["--hand", "no_such_hand"], ("--hand", "no_such_hand"))):
+        with pytest.raises(SystemExit) as exc:
+            _PARSE(parser, [*base, *bad])
+        assert exc.value.code == 2
+        err = capsys.readouterr().err
+        for w in words:
+            assert w in err, (script, bad, err)

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from ..control.controller import ControlOutput, IpcController
 from ..control.controller_config import ControllerConfig
 from ..control.virtual_frame import virtual_frame
+from ..io.cli_specs import parse_object_spec
 from ..io.cloud_layout import contact_rows
 from ..jit import load_kernel
 from ..model.dh_kinematics import hand_tips_and_jacobian
@@ -124,7 +125,8 @@ class InProcessRunner:
 
     Args:
         hand: hand description (default: the thesis hand).
-        obj: object (default: the thesis's sphere).
+        obj: object, or its ``sphere:D:M | cylinder:D:H:M | box:X:Y:Z:M`` specification
+            (``ipc_core.io.cli_specs``; default: the thesis's sphere).
         config_overrides: ControllerConfig fields to change from the defaults.
         grasp: initial-grasp placement.
         normals: normal extractor settings (default: from contacts).
@@ -134,13 +136,14 @@ class InProcessRunner:
             ``ipc_controller`` node's defaults); its scenario is replaced by the run's.
     """
 
-    def __init__(self, hand: HandDescription | None = None, obj: ObjectSpec | None = None,
+    def __init__(self, hand: HandDescription | None = None,
+                 obj: ObjectSpec | str | None = None,
                  config_overrides: dict[str, Any] | None = None,
                  grasp: GraspSpec | None = None, normals: NormalsConfig | None = None,
                  record_energy: bool = False, contact: ContactParams | None = None,
                  loop_config: ControllerLoopConfig | None = None) -> None:
         self.hand = hand or thesis_hand()
-        self.obj = obj or ObjectSpec()
+        self.obj = parse_object_spec(obj) if isinstance(obj, str) else (obj or ObjectSpec())
         self.sim = HandSimulation(self.hand, self.obj, grasp, contact)
         self.config = controller_config_for(self.hand, self.obj, self.sim.initial,
                                             **(config_overrides or {}))
