@@ -39,13 +39,13 @@ def probe(ros_env):  # noqa: ANN001, ANN201
     pr.close()
 
 
-def _command_order(names: tuple[str, ...]) -> list[str]:
+def _command_order(hand: Any) -> list[str]:
     """A driver's command order: not the hand's (each finger's joints reversed, the fingers
     rotated by one)."""
-    n_f = 4
-    per = len(names) // n_f
-    fingers = [list(reversed(names[k * per:(k + 1) * per])) for k in range(n_f)]
-    return [j for f in fingers[1:] + fingers[:1] for j in f]
+    fingers = [list(reversed(f.joint_names)) for f in hand.fingers]
+    order = [j for f in fingers[1:] + fingers[:1] for j in f]
+    assert sorted(order) == sorted(hand.joint_names) and order != list(hand.joint_names)
+    return order
 
 
 def _joints_arg(order: list[str]) -> str:
@@ -56,7 +56,7 @@ def test_standin_driver_with_other_order_and_extra_joints_is_held(
         ros_env: dict[str, str], tmp_path: Path) -> None:
     from ipc_core.model.hand_description import thesis_hand
 
-    order = _command_order(tuple(thesis_hand().joint_names))
+    order = _command_order(thesis_hand())
     ctl = _start(_controller_cmd("-p", "gravity_compensation:=true", "-p", _joints_arg(order)),
                  ros_env, tmp_path / "ipc_controller.log")
     out = tmp_path / "standin.json"
@@ -112,7 +112,7 @@ def test_commands_in_joints_order_equal_the_core_loop(ros_env: dict[str, str], p
 
     runner = InProcessRunner(config_overrides={"mode": "ipc_if"})
     hand = runner.hand
-    order = _command_order(tuple(hand.joint_names))
+    order = _command_order(hand)
     to_cmd = np.array([hand.joint_names.index(j) for j in order])
     res = runner.extractor.from_contacts(runner.sim.contacts(), 0.0)
     cloud = (res.points.copy(), res.normals.copy(), res.valid.copy())

@@ -159,8 +159,8 @@ def _name_index(names: tuple[str, ...], expected: tuple[str, ...]
         pos.setdefault(n, i)
     missing = [n for n in expected if n not in pos]
     if missing:
-        return None, CheckResult.bad("name", missing, f"missing joint name(s): the "
-                                     f"controller needs all of {list(expected)}")
+        return None, CheckResult.bad("name", missing, f"missing joint name(s): every one "
+                                     f"of the hand's {len(expected)} joints is needed")
     idx = np.array([pos[n] for n in expected], dtype=np.intp)
     idx.flags.writeable = False  # shared by every caller of the cache
     return idx, OK
