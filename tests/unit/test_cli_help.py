@@ -95,7 +95,7 @@ def test_hand_and_object_options(script: str, monkeypatch: pytest.MonkeyPatch,
         assert args.object == "cylinder:0.5:0.6:0.7"
     else:
         assert got == ObjectSpec("cylinder", (0.25, 0.3), 0.7)
-    assert _PARSE(parser, base).object is None  # default: the hand's object
+    assert _PARSE(parser, base).object is None  # none given: the default object
     for bad, words in ((["--object", "sphere:x:0.8"], ("--object", "field D")),
                        (["--object", "cube:1:1"], ("--object", "shape")),
                        (["--hand", "no_such_hand"], ("--hand", "no_such_hand"))):

@@ -29,8 +29,8 @@ OBJECT_FIELDS: dict[str, tuple[tuple[str, str], ...]] = {
 }
 
 OBJECT_SPEC_HELP = ("the grasped object: sphere:D:M, cylinder:D:H:M or box:X:Y:Z:M (full "
-                    "extents in the hand model's length unit, mass in kg; default: the "
-                    "hand's object)")
+                    "extents in the hand model's length unit, mass in kg; without it, the "
+                    "default object)")
 
 
 def _form(shape: str) -> str:
