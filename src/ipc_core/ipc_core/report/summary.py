@@ -103,7 +103,8 @@ def run_summary(arrays: Mapping[str, NDArray[np.float64]], hand: HandDescription
         "fingers_lost": [int(f) for f in np.flatnonzero(np.any(cc < 1.0, axis=0))],
         "object_displacement_final_m": float(moved[-1] * lu),
         "ticks": int(t.size),
-        "duration_s": float(t[-1] - t[0] + hand.timestep),
+        # to the ns of the stamps: a bag's times and the runner's sums differ below that
+        "duration_s": round(float(t[-1] - t[0] + hand.timestep), 9),
         "object_size_m": [float(d * lu) for d in object_dimensions(obj)],
         "object_mass_kg": float(obj.mass),
         "length_unit_m": lu,
