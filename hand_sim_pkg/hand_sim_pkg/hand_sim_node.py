@@ -32,8 +32,6 @@ checkpoint (``checkpoint_every``).
 
 from __future__ import annotations
 
-import array
-import json
 import math
 import sys
 import time
@@ -43,32 +41,23 @@ from typing import Any
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped, WrenchStamped
-from rcl_interfaces.msg import (
-    SetParametersResult,
-)
+from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.task import Future
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from hand_sim_pkg.parameters import configs, declare
+from hand_sim_pkg.inputs import CommandDecoder, WrenchDecoder
+from hand_sim_pkg.parameters import configs, declare, refused
+from hand_sim_pkg.run_record import RunRecord
+from hand_sim_pkg.state_out import STATE_QOS, StatePublisher
 from hand_sim_pkg.visualization import SimulationView
 from ipc_core.errors import IpcError
-from ipc_core.io.cloud_layout import CONTACT_FIELDS
 from ipc_core.io.health import Health
-from ipc_core.io.input_checks import (
-    CheckResult,
-    InputBounds,
-    StampTracker,
-    check_command,
-    check_stamp_age,
-    check_wrench,
-)
+from ipc_core.io.input_checks import CheckResult, InputBounds
 from ipc_core.loop.simulation_loop import (
     HOLD,
     REPUBLISH,
@@ -77,28 +66,12 @@ from ipc_core.loop.simulation_loop import (
     stamp_ns_of,
 )
 from ipc_core.loop.state_schedule import StateSchedule, StateScheduleConfig
-from ipc_core.model.rotations import quat_to_mat
 from ipc_core.sim.simulation import HandSimulation
-from ipc_ros_common.cdr import (
-    CloudCodec,
-    JointStateCodec,
-    StampedDoublesCodec,
-    decode_float64_array,
-    encode_clock,
-)
-from ipc_ros_common.cycle_trace import COMMAND_IN, STATE_OUT, CycleTrace, process_cpu_seconds
-from ipc_ros_common.node_runtime import (
-    deserialize_or_reason,
-    publish_health,
-    run_node,
-    spin,
-    watched_publisher,
-)
-from ipc_ros_common.qos import OVERRIDES, control_publisher, newest_input
+from ipc_ros_common.cycle_trace import COMMAND_IN, STATE_OUT, CycleTrace
+from ipc_ros_common.node_runtime import publish_health, run_node, spin
+from ipc_ros_common.qos import OVERRIDES, newest_input
 
-STATE_QOS = control_publisher()  # ipc_ros_common.qos: RELIABLE, KEEP_LAST 100
 MODES = ("lockstep", "realtime")
-TAG_PREFIX = "joints@"
 
 
 class HandSimNode(Node):
@@ -107,42 +80,35 @@ class HandSimNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("hand_sim", **kwargs)
         declare(self)
-        self.rt_priority = int(self.get_parameter("rt_priority").value)
         g = self.get_parameter
+        self.rt_priority = int(g("rt_priority").value)
         hand, obj, loop_config = configs(self)
         self.hand = hand
         self.sim = HandSimulation(hand, obj)
         self.mode = g("mode").value
         if self.mode not in MODES:
             raise IpcError(f"hand_sim.mode = {self.mode!r}: must be one of {MODES}")
+        self.lockstep = self.mode == "lockstep"
         self.speed = float(g("speed_factor").value)
         self.timeout = float(g("command_timeout").value)
         self.handshake = float(g("handshake_period").value)
         self.handshake_republished = 0  # lockstep states re-published before any command
         self.wrench_lockstep = bool(g("wrench_lockstep").value)
-        self.clock_every = 1 if self.wrench_lockstep else max(1, int(g("clock_every").value))
         self.max_steps = (int(round(g("max_sim_time").value / hand.timestep))
                           if g("max_sim_time").value > 0 else -1)
         self.paused = bool(g("start_paused").value)
-        self.traj_file = g("trajectory_file").value
-        self.stats_file = g("stats_file").value
         self.sim.set_object_gravity(bool(g("object_gravity").value))
         self.health = Health("hand_sim")
         self.loop = SimulationLoop(self.sim, loop_config, self.health, self._notify)
         self.add_on_set_parameters_callback(self._on_set)
 
-        nj = hand.n_joints
-        self.nj = nj
-        self.joint_names = list(hand.joint_names)
-        self.pub_js = self.create_publisher(JointState, "joint_states", STATE_QOS,
-                                            qos_overriding_options=OVERRIDES)
-        self.pub_clock = self.create_publisher(Clock, "/clock", STATE_QOS)
-        # pose and contacts: built and published while somebody subscribes (SubscriberWatch;
-        # the normals node, a recorder); the joint state and the clock always
-        self.pub_pose, self.pose_watch = watched_publisher(self, PoseStamped,
-                                                           "hand_sim/object_pose", STATE_QOS)
-        self.pub_contacts, self.contacts_watch = watched_publisher(
-            self, PointCloud2, "hand_sim/contacts", STATE_QOS)
+        self.record = RunRecord(hand.timestep, g("trajectory_file").value,
+                                g("stats_file").value, list(hand.joint_names))
+        # pose and contacts: built and published while somebody subscribes; the joint state
+        # and the clock always (hand_sim_pkg.state_out)
+        self.out = StatePublisher(
+            self, self.sim, 1 if self.wrench_lockstep else max(1, int(g("clock_every").value)),
+            self.lockstep)
         # raw: the command is decoded by ipc_ros_common.cdr (the lockstep critical path)
         # the newest command only (a torque that waited behind a newer one is stale)
         self.create_subscription(Float64MultiArray, "effort_controller/commands",
@@ -152,13 +118,6 @@ class HandSimNode(Node):
                                  STATE_QOS, qos_overriding_options=OVERRIDES)
         self.create_service(Trigger, "~/reset", self._srv_reset)
         self.create_service(SetBool, "~/set_pause", self._srv_pause)
-
-        # the state is published pre-serialized (ipc_ros_common.cdr: a Python message
-        # object costs several times the CPU); same messages, same layout as before
-        self.enc_js = JointStateCodec(self.joint_names)
-        self.enc_pose = StampedDoublesCodec(7, "world")
-        self.enc_cloud = CloudCodec(CONTACT_FIELDS, "world")
-        self._pose_buf = np.empty(7)
         self.trace = CycleTrace("hand_sim")  # IPC_TRACE_DIR: the cycle budget of bench.py
 
         self.wrench_stamp_ns = -1
@@ -167,23 +126,17 @@ class HandSimNode(Node):
         self.t_published = time.monotonic()
         self.t_last_cmd = -math.inf
         self.bad_msgs = 0
-        self.bounds = InputBounds(torque=float(g("max_command_abs").value),
-                                  force=float(g("max_wrench_abs").value),
-                                  moment=float(g("max_wrench_abs").value))
-        self.wrench_max_age = float(g("wrench_max_age").value)
-        self.wrench_stamps = StampTracker()
+        bounds = InputBounds(torque=float(g("max_command_abs").value),
+                             force=float(g("max_wrench_abs").value),
+                             moment=float(g("max_wrench_abs").value))
+        self.dec_cmd = CommandDecoder(hand.n_joints, bounds)
+        self.dec_wrench = WrenchDecoder(bounds, float(g("wrench_max_age").value))
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(float(g("diagnostics_period").value), self._publish_health,
                           clock=RosClock(clock_type=ClockType.STEADY_TIME))
-        self.published = {"/joint_states": 0, "/clock": 0, "/hand_sim/object_pose": 0,
-                          "/hand_sim/contacts": 0}
         # for RViz: robot_description and the scene markers (hand_sim_pkg.visualization);
         # not in `published`, which counts the per-state topics
         self.view = SimulationView(self, self.sim, hand)
-        self.traj: list[np.ndarray] = []
-        self.wall_start: float | None = None
-        self.steps_at_start = 0
-        self.cpu_at_start = 0.0
         self.finished = False
         self.done = Future()
         # real time: states on an absolute schedule, the physics stepped in between; the
@@ -192,7 +145,7 @@ class HandSimNode(Node):
             hand.timestep, float(g("state_rate").value), self.speed))
         self.t_state_out = -math.inf  # when the latest /joint_states went out
         self.rt_timer: Any = None
-        if self.mode == "lockstep":
+        if self.lockstep:
             self.create_timer(0.02, self._lockstep_watch)
         else:
             self._arm_realtime_timer()
@@ -203,16 +156,15 @@ class HandSimNode(Node):
             f"hand_sim ready: hand={hand.name} object={obj.shape} dt={hand.timestep:.6g}s "
             f"mode={self.mode} speed={self.speed} paused={self.paused}")
 
+    @property
+    def steps(self) -> int:
+        return self.loop.steps
+
     # -- parameters and services ---------------------------------------------------------
     def _on_set(self, params: list[Any]) -> SetParametersResult:
-        for prm in params:
-            name, value = prm.name, prm.value
-            if name == "speed_factor" and not (value > 0 and math.isfinite(value)):
-                return SetParametersResult(successful=False,
-                                           reason=f"speed_factor = {value}: must be > 0")
-            if name == "command_timeout" and not value > 0:
-                return SetParametersResult(successful=False,
-                                           reason=f"command_timeout = {value}: must be > 0")
+        reason = refused(params)
+        if reason is not None:
+            return SetParametersResult(successful=False, reason=reason)
         for prm in params:
             if prm.name == "object_gravity":
                 self.sim.set_object_gravity(bool(prm.value))
@@ -221,7 +173,7 @@ class HandSimNode(Node):
                 self.speed = float(prm.value)
                 self.schedule.set_config(replace(self.schedule.config, speed=self.speed),
                                          time.monotonic(), self.sim.time)
-                if self.mode != "lockstep":
+                if not self.lockstep:
                     self._arm_realtime_timer()
             elif prm.name == "command_timeout":
                 self.timeout = float(prm.value)
@@ -232,10 +184,10 @@ class HandSimNode(Node):
 
     def _srv_reset(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
         self.loop.reset()  # the initial grasp, gravity and wrench, no hold, no command yet
-        self.wrench_stamps.reset()
+        self.dec_wrench.stamps.reset()
         self.health.event("reset_service")
         self.pending_tau = None
-        self.traj.clear()
+        self.record.traj.clear()
         self._publish_state()
         self.schedule.restart(time.monotonic(), self.sim.time)
         resp.success, resp.message = True, "simulation reset to the initial grasp"
@@ -251,12 +203,8 @@ class HandSimNode(Node):
 
     def _start(self) -> None:
         self.schedule.restart(time.monotonic(), self.sim.time)
-        if self.mode == "lockstep":
+        if self.lockstep:
             self._publish_state()
-
-    @property
-    def steps(self) -> int:
-        return self.loop.steps
 
     # -- messages in -----------------------------------------------------------------------
     def _notify(self, level: str, _key: str, text: str) -> None:
@@ -279,78 +227,36 @@ class HandSimNode(Node):
         extra = {
             "watchdog_trips": self.loop.watchdog_trips, "steps": self.steps,
             "sim_time": f"{self.sim.time:.6f}", "late_steps": self.schedule.late_steps}
-        if self.mode != "lockstep":
-            extra.update(self.schedule.diagnostics(self._elapsed()))
+        if not self.lockstep:
+            extra.update(self.schedule.diagnostics(self.record.elapsed()))
         publish_health(self, self.pub_diag, self.health, self.hand.name, extra)
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
-        f, m = msg.wrench.force, msg.wrench.torque
-        w = np.array([f.x, f.y, f.z, m.x, m.y, m.z])
-        res = check_wrench(w, self.bounds)
-        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        if res.ok:
-            res = self.wrench_stamps.check_monotonic("header.stamp", stamp_ns)
-        if res.ok:
-            res = check_stamp_age("header.stamp", stamp_ns, self.state_ns, self.wrench_max_age)
-        if not res.ok:
-            self._reject("/hand_sim/external_wrench", res)
+        got = self.dec_wrench.decode(msg, self.state_ns, self.sim.object_quat)
+        if isinstance(got, CheckResult):
+            self._reject("/hand_sim/external_wrench", got)
             return
-        frame = msg.header.frame_id
-        if frame == "object":
-            rot = quat_to_mat(self.sim.object_quat)
-            w = np.concatenate([rot @ w[:3], rot @ w[3:]])
-        elif frame not in ("", "world", "palm"):
-            self._reject("/hand_sim/external_wrench", CheckResult.bad(
-                "header.frame_id", frame, "must be world, palm, object or empty"))
-            return
-        self.wrench_stamps.accept(stamp_ns)
-        self.loop.set_external_wrench(w)
-        self.wrench_stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self.loop.set_external_wrench(got[0])
+        self.wrench_stamp_ns = got[1]
         if self.wrench_lockstep and self.pending_tau is not None:
             self._try_step()
 
     def _on_command_raw(self, raw: bytes) -> None:
         self.trace.mark(COMMAND_IN)
-        decoded = decode_float64_array(raw)
-        if decoded is None:
-            msg, res = deserialize_or_reason(raw, Float64MultiArray)
-            if msg is None:
-                self._reject("/effort_controller/commands", res)
-            else:
-                self._on_command(msg)
+        got = self.dec_cmd.decode(raw)
+        if isinstance(got, CheckResult):
+            self._reject("/effort_controller/commands", got)
             return
-        labels, _, data = decoded
-        self._command(data, labels[0] if labels else "")
-
-    def _on_command(self, msg: Float64MultiArray) -> None:
-        data = np.frombuffer(msg.data, dtype=np.float64) if isinstance(msg.data, array.array) \
-            else np.asarray(msg.data, dtype=np.float64)
-        self._command(data, msg.layout.dim[0].label if msg.layout.dim else "")
-
-    def _command(self, data: np.ndarray, tag: str) -> None:
-        """A command's data and its first dimension label (the lockstep tag)."""
-        res = check_command(data, self.nj, self.bounds)
-        if not res.ok:
-            self._reject("/effort_controller/commands", res)
-            return
-        if tag.startswith(TAG_PREFIX):
-            try:
-                ns = int(tag[len(TAG_PREFIX):])
-            except ValueError:
-                self._reject("/effort_controller/commands", CheckResult.bad(
-                    "layout.dim[0].label", tag, "must be joints@<stamp ns>"))
-                return
-            if not answer_matches(ns, self.state_ns, self.mode == "lockstep"):
+        data, ns = got
+        if ns is not None:  # tagged: the answer to the state stamped ns
+            if not answer_matches(ns, self.state_ns, self.lockstep):
                 self.health.event("stale_command")
                 return
             self.schedule.answer(ns, self.state_ns, time.monotonic())
         self.t_last_cmd = time.monotonic()
-        if self.wall_start is None or not self.loop.ever_commanded:
-            self.wall_start = time.perf_counter()  # RTF counts from the first command
-            self.steps_at_start = self.steps
-            self.cpu_at_start = process_cpu_seconds()
+        self.record.command(self.steps, not self.loop.ever_commanded)
         self.loop.command(data)
-        if self.mode == "lockstep" and not self.paused and not self.finished:
+        if self.lockstep and not self.paused and not self.finished:
             self.pending_tau = self.loop.last_tau
             self._try_step()
 
@@ -420,43 +326,15 @@ class HandSimNode(Node):
         if sched.backlogged(n):  # cannot keep up; do not accumulate an unbounded backlog
             sched.restart(time.monotonic(), self.sim.time)
 
-    def _elapsed(self) -> float:
-        """Wall seconds since the first command (the window of the rates), 0 before."""
-        return (time.perf_counter() - self.wall_start) if self.wall_start else 0.0
-
     # -- messages out ------------------------------------------------------------------------
     def _publish_state(self) -> None:
         sim = self.sim
-        ns = stamp_ns_of(sim.time)
-        self.state_ns = ns
-        # the joint state first: it is the controller's critical-path input (its normals come
-        # from the previous state's contacts), then the clock (the disturbance answers it)
-        self.pub_js.publish(self.enc_js.encode(ns, sim.q, sim.qd,
-                                               sim.applied_torque[: self.nj]))
+        ns = self.state_ns = stamp_ns_of(sim.time)
+        self.out.joint_state(ns)  # first: the controller's critical-path input
         self.t_state_out = time.monotonic()
         self.trace.mark(STATE_OUT)
-        pub = self.published
-        # lockstep: by step (a re-published state 0 keeps its clock); real time: by state
-        # (with state_rate a state is not every step)
-        k = self.steps if self.mode == "lockstep" else pub["/joint_states"]
-        clock = self.clock_every == 1 or k % self.clock_every == 0 or self.finished
-        pub["/joint_states"] += 1
-        if clock:
-            self.pub_clock.publish(encode_clock(ns))
-            pub["/clock"] += 1
-        if self.contacts_watch.count:
-            self.pub_contacts.publish(self.enc_cloud.encode(ns, sim.contact_rows().tobytes()))
-            pub["/hand_sim/contacts"] += 1
-        pos, quat = sim.object_pos, sim.object_quat
-        if self.pose_watch.count:
-            pb = self._pose_buf
-            pb[:3] = pos
-            pb[3:6] = quat[1:]  # geometry_msgs order x, y, z, w
-            pb[6] = quat[0]
-            self.pub_pose.publish(self.enc_pose.encode(ns, pb))
-            pub["/hand_sim/object_pose"] += 1
-        if self.traj_file and (not self.traj or self.traj[-1][0] != sim.time):
-            self.traj.append(np.concatenate([[sim.time], pos, quat, sim.q, sim.qd]))
+        self.out.rest(ns, self.steps, self.finished)
+        self.record.state(sim)
         if not self.finished:
             # the control-independent half of the next step, while the controller computes
             # (bit-identical to a plain mj_step; after the contacts above were read)
@@ -472,23 +350,16 @@ class HandSimNode(Node):
 
     def stats(self, with_cpu: bool = True) -> dict[str, Any]:
         """Run statistics; ``cpu_s`` reads /proc (~20 files): not for the periodic log."""
-        wall = self._elapsed()
-        simt = self.sim.time
-        n = self.steps - self.steps_at_start
-        return {"sim_time": simt, "steps": self.steps, "wall_time": wall,
-                "rtf": n * self.hand.timestep / wall if wall > 0 else 0.0,
-                "run_steps": n,
-                # CPU of this process (all threads) over the same window as rtf
-                "cpu_s": process_cpu_seconds() - self.cpu_at_start
-                if self.wall_start and with_cpu else 0.0,
-                "rate_hz": n / wall if wall > 0 else 0.0,
-                "late_steps": self.schedule.late_steps, "watchdog_trips": self.loop.watchdog_trips,
+        fig = self.record.figures(self.steps, with_cpu)
+        return {"sim_time": self.sim.time, "steps": self.steps, **fig,
+                "late_steps": self.schedule.late_steps,
+                "watchdog_trips": self.loop.watchdog_trips,
                 "mode": self.mode, "speed_factor": self.speed, "timestep": self.hand.timestep,
-                "published": dict(self.published), "rejected_messages": self.bad_msgs,
+                "published": dict(self.out.published), "rejected_messages": self.bad_msgs,
                 "divergences": self.health.events.get("divergence", 0),
                 "handshake_republished": self.handshake_republished,
-                **({"realtime": self.schedule.figures(wall)}
-                   if self.mode != "lockstep" and with_cpu else {})}
+                **({"realtime": self.schedule.figures(fig["wall_time"])}
+                   if not self.lockstep and with_cpu else {})}
 
     def _finish(self) -> None:
         self.finished = True
@@ -498,11 +369,7 @@ class HandSimNode(Node):
         self.write_outputs()
 
     def write_outputs(self) -> None:
-        if self.traj_file and self.traj:
-            np.savez(self.traj_file, traj=np.array(self.traj), joint_names=self.joint_names)
-        if self.stats_file:
-            with open(self.stats_file, "w", encoding="utf-8") as fh:
-                json.dump(self.stats(), fh, indent=1)
+        self.record.write(self.stats())
         st = self.stats()
         print(f"[hand_sim] finished: sim_time={st['sim_time']:.4f}s steps={st['steps']} "
               f"rtf={st['rtf']:.3f} rate={st['rate_hz']:.1f}Hz late={st['late_steps']}",

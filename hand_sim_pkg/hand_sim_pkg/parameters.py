@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
+from typing import Any
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
@@ -92,3 +94,14 @@ def configs(node: Node) -> tuple[HandDescription, ObjectSpec, SimulationLoopConf
         watchdog_kd=float(g("watchdog_kd").value),
         watchdog_hold_command=bool(g("watchdog_hold_command").value),
         checkpoint_every=max(1, int(g("checkpoint_every").value)))
+
+
+def refused(params: list[Any]) -> str | None:
+    """The reason a run-time parameter change is refused (None: accepted)."""
+    for prm in params:
+        name, value = prm.name, prm.value
+        if name == "speed_factor" and not (value > 0 and math.isfinite(value)):
+            return f"speed_factor = {value}: must be > 0"
+        if name == "command_timeout" and not value > 0:
+            return f"command_timeout = {value}: must be > 0"
+    return None

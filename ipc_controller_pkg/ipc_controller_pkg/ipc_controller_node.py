@@ -32,20 +32,18 @@ from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped, WrenchStamped
+from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64MultiArray
-from visualization_msgs.msg import MarkerArray
 
 from ipc_controller_pkg.inputs import JointStateDecoder, NormalsDecoder
-from ipc_controller_pkg.markers import markers
-from ipc_controller_pkg.parameters import GAINS, RANGES, declare, to_config
+from ipc_controller_pkg.parameters import GAINS, RANGES, declare, parse_update
+from ipc_controller_pkg.tick_outputs import QOS, TickDiagnostics
 from ipc_core.control.safety import warm_up as safety_warm_up
 from ipc_core.errors import IpcError
 from ipc_core.io.health import Health
@@ -56,26 +54,19 @@ from ipc_core.io.input_checks import (
     check_pose,
     check_stamp_age,
 )
-from ipc_core.loop.controller_loop import ControllerLoop, TickResult
+from ipc_core.loop.controller_loop import ControllerLoop
 from ipc_core.model.hand_description import hand_by_name
-from ipc_core.model.rotations import mat_to_quat
-from ipc_ros_common.cdr import (
-    StampedDoublesCodec,
-    encode_float64_array,
-)
+from ipc_ros_common.cdr import encode_float64_array
 from ipc_ros_common.cycle_trace import COMMAND_OUT, STATE_IN, CycleTrace
 from ipc_ros_common.node_runtime import (
     publish_health,
     rt_priority_descriptor,
     run_node,
-    watched_publisher,
 )
 from ipc_ros_common.qos import OVERRIDES, control_publisher, newest_input, sensor_input
 
 __all__ = ["IpcControllerNode", "GAINS", "RANGES", "main"]
 
-QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                 reliability=ReliabilityPolicy.RELIABLE)
 TAG_PREFIX = "joints@"
 
 
@@ -108,8 +99,6 @@ class IpcControllerNode(Node):
         ctl = self.loop.controller
         self.get_logger().info(f"controller tick path {ctl.tick_path}, warm-up "
                                f"{ctl.warm_up() + time.perf_counter() - t_warm:.2f} s")
-        self.diag_every = max(1, int(gp("diagnostics_every").value))
-        self.markers_every = int(gp("markers_every").value)
         self.add_on_set_parameters_callback(self._on_set)
         self.max_state_age = float(gp("max_state_age").value)
         self.max_desired_offset = float(gp("max_desired_offset").value)
@@ -120,15 +109,9 @@ class IpcControllerNode(Node):
         self.pub_cmd = self.create_publisher(Float64MultiArray, "effort_controller/commands",
                                              control_publisher(),
                                              qos_overriding_options=OVERRIDES)
-        # diagnostics: built and published only while somebody subscribes (SubscriberWatch)
-        self.pub_vf, self.vf_watch = watched_publisher(self, PoseStamped, "~/virtual_frame",
-                                                       QOS)
-        self.pub_wrench, self.wrench_watch = watched_publisher(self, WrenchStamped,
-                                                               "~/object_wrench", QOS)
-        self.pub_internal, self.internal_watch = watched_publisher(
-            self, Float64MultiArray, "~/internal_forces", QOS)
-        self.pub_markers, self.markers_watch = watched_publisher(self, MarkerArray,
-                                                                 "~/markers", QOS)
+        # the per-tick diagnostics, built and published only while somebody subscribes
+        self.diag = TickDiagnostics(self, self.loop, max(1, int(gp("diagnostics_every").value)),
+                                    int(gp("markers_every").value))
         # raw: state and normals are decoded by ipc_ros_common.cdr (the lockstep critical
         # path); anything but the expected layout goes through rclpy and the general path
         self.joint_names = tuple(hand.joint_names)
@@ -149,11 +132,8 @@ class IpcControllerNode(Node):
                                             clock=RosClock(clock_type=ClockType.STEADY_TIME))
         self.wait_timer.cancel()
         self._waiting = False  # wait_timer armed (cancel() costs a lock and a C call)
-        # the command and the per-tick diagnostics go out pre-serialized (ipc_ros_common.cdr)
+        # the command goes out pre-serialized (ipc_ros_common.cdr)
         self.cmd = encode_float64_array(np.zeros(hand.n_joints), "joints")
-        self.enc_vf = StampedDoublesCodec(7, "world")
-        self.enc_w = StampedDoublesCodec(6, "world")
-        self._diag_buf = np.empty(7)
         self.trace = CycleTrace("ipc_controller")  # IPC_TRACE_DIR: bench.py cycle budget
         self.pending: tuple[int, np.ndarray, np.ndarray] | None = None
         self.need_ns = -1  # stamp of the normals the pending state waits for
@@ -219,40 +199,26 @@ class IpcControllerNode(Node):
 
     # -- parameters ---------------------------------------------------------------------------
     def _on_set(self, params: list[Any]) -> SetParametersResult:
-        changes = {}
-        tip_limit = None
-        for prm in params:
-            if prm.name in GAINS:
-                try:
-                    changes[prm.name] = to_config(GAINS[prm.name][0], prm.value)
-                except (TypeError, ValueError, IndexError) as exc:
-                    return SetParametersResult(successful=False,
-                                               reason=f"{prm.name} = {prm.value!r}: {exc}")
-            elif prm.name == "fingertip_force_limit":
-                tip_limit = float(prm.value)
-                if not (math.isfinite(tip_limit) and tip_limit > 0):
-                    return SetParametersResult(
-                        successful=False,
-                        reason=f"fingertip_force_limit = {tip_limit}: must be > 0")
-            elif prm.name == "normals_timeout":
-                self.loop.set_loop_config(replace(self.loop.loop_config,
-                                                  normals_timeout=float(prm.value)))
-            elif prm.name == "diagnostics_every":
-                if int(prm.value) < 1:
-                    return SetParametersResult(successful=False,
-                                               reason="diagnostics_every must be >= 1")
-                self.diag_every = int(prm.value)
-            elif prm.name == "markers_every":
-                self.markers_every = int(prm.value)
-        if changes:
+        upd = parse_update(params)
+        if isinstance(upd, str):
+            return SetParametersResult(successful=False, reason=upd)
+        if upd.gains:
             try:
-                self.loop.set_config(self.loop.config.with_changes(**changes))
+                self.loop.set_config(self.loop.config.with_changes(**upd.gains))
             except IpcError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
-            self.get_logger().info(f"gains changed: {sorted(changes)}")
-        if tip_limit is not None:
-            self.loop.set_loop_config(replace(self.loop.loop_config,
-                                              tip_force_limit=tip_limit))
+            self.get_logger().info(f"gains changed: {sorted(upd.gains)}")
+        lc = self.loop.loop_config
+        if upd.tip_force_limit is not None:
+            lc = replace(lc, tip_force_limit=upd.tip_force_limit)
+        if upd.normals_timeout is not None:
+            lc = replace(lc, normals_timeout=upd.normals_timeout)
+        if lc is not self.loop.loop_config:
+            self.loop.set_loop_config(lc)
+        if upd.diagnostics_every is not None:
+            self.diag.diag_every = upd.diagnostics_every
+        if upd.markers_every is not None:
+            self.diag.markers_every = upd.markers_every
         return SetParametersResult(successful=True)
 
     # -- inputs ------------------------------------------------------------------------------
@@ -381,34 +347,8 @@ class IpcControllerNode(Node):
         self.pub_cmd.publish(self.cmd)
         self.trace.mark(COMMAND_OUT)
         self.tick_time += time.perf_counter() - t0
-        if res.output is not None and self.loop.ticks % self.diag_every == 0:
-            self._publish_diagnostics(ns, res)
+        self.diag.publish(ns, res)
         self.loop.after_tick(res)
-
-    def _publish_diagnostics(self, ns: int, res: TickResult) -> None:
-        out = res.output
-        assert out is not None
-        b = self._diag_buf
-        if self.vf_watch.count:
-            b[:3] = out.frame_pos
-            qv = mat_to_quat(out.frame_rot)
-            b[3:6] = qv[1:]  # geometry_msgs order x, y, z, w
-            b[6] = qv[0]
-            self.pub_vf.publish(self.enc_vf.encode(ns, b))
-        if self.wrench_watch.count:
-            b[:3] = out.force
-            b[3:6] = out.torque
-            self.pub_wrench.publish(self.enc_w.encode(ns, b[:6]))
-        if self.internal_watch.count:
-            self.pub_internal.publish(encode_float64_array(np.asarray(out.internal,
-                                                                      dtype=float)))
-        # a MarkerArray costs milliseconds of Python: every markers_every ticks, for RViz
-        # or a recorder only
-        if self.markers_every > 0 and self.loop.ticks % self.markers_every == 0 \
-                and self.markers_watch.count:
-            self.pub_markers.publish(markers(
-                ns, out, res.normals, self.loop.controller.model.tips, self.hand.length_unit,
-                self.loop.config.mode == "ipc"))
 
 
 def _report_ticks(node: IpcControllerNode) -> None:

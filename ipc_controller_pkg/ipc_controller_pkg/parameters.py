@@ -8,6 +8,7 @@ ControllerLoopConfig` for the policy (scenario, normals degradation, hold, safet
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -183,3 +184,47 @@ def declare(node: Node, hand_param: str = "hand") -> tuple[ControllerConfig,
         normals_timeout=float(g("normals_timeout").value),
         first_normals_timeout=float(g("first_normals_timeout").value))
     return config, loop_config
+
+
+@dataclass
+class Update:
+    """A checked run-time parameter change (None / empty: unchanged).
+
+    Attributes:
+        gains: ControllerConfig fields to change.
+        tip_force_limit: the loop's fingertip force limit [N].
+        normals_timeout: the loop's wait for the normals [wall s].
+        diagnostics_every: the per-tick diagnostics every N ticks.
+        markers_every: the markers every N ticks.
+    """
+
+    gains: dict[str, Any] = field(default_factory=dict)
+    tip_force_limit: float | None = None
+    normals_timeout: float | None = None
+    diagnostics_every: int | None = None
+    markers_every: int | None = None
+
+
+def parse_update(params: list[Any]) -> Update | str:
+    """The change ``params`` ask for, or the reason it is refused (then nothing changes)."""
+    upd = Update()
+    for prm in params:
+        if prm.name in GAINS:
+            try:
+                upd.gains[prm.name] = to_config(GAINS[prm.name][0], prm.value)
+            except (TypeError, ValueError, IndexError) as exc:
+                return f"{prm.name} = {prm.value!r}: {exc}"
+        elif prm.name == "fingertip_force_limit":
+            tip_limit = float(prm.value)
+            if not (math.isfinite(tip_limit) and tip_limit > 0):
+                return f"fingertip_force_limit = {tip_limit}: must be > 0"
+            upd.tip_force_limit = tip_limit
+        elif prm.name == "normals_timeout":
+            upd.normals_timeout = float(prm.value)
+        elif prm.name == "diagnostics_every":
+            if int(prm.value) < 1:
+                return "diagnostics_every must be >= 1"
+            upd.diagnostics_every = int(prm.value)
+        elif prm.name == "markers_every":
+            upd.markers_every = int(prm.value)
+    return upd
