@@ -279,7 +279,7 @@ class HandSimNode(Node):
         if self.paused or self.finished:
             return
         waited = time.monotonic() - self.t_published
-        act = self.loop.lockstep_wait(waited, self.handshake, self.timeout)
+        act = self.loop.command_wait(waited, self.handshake, self.timeout)
         if act == REPUBLISH:
             self._publish_state()  # handshake: somebody may have subscribed late
             self.handshake_republished += 1
@@ -307,7 +307,7 @@ class HandSimNode(Node):
             # no physics before the first command: the grasp would run unsqueezed (and an
             # object under gravity slide out) while the controller starts up; the state is
             # re-published every handshake_period, as in lockstep
-            if self.loop.lockstep_wait(now - self.t_published, self.handshake,
+            if self.loop.command_wait(now - self.t_published, self.handshake,
                                        self.timeout) == REPUBLISH:
                 self._publish_state()
             sched.restart(now, self.sim.time)

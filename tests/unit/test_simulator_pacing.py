@@ -30,18 +30,18 @@ def _sim_loop(runner: InProcessRunner) -> SimulationLoop:
 
 
 # -- lockstep ----------------------------------------------------------------------------------
-def test_lockstep_wait_republishes_until_a_command_then_holds_after_the_timeout(
+def test_command_wait_republishes_until_a_command_then_holds_after_the_timeout(
         runner: InProcessRunner) -> None:
     loop = _sim_loop(runner)
     handshake, timeout = 0.2, 0.5
     # no command ever: the handshake every period, never the watchdog (however long)
-    assert loop.lockstep_wait(0.1, handshake, timeout) == WAIT
-    assert loop.lockstep_wait(0.2, handshake, timeout) == REPUBLISH
-    assert loop.lockstep_wait(10.0, handshake, timeout) == REPUBLISH
+    assert loop.command_wait(0.1, handshake, timeout) == WAIT
+    assert loop.command_wait(0.2, handshake, timeout) == REPUBLISH
+    assert loop.command_wait(10.0, handshake, timeout) == REPUBLISH
     loop.command(np.zeros(loop.nj))
     # commanded: no re-publish; the hold once the timeout passed
-    assert loop.lockstep_wait(0.3, handshake, timeout) == WAIT
-    assert loop.lockstep_wait(0.5, handshake, timeout) == HOLD
+    assert loop.command_wait(0.3, handshake, timeout) == WAIT
+    assert loop.command_wait(0.5, handshake, timeout) == HOLD
 
 
 def test_answer_matches_the_state_in_lockstep_and_earlier_states_in_real_time() -> None:

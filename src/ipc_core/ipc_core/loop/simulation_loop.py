@@ -14,10 +14,9 @@ The in-process runner and the ``hand_sim`` node run this same object around a
 * **Divergence recovery**: a non-finite state (or MuJoCo's bad-qacc reset) restores the
   last finite checkpoint (taken every ``checkpoint_every`` steps), else the initial grasp;
   time continues monotonically and the external wrench is cleared.
-
-* **Pacing** (the node's timers call these): in lockstep, :meth:`SimulationLoop.
-  lockstep_wait` decides what a wait for the command of the current state has come to
-  (re-publish the state while no command ever came: the handshake; step with the
+* **Pacing** (the node's timers call these): :meth:`SimulationLoop.command_wait` decides
+  what a wait for the command of the latest state has come to (re-publish the state while
+  no command ever came: the handshake, in both modes; in lockstep, a step with the
   watchdog's hold past ``command_timeout``); in real time, :meth:`SimulationLoop.advance_to`
   steps to the next state time of a :class:`~ipc_core.loop.state_schedule.StateSchedule`
   with the latest command (zero-order hold), or the hold once the command is older than
@@ -49,7 +48,7 @@ from .state_schedule import StateSchedule
 __all__ = ["SimulationLoopConfig", "SimulationLoop", "stamp_ns_of", "answer_matches",
            "WAIT", "REPUBLISH", "HOLD"]
 
-#: what :meth:`SimulationLoop.lockstep_wait` decides: keep waiting, re-publish the state
+#: what :meth:`SimulationLoop.command_wait` decides: keep waiting, re-publish the state
 #: (handshake), or step with the watchdog's hold
 WAIT, REPUBLISH, HOLD = "wait", "republish", "hold"
 
@@ -216,11 +215,11 @@ class SimulationLoop:
                            c.watchdog_kp, c.watchdog_kd, sim.hand.torque_limit, self.hold_ff)
 
     # -- pacing ------------------------------------------------------------------------------
-    def lockstep_wait(self, waited: float, handshake: float, timeout: float) -> str:
+    def command_wait(self, waited: float, handshake: float, timeout: float) -> str:
         """What a wait of ``waited`` wall seconds for the command of the latest state has
         come to: :data:`REPUBLISH` it every ``handshake`` s until a command ever came (a
-        late subscriber), then :data:`HOLD` (a step with the watchdog's hold) once
-        ``timeout`` passed without one, else :data:`WAIT`."""
+        late subscriber), then :data:`HOLD` (lockstep: a step with the watchdog's hold)
+        once ``timeout`` passed without one, else :data:`WAIT`."""
         if not self.ever_commanded:
             return REPUBLISH if waited >= handshake else WAIT
         return HOLD if waited >= timeout else WAIT
