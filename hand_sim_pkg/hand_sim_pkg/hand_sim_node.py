@@ -51,13 +51,12 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
 from hand_sim_pkg.inputs import CommandDecoder, WrenchDecoder
-from hand_sim_pkg.parameters import configs, declare, refused
+from hand_sim_pkg.parameters import configs, declare, refused, settings
 from hand_sim_pkg.run_record import RunRecord
 from hand_sim_pkg.state_out import STATE_QOS, StatePublisher
 from hand_sim_pkg.visualization import SimulationView
-from ipc_core.errors import IpcError
 from ipc_core.io.health import Health
-from ipc_core.io.input_checks import CheckResult, InputBounds
+from ipc_core.io.input_checks import CheckResult
 from ipc_core.loop.simulation_loop import (
     HOLD,
     REPUBLISH,
@@ -71,8 +70,6 @@ from ipc_ros_common.cycle_trace import COMMAND_IN, STATE_OUT, CycleTrace
 from ipc_ros_common.node_runtime import publish_health, run_node, spin
 from ipc_ros_common.qos import OVERRIDES, newest_input
 
-MODES = ("lockstep", "realtime")
-
 
 class HandSimNode(Node):
     """The simulator node; see the module docstring for the protocol."""
@@ -85,18 +82,12 @@ class HandSimNode(Node):
         hand, obj, loop_config = configs(self)
         self.hand = hand
         self.sim = HandSimulation(hand, obj)
-        self.mode = g("mode").value
-        if self.mode not in MODES:
-            raise IpcError(f"hand_sim.mode = {self.mode!r}: must be one of {MODES}")
-        self.lockstep = self.mode == "lockstep"
-        self.speed = float(g("speed_factor").value)
-        self.timeout = float(g("command_timeout").value)
-        self.handshake = float(g("handshake_period").value)
+        st = settings(self, hand)
+        self.mode, self.lockstep = st.mode, st.mode == "lockstep"
+        self.speed, self.timeout = st.speed, st.timeout  # changeable at run time
+        self.handshake, self.wrench_lockstep = st.handshake, st.wrench_lockstep
+        self.max_steps, self.paused = st.max_steps, st.paused
         self.handshake_republished = 0  # lockstep states re-published before any command
-        self.wrench_lockstep = bool(g("wrench_lockstep").value)
-        self.max_steps = (int(round(g("max_sim_time").value / hand.timestep))
-                          if g("max_sim_time").value > 0 else -1)
-        self.paused = bool(g("start_paused").value)
         self.sim.set_object_gravity(bool(g("object_gravity").value))
         self.health = Health("hand_sim")
         self.loop = SimulationLoop(self.sim, loop_config, self.health, self._notify)
@@ -106,9 +97,7 @@ class HandSimNode(Node):
                                 g("stats_file").value, list(hand.joint_names))
         # pose and contacts: built and published while somebody subscribes; the joint state
         # and the clock always (hand_sim_pkg.state_out)
-        self.out = StatePublisher(
-            self, self.sim, 1 if self.wrench_lockstep else max(1, int(g("clock_every").value)),
-            self.lockstep)
+        self.out = StatePublisher(self, self.sim, st.clock_every, self.lockstep)
         # raw: the command is decoded by ipc_ros_common.cdr (the lockstep critical path)
         # the newest command only (a torque that waited behind a newer one is stale)
         self.create_subscription(Float64MultiArray, "effort_controller/commands",
@@ -126,13 +115,10 @@ class HandSimNode(Node):
         self.t_published = time.monotonic()
         self.t_last_cmd = -math.inf
         self.bad_msgs = 0
-        bounds = InputBounds(torque=float(g("max_command_abs").value),
-                             force=float(g("max_wrench_abs").value),
-                             moment=float(g("max_wrench_abs").value))
-        self.dec_cmd = CommandDecoder(hand.n_joints, bounds)
-        self.dec_wrench = WrenchDecoder(bounds, float(g("wrench_max_age").value))
+        self.dec_cmd = CommandDecoder(hand.n_joints, st.bounds)
+        self.dec_wrench = WrenchDecoder(st.bounds, st.wrench_max_age)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_timer(float(g("diagnostics_period").value), self._publish_health,
+        self.create_timer(st.diagnostics_period, self._publish_health,
                           clock=RosClock(clock_type=ClockType.STEADY_TIME))
         # for RViz: robot_description and the scene markers (hand_sim_pkg.visualization);
         # not in `published`, which counts the per-state topics
@@ -142,7 +128,7 @@ class HandSimNode(Node):
         # real time: states on an absolute schedule, the physics stepped in between; the
         # late steps and the answers to the states are counted there too
         self.schedule = StateSchedule(StateScheduleConfig(
-            hand.timestep, float(g("state_rate").value), self.speed))
+            hand.timestep, st.state_rate, self.speed))
         self.t_state_out = -math.inf  # when the latest /joint_states went out
         self.rt_timer: Any = None
         if self.lockstep:

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
+from ipc_core.errors import IpcError
+from ipc_core.io.input_checks import InputBounds
 from ipc_core.loop.scenario import Scenario, scenario_by_name
 from ipc_core.loop.simulation_loop import SimulationLoopConfig
 from ipc_core.model.hand_description import HandDescription, hand_by_name
@@ -105,3 +107,62 @@ def refused(params: list[Any]) -> str | None:
         if name == "command_timeout" and not value > 0:
             return f"command_timeout = {value}: must be > 0"
     return None
+
+
+MODES = ("lockstep", "realtime")
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The node's own settings, read once (``speed_factor`` and ``command_timeout`` also
+    change at run time: the node keeps their current values).
+
+    Attributes:
+        mode: one of :data:`MODES`.
+        speed: ``speed_factor`` at start.
+        timeout: ``command_timeout`` at start [s].
+        handshake: ``handshake_period`` [s].
+        wrench_lockstep: lockstep also waits for the wrench of the state.
+        clock_every: ``/clock`` every N states (1 with ``wrench_lockstep``).
+        max_steps: stop after this many steps (-1: never).
+        paused: ``start_paused``.
+        state_rate: real time: states per sim second (0: every step).
+        bounds: the absurd-magnitude bounds of the inputs.
+        wrench_max_age: the oldest wrench still applied [s].
+        diagnostics_period: ``/diagnostics`` period [wall s].
+    """
+
+    mode: str
+    speed: float
+    timeout: float
+    handshake: float
+    wrench_lockstep: bool
+    clock_every: int
+    max_steps: int
+    paused: bool
+    state_rate: float
+    bounds: InputBounds
+    wrench_max_age: float
+    diagnostics_period: float
+
+
+def settings(node: Node, hand: HandDescription) -> Settings:
+    """The node's settings (see :class:`Settings`); raises IpcError for a bad ``mode``."""
+    g = node.get_parameter
+    mode = g("mode").value
+    if mode not in MODES:
+        raise IpcError(f"hand_sim.mode = {mode!r}: must be one of {MODES}")
+    wrench_lockstep = bool(g("wrench_lockstep").value)
+    max_sim_time = g("max_sim_time").value
+    max_wrench = float(g("max_wrench_abs").value)
+    return Settings(
+        mode=mode, speed=float(g("speed_factor").value),
+        timeout=float(g("command_timeout").value),
+        handshake=float(g("handshake_period").value), wrench_lockstep=wrench_lockstep,
+        clock_every=1 if wrench_lockstep else max(1, int(g("clock_every").value)),
+        max_steps=int(round(max_sim_time / hand.timestep)) if max_sim_time > 0 else -1,
+        paused=bool(g("start_paused").value), state_rate=float(g("state_rate").value),
+        bounds=InputBounds(torque=float(g("max_command_abs").value), force=max_wrench,
+                           moment=max_wrench),
+        wrench_max_age=float(g("wrench_max_age").value),
+        diagnostics_period=float(g("diagnostics_period").value))

@@ -101,7 +101,6 @@ class IpcControllerNode(Node):
                                f"{ctl.warm_up() + time.perf_counter() - t_warm:.2f} s")
         self.add_on_set_parameters_callback(self._on_set)
         self.max_state_age = float(gp("max_state_age").value)
-        self.max_desired_offset = float(gp("max_desired_offset").value)
         self._use_sim_time = bool(gp("use_sim_time").value)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_timer(float(gp("diagnostics_period").value), self._publish_health,
@@ -233,13 +232,8 @@ class IpcControllerNode(Node):
         if res.ok:
             res = check_stamp_age("header.stamp", _ns(msg.header.stamp), self._sim_now_ns(),
                                   self.max_state_age)
-        frame0 = self.loop.frame0
-        if res.ok and frame0 is not None:
-            off = float(np.linalg.norm(pos - frame0[0]))
-            if off > self.max_desired_offset:
-                res = CheckResult.bad("pose.position", pos, f"is {off:.4g} from the initial "
-                                      f"frame: must be <= max_desired_offset "
-                                      f"{self.max_desired_offset:g}")
+        if res.ok:
+            res = self.loop.check_desired(pos)
         if not res.ok:
             self._reject("desired_pose", res)
             return

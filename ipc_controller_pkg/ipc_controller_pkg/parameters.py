@@ -182,7 +182,8 @@ def declare(node: Node, hand_param: str = "hand") -> tuple[ControllerConfig,
         state_timeout=float(g("state_timeout").value),
         safe_command=str(g("safe_command").value),
         normals_timeout=float(g("normals_timeout").value),
-        first_normals_timeout=float(g("first_normals_timeout").value))
+        first_normals_timeout=float(g("first_normals_timeout").value),
+        max_desired_offset=float(g("max_desired_offset").value))
     return config, loop_config
 
 

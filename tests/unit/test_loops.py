@@ -215,3 +215,21 @@ def test_inertia_condition_equals_the_lapack_eigenvalues() -> None:
     ev = np.linalg.eigvalsh(m)
     assert inertia_condition(m) == pytest.approx(ev[-1] / ev[0], rel=1e-9)
     assert inertia_condition(-m) == math.inf
+
+
+def test_desired_pose_beyond_the_max_offset_from_the_initial_frame_is_refused(
+        runner: InProcessRunner) -> None:
+    loop = make_loop(runner, max_desired_offset=0.1)
+    q, qd = runner.sim.q.copy(), runner.sim.qd.copy()
+    far = np.array([5.0, 0.0, 0.0])
+    assert loop.check_desired(far).ok  # no initial frame yet: nothing to compare with
+    loop.offer_normals(0, valid_normals(runner))
+    loop.step(0, q, qd)
+    assert loop.frame0 is not None
+    p0 = loop.frame0[0]
+    assert loop.check_desired(p0 + np.array([0.0, 0.099, 0.0])).ok
+    res = loop.check_desired(p0 + np.array([0.0, 0.0, 0.101]))
+    assert not res.ok and res.field == "pose.position" and "max_desired_offset" in res.reason
+    assert make_loop(runner).check_desired(far).ok  # the default: any
+    with pytest.raises(IpcError, match="max_desired_offset"):
+        ControllerLoopConfig(max_desired_offset=0.0)

@@ -67,6 +67,7 @@ from ..control.safety import (
 )
 from ..errors import IpcError
 from ..io.health import ERROR_FALLBACKS, Health
+from ..io.input_checks import OK, CheckResult
 from ..model.hand_description import HandDescription
 from ..model.rotations import mat_to_quat
 from ..validation import fail, positive
@@ -133,6 +134,8 @@ class ControllerLoopConfig:
             for its normals once a normals publisher is discovered, >= 0 (the normals
             node's subscriptions may still be matching; a lockstep simulator re-publishes
             the state meanwhile).
+        max_desired_offset: the farthest a desired pose from outside may be from the
+            initial virtual frame [length unit], > 0 (inf = any).
     """
 
     scenario: Scenario = field(default_factory=lambda: Scenario("topic", 1.0))
@@ -149,6 +152,7 @@ class ControllerLoopConfig:
     safe_command: str = "gravity_hold"
     normals_timeout: float = 0.05
     first_normals_timeout: float = 5.0
+    max_desired_offset: float = math.inf
 
     def __post_init__(self) -> None:
         o = "ControllerLoopConfig"
@@ -173,6 +177,8 @@ class ControllerLoopConfig:
             raise fail(o, "safe_command", self.safe_command, f"one of {SAFE_COMMANDS}")
         positive(o, "normals_timeout", self.normals_timeout, allow_zero=True)
         positive(o, "first_normals_timeout", self.first_normals_timeout, allow_zero=True)
+        if not self.max_desired_offset > 0:
+            raise fail(o, "max_desired_offset", self.max_desired_offset, "> 0 (inf = any)")
 
     @classmethod
     def for_hand(cls, hand: HandDescription, **changes: object) -> ControllerLoopConfig:
@@ -323,6 +329,18 @@ class ControllerLoop:
         """Whether a state is worth holding back for its normals (``exact`` pairing only:
         ``latest`` never waits)."""
         return not self._latest
+
+    def check_desired(self, pos: NDArray[np.float64]) -> CheckResult:
+        """Whether a desired position from outside is within ``max_desired_offset`` of the
+        initial virtual frame (any before the frame is known: no state yet)."""
+        limit = self.loop_config.max_desired_offset
+        if self.frame0 is None or math.isinf(limit):
+            return OK
+        off = float(np.linalg.norm(pos - self.frame0[0]))
+        if off > limit:
+            return CheckResult.bad("pose.position", pos, f"is {off:.4g} from the initial "
+                                   f"frame: must be <= max_desired_offset {limit:g}")
+        return OK
 
     def set_desired(self, pos: NDArray[np.float64], quat: NDArray[np.float64]) -> None:
         """A desired pose from outside: it overrides the scenario's pose steps from now on."""
