@@ -14,6 +14,8 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numba</exec_depend>
+  <!-- hand files (ipc_core.model.hand_file) -->
+  <exec_depend>python3-yaml</exec_depend>
   <!-- pip dependencies without a rosdep key: mujoco, llvmlite (numba's compiler, imported
        to find MuJoCo's library for the compiled tick), imageio_ffmpeg (the grasp videos'
        encoder, wheel package imageio-ffmpeg), pinned in the repository's

@@ -8,13 +8,14 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(include=[package_name, f"{package_name}.*"]),
-    # Non-Python resources shipped inside the package (e.g. MJCF models), if any.
-    package_data={package_name: ["**/*.xml", "**/*.yaml", "**/*.json"]},
+    # Non-Python resources shipped inside the package: the hand files and their models
+    # (ipc_core/hands/<name>/<name>.yaml + the MJCF they name).
+    package_data={package_name: ["**/*.xml", "**/*.yaml", "**/*.urdf", "**/*.json"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{package_name}"]),
         (f"share/{package_name}", ["package.xml"]),
     ],
-    install_requires=["setuptools", "numpy", "mujoco"],
+    install_requires=["setuptools", "numpy", "mujoco", "PyYAML"],
     python_requires=">=3.10",
     zip_safe=False,
     maintainer="IPC maintainers",

@@ -17,6 +17,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from ..model.hand_description import HandDescription, thesis_hand
 from ..model.rotations import mat_to_quat
 
 
@@ -152,18 +153,44 @@ def _connection_f(tips: list[list[float]], stiffness: list[float], rest_length: 
     return 0.5 * value, grad, lengths, units
 
 
-def nullspace_coupling(q: NDArray[np.float64], stiffness: float, alpha: float,
-                       n_fingers: int) -> tuple[float, NDArray[np.float64]]:
-    """V_N = 1/2 K_N sum_i (theta_i3 - alpha theta_i4)^2 (the subtask of eq. 3.83).
+def coupling_potential(q: NDArray[np.float64], stiffness: float, joint: NDArray[np.int64],
+                       follows: NDArray[np.int64], ratio: NDArray[np.float64]
+                       ) -> tuple[float, NDArray[np.float64]]:
+    """V_N = 1/2 K_N sum_c (theta_joint[c] - ratio[c] theta_follows[c])^2, the null-space
+    subtask of eq. 3.83 on the hand's couplings (``HandDescription.coupling_indices``).
+
+    Args:
+        q: joint angles (n_joints,).
+        stiffness: K_N.
+        joint, follows: joint indices of each coupling (C,).
+        ratio: each coupling's ratio (C,).
 
     Returns:
-        (V, dV/dtheta (4N,)).
+        (V, dV/dtheta (n_joints,)).
     """
-    qf = q.reshape(n_fingers, 4)
-    residual = qf[:, 2] - alpha * qf[:, 3]
-    grad = np.zeros((n_fingers, 4))
-    grad[:, 2] = stiffness * residual
-    grad[:, 3] = -alpha * stiffness * residual
-    return 0.5 * stiffness * float(residual @ residual), grad.reshape(-1)
+    q = np.asarray(q, dtype=float)
+    ratio = np.asarray(ratio, dtype=float)
+    residual = q[joint] - ratio * q[follows]
+    grad = np.zeros(q.shape[0])
+    np.add.at(grad, joint, stiffness * residual)
+    np.add.at(grad, follows, (-ratio * stiffness) * residual)
+    return 0.5 * stiffness * float(residual @ residual), grad
 
 
+def nullspace_coupling(q: NDArray[np.float64], stiffness: float, alpha: float,
+                       hand: HandDescription | int) -> tuple[float, NDArray[np.float64]]:
+    """:func:`coupling_potential` on a hand's couplings, their ratios times ``alpha``.
+
+    Args:
+        q: joint angles (n_joints,).
+        stiffness: K_N.
+        alpha: the factor on the ratios (theta_3 = alpha theta_4 on the thesis hand).
+        hand: the hand, or a number of fingers N for the thesis hand with N fingers.
+
+    Returns:
+        (V, dV/dtheta (n_joints,)).
+    """
+    if isinstance(hand, int):
+        hand = thesis_hand(hand)
+    joint, follows, ratio = hand.coupling_indices
+    return coupling_potential(q, stiffness, joint, follows, alpha * ratio)

@@ -17,6 +17,9 @@ Data are named, not counted:
   fingers (gains, limits, switches, the MuJoCo model and data addresses);
 * :data:`FINGER`: one record per finger (spring, rest length, desired normal force, tip
   radius, MuJoCo site and body);
+* :data:`JOINT`: one record per joint (its torque limit);
+* :data:`COUPLING`: one record per joint coupling of the hand (the joint, the joint it
+  follows, the ratio), the null-space subtask's terms: no joint layout is counted here;
 * :data:`OUTPUT_FIELDS`: the named fields of the tick's float64 output buffer (frame,
   wrench, scalars, then the internal forces and torques; :func:`output_slices`), of which
   the ControlOutput's arrays are views.
@@ -99,6 +102,12 @@ FINGER = np.dtype([
     ("k_conn", "f8"), ("l_rest", "f8"), ("f_internal", "f8"), ("neg_tip_radius", "f8"),
     ("site", "i4"), ("body", "i4"),
 ], align=True)
+
+#: the tick constants of one joint (an array of n_joints records)
+JOINT = np.dtype([("torque_limit", "f8")], align=True)
+
+#: one coupling ``joint`` = ratio * ``follows`` (joint indices; hand_description.Coupling)
+COUPLING = np.dtype([("joint", "i8"), ("follows", "i8"), ("ratio", "f8")], align=True)
 
 #: the tick's output buffer (float64): these fields, then internal (N), tau (4N) and
 #: tau_sat (4N); ControlOutput's arrays are views of it (and its scalars one read of the
@@ -255,7 +264,8 @@ def _diag_rkrt(r, k, diagonal, out, oo):
 
 
 @numba.njit(**_JIT)
-def _control_law(p, fingers, tips, jac, gravity, q, qd, pos_des, rot_des, normals, points,
+def _control_law(p, fingers, joints, couplings, tips, jac, gravity, q, qd, pos_des, rot_des,
+                 normals, points,
                  use_normals, m, d, out):
     """The control law of tick_spec.control_tick from the updated hand model; a status."""
     n, nv = tips.shape[0], jac.shape[1]
@@ -534,17 +544,18 @@ def _control_law(p, fingers, tips, jac, gravity, q, qd, pos_des, rot_des, normal
         z[r] = w - (two_zeta * math.sqrt(rad)) * vel
     # -- null-space coupling, dynamically consistent projection ----------------------------
     null_k, null_d, alpha = p.null_stiffness, p.null_damping, p.coupling
-    null_c3 = -alpha * null_k
-    tau0 = np.empty(nv)
+    grad_null = np.zeros(nv)  # potentials.coupling_potential
     ssq = 0.0
-    for i in range(n):
-        j0 = 4 * i
-        res = q[j0 + 2] - alpha * q[j0 + 3]
+    for c in range(couplings.shape[0]):
+        a, b = couplings[c].joint, couplings[c].follows
+        ratio = alpha * couplings[c].ratio
+        res = q[a] - ratio * q[b]
         ssq += res * res
-        tau0[j0] = -0.0 - null_d * qd[j0]
-        tau0[j0 + 1] = -0.0 - null_d * qd[j0 + 1]
-        tau0[j0 + 2] = -(null_k * res) - null_d * qd[j0 + 2]
-        tau0[j0 + 3] = -(null_c3 * res) - null_d * qd[j0 + 3]
+        grad_null[a] += null_k * res
+        grad_null[b] += (-ratio * null_k) * res
+    tau0 = np.empty(nv)
+    for col in range(nv):
+        tau0[col] = -grad_null[col] - null_d * qd[col]
     amat = np.empty((nn, nn))  # J_H M^-1 J_H^T
     rhs = np.empty(nn)  # J_H M^-1 tau0
     for i in range(nn):
@@ -597,8 +608,8 @@ def _control_law(p, fingers, tips, jac, gravity, q, qd, pos_des, rot_des, normal
         z[n_top + i] = tip_forces[i] - rhs[i]
     # -- torques and saturation --------------------------------------------------------------
     sat = 0.0
-    limit = p.torque_limit
     for col in range(nv):
+        limit = joints[col].torque_limit
         acc = 0.0
         for r in range(n_top + nn):
             acc += rows[r, col] * z[r]
@@ -699,8 +710,8 @@ def _hand_update(m, d, fingers, q, offsets, use_offsets, qpos, qvel, site_xpos, 
             _mj_jacSite(m, d, jac[3 * i:3 * i + 3].ctypes, 0, fingers[i].site)
 
 
-def _tick_full(params, fingers, qpos, qvel, site_xpos, tips, jac, jac_rot, gravity, q, qd,
-               pos_des, rot_des, normals, points, use_normals, use_points, out):
+def _tick_full(params, fingers, joints, couplings, qpos, qvel, site_xpos, tips, jac, jac_rot,
+               gravity, q, qd, pos_des, rot_des, normals, points, use_normals, use_points, out):
     """tick_spec.control_tick in one call: the hand model at q, then the control law.
 
     ``normals`` / ``points`` are read when ``use_normals`` / ``use_points`` (IPC-IF with
@@ -714,8 +725,11 @@ def _tick_full(params, fingers, qpos, qvel, site_xpos, tips, jac, jac_rot, gravi
             and gravity.shape[0] == nv and q.shape[0] == nv and qd.shape[0] == nv
             and qpos.shape[0] >= nv and qvel.shape[0] >= nv and site_xpos.shape[1] == 3
             and pos_des.shape[0] == 3 and rot_des.shape[0] == 3 and rot_des.shape[1] == 3
-            and out.shape[0] == _O_END + n + 2 * nv and n >= 1):
+            and out.shape[0] == _O_END + n + 2 * nv and n >= 1 and joints.shape[0] == nv):
         return _SHAPE_MISMATCH
+    for c in range(couplings.shape[0]):
+        if not (0 <= couplings[c].joint < nv and 0 <= couplings[c].follows < nv):
+            return _SHAPE_MISMATCH
     if use_normals and not (normals.shape[0] == n and normals.shape[1] == 3):
         return _SHAPE_MISMATCH
     if use_points and not (points.shape[0] == n and points.shape[1] == 3):
@@ -734,7 +748,8 @@ def _tick_full(params, fingers, qpos, qvel, site_xpos, tips, jac, jac_rot, gravi
                  jac_rot, gravity)
     nrm = normals if use_normals else tips
     pts = points if use_points else tips
-    return _control_law(p, fingers, tips, jac, gravity, q, qd, pos_des, rot_des, nrm, pts,
+    return _control_law(p, fingers, joints, couplings, tips, jac, gravity, q, qd, pos_des,
+                        rot_des, nrm, pts,
                         use_normals, m, d, out)
 
 
@@ -750,6 +765,7 @@ def _arr(dtype: object, ndim: int, readonly: bool = False) -> types.Array:
 _F8 = types.float64
 _TICK_FULL_SIG = types.int64(
     _arr(from_dtype(PARAMS), 1, True), _arr(from_dtype(FINGER), 1, True),
+    _arr(from_dtype(JOINT), 1, True), _arr(from_dtype(COUPLING), 1, True),
     _arr(_F8, 1), _arr(_F8, 1), _arr(_F8, 2, True),  # qpos, qvel, site_xpos (MjData)
     _arr(_F8, 2), _arr(_F8, 2), _arr(_F8, 2), _arr(_F8, 1),  # tips, jac, jac_rot, gravity
     _arr(_F8, 1, True), _arr(_F8, 1, True), _arr(_F8, 1, True), _arr(_F8, 2, True),
@@ -790,6 +806,11 @@ class CompiledTick:
         self.n, self.nv = model.n, model.nv
         self.params = np.zeros(1, PARAMS)
         self.fingers = np.zeros(model.n, FINGER)
+        self.joints = np.zeros(model.nv, JOINT)
+        joint, follows, ratio = model.hand.coupling_indices
+        self.couplings = np.zeros(joint.size, COUPLING)
+        self.couplings["joint"], self.couplings["follows"] = joint, follows
+        self.couplings["ratio"] = ratio
         self._hand: tuple[object, ...] = ()
         self._hand_of: tuple[object, ...] = ()
         self._desired_of: tuple[object, object] = (None, None)
@@ -818,6 +839,7 @@ class CompiledTick:
             p[name] = getattr(params, name)
         for name in ("k_conn", "l_rest", "f_internal", "neg_tip_radius"):
             f[name] = getattr(params, name)
+        self.joints["torque_limit"] = params.joint_torque_limits(self.model.hand)
         self._if_mode = params.if_mode
         self._hand_of = ()  # re-read the model's addresses and arrays on the next tick
 
@@ -871,7 +893,8 @@ class CompiledTick:
                 or nrm is None or pts is None):
             return TickStatus.NOT_RUN, None
         out = np.empty(self._size)
-        status = tick_full(self.params, self.fingers, *hand, q_c, qd_c, pd_c, rd_c,
+        status = tick_full(self.params, self.fingers, self.joints, self.couplings, *hand, q_c,
+                           qd_c, pd_c, rd_c,
                            nrm, pts, use_normals, use_points, out)
         if status != _OK:
             return TickStatus(status), None

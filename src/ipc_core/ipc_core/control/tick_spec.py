@@ -8,7 +8,8 @@ finite differences in ``tests/unit/test_gradients.py``, MuJoCo in ``test_kinemat
 * :func:`~ipc_core.control.potentials.translational`,
   :func:`~ipc_core.control.potentials.rotational`,
   :func:`~ipc_core.control.potentials.connection` (3.49-3.51) and
-  :func:`~ipc_core.control.potentials.nullspace_coupling` (the subtask of 3.83);
+  :func:`~ipc_core.control.potentials.coupling_potential` (the subtask of 3.83, on the
+  hand's couplings);
 * :func:`~ipc_core.control.internal_forces.grasp_matrix` and
   :func:`~ipc_core.control.internal_forces.null_projector` (3.4.1);
 
@@ -29,10 +30,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ..model.hand_description import HandDescription
 from ..model.hand_model import HandModel
 from .controller_config import ControllerConfig
 from .internal_forces import grasp_matrix, null_projector
-from .potentials import connection, nullspace_coupling, rotational, translational
+from .potentials import connection, coupling_potential, rotational, translational
 from .virtual_frame import skew, virtual_frame, virtual_frame_jacobians
 
 
@@ -41,8 +43,8 @@ class ControlOutput:
     """Everything one tick produced (palm frame).
 
     Attributes:
-        tau: saturated joint torques (4N,) [N m].
-        tau_unsaturated: before saturation (4N,).
+        tau: saturated joint torques (n_joints,) [N m].
+        tau_unsaturated: before saturation (n_joints,).
         saturated: whether any joint hit the torque limit.
         frame_pos: virtual frame position x_o (3,).
         frame_rot: virtual frame rotation R_o (3, 3).
@@ -85,14 +87,18 @@ class TickParams:
         f_internal: desired normal force magnitudes f_s (N,).
         rank_tol: soft rank tolerance of the grasp matrix.
         tip_force_limit: clamp of the projected normal forces [N].
-        torque_limit: per-joint saturation [N m].
+        torque_limit: saturation of every joint [N m]; a joint saturates at the lower of
+            this and its effort limit in the hand description (:meth:`joint_torque_limits`).
         gravity_compensation: add the object's weight to the commanded wrench (3.4.2).
         weight: -m g, the force that holds the object (3,) [N].
         com: the object's centre of mass in the virtual frame (3,).
         damping_ratio: zeta of the (translational, rotational, connection) coordinates.
         object_mass, object_inertia: added to the generalized inertia of the frame
             coordinates in the damping design.
-        null_stiffness, null_damping, coupling: K_N, D_N, alpha of the null-space subtask.
+        null_stiffness, null_damping: K_N, D_N of the null-space subtask on the hand's
+            couplings (``HandDescription.couplings``).
+        coupling: alpha, the factor on every coupling's ratio (theta_3 = alpha theta_4 on
+            the thesis hand, whose couplings have ratio 1).
     """
 
     n: int
@@ -117,6 +123,11 @@ class TickParams:
     null_stiffness: float
     null_damping: float
     coupling: float
+
+    def joint_torque_limits(self, hand: HandDescription) -> NDArray[np.float64]:
+        """Per-joint saturation (n_joints,): ``torque_limit`` within the hand's effort
+        limits."""
+        return np.minimum(self.torque_limit, hand.effort_limit_array)
 
     @classmethod
     def from_config(cls, cfg: ControllerConfig, tip_radius: tuple[float, ...],
@@ -159,8 +170,8 @@ def control_tick(model: HandModel, params: TickParams, q: NDArray[np.float64],
         model: the controller's hand model; updated at q (at the contact points when
             IPC-IF controls them).
         params: the prepared constants.
-        q: joint angles (4N,) [rad].
-        qd: joint velocities (4N,) [rad/s].
+        q: joint angles (n_joints,) [rad].
+        qd: joint velocities (n_joints,) [rad/s].
         pos_des: desired frame position (3,).
         rot_des: desired frame rotation (3, 3).
         normals: outward contact normals (N, 3) for IPC-IF, or None (then IPC-IF falls back
@@ -245,7 +256,9 @@ def control_tick(model: HandModel, params: TickParams, q: NDArray[np.float64],
     coord_forces = np.concatenate([wrench, np.zeros(n)]) - damping * velocity
 
     # -- null-space coupling, dynamically consistent projection (3.81-3.83) ----------------
-    v_null, grad_null = nullspace_coupling(q, params.null_stiffness, params.coupling, n)
+    joint, follows, ratio = model.hand.coupling_indices
+    v_null, grad_null = coupling_potential(q, params.null_stiffness, joint, follows,
+                                           params.coupling * ratio)
     tau_null = -grad_null - params.null_damping * qd
     # N tau_null = tau_null - J_H^T Lambda J_H M^-1 tau_null, Lambda = (J_H M^-1 J_H^T)^-1
     minv_jac = model.solve_mass(jac)  # M^-1 J_H^T, row by row
@@ -255,7 +268,8 @@ def control_tick(model: HandModel, params: TickParams, q: NDArray[np.float64],
     # -- torques (3.47, 3.73) and saturation ------------------------------------------------
     tau = (rows.T @ coord_forces + jac.T @ tip_forces.reshape(-1) + tau_null_projected
            + gravity)
-    tau_sat = np.clip(tau, -params.torque_limit, params.torque_limit)
+    limit = params.joint_torque_limits(model.hand)
+    tau_sat = np.clip(tau, -limit, limit)
     return ControlOutput(
         tau=tau_sat, tau_unsaturated=tau, saturated=bool(np.any(tau_sat != tau)),
         frame_pos=frame.pos, frame_rot=frame.rot, force=force, torque=torque,

@@ -29,6 +29,7 @@ from ..jit import load_kernel
 from ..model.dh_kinematics import hand_tips_and_jacobian
 from ..model.grasp import GraspSpec, InitialGrasp
 from ..model.hand_description import HandDescription, thesis_hand
+from ..model.hand_model import HandModel
 from ..model.mjcf import ContactParams
 from ..model.objects import ObjectSpec
 from ..model.rotations import mat_to_quat
@@ -57,7 +58,12 @@ def object_com_in_virtual_frame(hand: HandDescription, initial: InitialGrasp,
             (tip sites minus tip radius along the normals), as IPC-IF with contact-point
             kinematics does, instead of from the tip sites.
     """
-    tips, _ = hand_tips_and_jacobian(hand.fingers, initial.q)
+    if hand.is_dh:
+        tips, _ = hand_tips_and_jacobian(hand.fingers, initial.q)  # type: ignore[arg-type]
+    else:
+        model = HandModel(hand)
+        model.update(initial.q)
+        tips = model.tips.copy()
     if contact_points:
         tips = tips - np.asarray(hand.tip_radius)[:, None] * initial.contact_normals
     vf = virtual_frame(tips, hand.frame_pairs)
@@ -124,7 +130,7 @@ class InProcessRunner:
 
     Args:
         hand: hand description (default: the thesis hand).
-        obj: object (default: the thesis's sphere).
+        obj: object (default: the hand's default object, else the thesis's sphere).
         config_overrides: ControllerConfig fields to change from the defaults.
         grasp: initial-grasp placement.
         normals: normal extractor settings (default: from contacts).
@@ -140,7 +146,7 @@ class InProcessRunner:
                  record_energy: bool = False, contact: ContactParams | None = None,
                  loop_config: ControllerLoopConfig | None = None) -> None:
         self.hand = hand or thesis_hand()
-        self.obj = obj or ObjectSpec()
+        self.obj = obj or self.hand.default_object or ObjectSpec()
         self.sim = HandSimulation(self.hand, self.obj, grasp, contact)
         self.config = controller_config_for(self.hand, self.obj, self.sim.initial,
                                             **(config_overrides or {}))

@@ -9,7 +9,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from .hand_description import FingerSpec
+from ..errors import ModelError
+from .hand_description import DH_JOINTS, FingerSpec
 
 
 def rot_z(angle: float) -> NDArray[np.float64]:
@@ -61,12 +62,17 @@ def finger_tip_and_jacobian(finger: FingerSpec, q: NDArray[np.float64]
 
 def hand_tips_and_jacobian(fingers: tuple[FingerSpec, ...], q: NDArray[np.float64]
                            ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """All fingertip positions (N, 3) and the block-diagonal positional J_H (3N, 4N)."""
-    n = len(fingers)
+    """All fingertip positions (N, 3) and the block-diagonal positional J_H (3N, 4N) of DH
+    fingers (:data:`DH_JOINTS` joints each; other fingers have no closed form: use
+    :class:`~ipc_core.model.hand_model.HandModel`)."""
+    n, nj = len(fingers), DH_JOINTS
+    if not all(isinstance(f, FingerSpec) for f in fingers):
+        raise ModelError("closed-form kinematics apply to DH fingers only (FingerSpec); "
+                         "use HandModel for a hand from a model file")
     tips = np.zeros((n, 3))
-    jac = np.zeros((3 * n, 4 * n))
+    jac = np.zeros((3 * n, nj * n))
     for i, f in enumerate(fingers):
-        tip, jp, _ = finger_tip_and_jacobian(f, q[4 * i:4 * i + 4])
+        tip, jp, _ = finger_tip_and_jacobian(f, q[nj * i:nj * i + nj])
         tips[i] = tip
-        jac[3 * i:3 * i + 3, 4 * i:4 * i + 4] = jp
+        jac[3 * i:3 * i + 3, nj * i:nj * i + nj] = jp
     return tips, jac

@@ -12,6 +12,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import ModelError
 from .hand_description import HandDescription
 from .mjcf import build_mjcf
 
@@ -23,9 +24,10 @@ class HandModel:
 
     Attributes:
         tips: fingertip positions, palm frame, shape (N, 3).
-        jac: positional hand Jacobian J_H, shape (3N, 4N) (block diagonal).
-        jac_rot: rotational Jacobian of the fingertip frames, shape (3N, 4N).
-        gravity: joint torques g(theta) that hold the hand against gravity, shape (4N,).
+        jac: positional hand Jacobian J_H, shape (3N, n_joints) (block diagonal over the
+            fingers' joint ranges, ``hand.finger_joints``).
+        jac_rot: rotational Jacobian of the fingertip frames, shape (3N, n_joints).
+        gravity: joint torques g(theta) that hold the hand against gravity, (n_joints,).
     """
 
     def __init__(self, hand: HandDescription) -> None:
@@ -34,8 +36,16 @@ class HandModel:
         self.data = mujoco.MjData(self.model)
         self.n = hand.n_fingers
         self.nv = self.model.nv
+        m = self.model
+        names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(m.njnt)]
+        if m.nq != m.nv or tuple(names) != hand.joint_names:
+            raise ModelError(f"hand {hand.name!r}: the model's joints {names} must be the "
+                             f"fingers' joints {list(hand.joint_names)}, one DOF each, in order")
         self._site_ids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, s)
                           for s in hand.tip_sites]
+        if min(self._site_ids) < 0:
+            raise ModelError(f"hand {hand.name!r}: tip sites {list(hand.tip_sites)} not all "
+                             "in the model")
         self.tips = np.zeros((self.n, 3))
         self.jac = np.zeros((3 * self.n, self.nv))
         self.jac_rot = np.zeros((3 * self.n, self.nv))

@@ -58,15 +58,14 @@ class HandSimulation:
         jnt = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, OBJECT_BODY)
         self._obj_qpos = int(m.jnt_qposadr[jnt])
         self._obj_qvel = int(m.jnt_dofadr[jnt])
-        self._geom_finger = np.full(m.ngeom, -1, dtype=np.int64)
-        for i, f in enumerate(hand.fingers):
-            gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{f.name}_link3")
-            self._geom_finger[gid] = i
-        self._hand_geoms = np.zeros(m.ngeom, dtype=bool)
-        for f in hand.fingers:
-            for k in range(3):
-                self._hand_geoms[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM,
-                                                   f"{f.name}_link{k + 1}")] = True
+        # the hand's geoms are those of its bodies (not the world's, not the object's); a
+        # contact counts for finger i on the geoms of the body that carries its tip site
+        tip_body = {int(m.site_bodyid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, s)]): i
+                    for i, s in enumerate(hand.tip_sites)}
+        body_of = m.geom_bodyid
+        self._geom_finger = np.array([tip_body.get(int(b), -1) for b in body_of],
+                                     dtype=np.int64)
+        self._hand_geoms = (body_of != 0) & (body_of != self.object_body)
         if self._obj_qpos != hand.n_joints:
             raise ModelError("the object's free joint must follow the hand joints in qpos")
         self._force6 = np.zeros(6)
@@ -180,7 +179,7 @@ class HandSimulation:
         self._prepared = True
 
     def step(self, tau: NDArray[np.float64]) -> None:
-        """Apply joint torques ``tau`` (4N,) [N m] for one time step."""
+        """Apply joint torques ``tau`` (n_joints,) [N m] for one time step."""
         self._ctrl[:] = tau
         if self._prepared:
             self._prepared = False
