@@ -155,7 +155,7 @@ def test_mixed_joint_counts_and_couplings() -> None:
     joint, follows, ratio = hand.coupling_indices
     assert joint.tolist() == [6, 15] and follows.tolist() == [5, 14]
     assert ratio.tolist() == [0.8, 1.0]
-    assert hand.effort_limit_array[9] == 50.0
+    assert hand.effort_limit_array[8] == 50.0  # f3_pitch
 
 
 def test_grasp_ik_touches_the_object_within_limits_and_couplings() -> None:

@@ -25,7 +25,9 @@ _EXPORTS: dict[str, str] = {
     # model
     "FingerSpec": "model.hand_description", "HandDescription": "model.hand_description",
     "hand_by_name": "model.hand_description", "thesis_hand": "model.hand_description",
-    "dlr_hand2": "model.hand_description", "ObjectSpec": "model.objects",
+    "dlr_hand2": "model.hand_description", "ModelFinger": "model.hand_description",
+    "Coupling": "model.hand_description", "load_hand_file": "model.hand_file",
+    "ObjectSpec": "model.objects",
     "HandModel": "model.hand_model", "GraspSpec": "model.grasp",
     "InitialGrasp": "model.grasp", "solve_initial_grasp": "model.grasp",
     "ContactParams": "model.mjcf", "build_mjcf": "model.mjcf",

@@ -8,7 +8,7 @@ fingers:
      tip: {site: f3_tip, radius: 0.03}}
   - {name: f4, joints: [f4_yaw, f4_pitch, f4_middle, f4_distal], tip: {site: f4_tip, radius: 0.03}}
 frame_pairs: [[f1, f3], [f2, f4]]
-effort_limits: [300, 500, 400, 300, 500, 450, 400, 300, 500, 50, 450, 400, 300, 500, 450, 400]
+effort_limits: [300, 500, 400, 300, 500, 450, 400, 300, 50, 500, 450, 400, 300, 500, 450, 400]
 couplings:
   - {joint: f2_distal, follows: f2_middle, ratio: 0.8}
   - {joint: f4_distal, follows: f4_middle, ratio: 1.0}
