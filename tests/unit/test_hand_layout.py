@@ -142,3 +142,28 @@ def test_urdf_model_through_a_hand_file(tmp_path: Path) -> None:
 def hand_file_dir() -> Path:
     from ipc_core.model.hand_description import HANDS_DIR
     return HANDS_DIR / "thesis"
+
+
+def test_mechanical_coupling_is_a_constraint_of_the_simulation(tmp_path: Path) -> None:
+    """``mechanical: true`` makes the coupling a joint equality of the simulated hand: under
+    random torques the coupled joints keep their ratio (within the constraint's softness,
+    the contacts' solref), while without it they part by about a radian."""
+    data = yaml.safe_load(MIXED.read_text())
+    (tmp_path / "mixed.xml").write_text((MIXED.parent / "mixed.xml").read_text())
+    worst = {}
+    for mechanical in (False, True):
+        for c in data["couplings"]:
+            c["mechanical"] = mechanical
+        (tmp_path / "hand.yaml").write_text(yaml.safe_dump(data))
+        hand = load_hand_file(tmp_path / "hand.yaml")
+        sim = HandSimulation(hand, ObjectSpec())
+        assert sim.model.neq == (2 if mechanical else 0)
+        joint, follows, ratio = hand.coupling_indices
+        rng = np.random.default_rng(0)
+        worst[mechanical] = 0.0
+        for _ in range(1500):
+            sim.step(rng.normal(0.0, 20.0, hand.n_joints))
+            worst[mechanical] = max(worst[mechanical],
+                                    float(np.abs(sim.q[joint] - ratio * sim.q[follows]).max()))
+    print(f"coupling residual under random torques: {worst}")
+    assert worst[True] < 2e-3 and worst[False] > 0.3

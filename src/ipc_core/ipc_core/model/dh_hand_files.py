@@ -48,8 +48,8 @@ def dh_hand_yaml(hand: HandDescription, model: str, obj: ObjectSpec | None) -> s
             f"{j}: {_num(v)}" for j, v in zip(hand.joint_names, limits, strict=True)) + "}")
     if hand.couplings:
         lines.append("couplings:")
-        lines += [f"  - {{joint: {c.joint}, follows: {c.follows}, ratio: {_num(c.ratio)}}}"
-                  for c in hand.couplings]
+        lines += [f"  - {{joint: {c.joint}, follows: {c.follows}, ratio: {_num(c.ratio)}"
+                  + (", mechanical: true}" if c.mechanical else "}") for c in hand.couplings]
     if obj is not None:
         size = ", ".join(_num(s) for s in obj.size)
         lines.append(f"object: {{shape: {obj.shape}, size: [{size}], mass: {_num(obj.mass)}, "

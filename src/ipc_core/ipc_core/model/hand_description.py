@@ -163,18 +163,22 @@ class Coupling:
 
     The controller's null-space subtask pulls every coupling towards it with the stiffness
     K_N (the thesis's theta_3 = alpha theta_4, eq. 3.83; a belt like the DLR Hand II's 1:1
-    distal coupling), and the initial grasp satisfies it exactly.
+    distal coupling), and the initial grasp satisfies it exactly. A ``mechanical`` coupling
+    is also a constraint of the simulated hand (a MuJoCo joint equality).
     """
 
     joint: str
     follows: str
     ratio: float = 1.0
+    mechanical: bool = False
 
     def __post_init__(self) -> None:
         if self.joint == self.follows:
             raise fail("Coupling", "follows", self.follows, f"a joint other than {self.joint!r}")
         if not math.isfinite(self.ratio):
             raise fail("Coupling", "ratio", self.ratio, "finite")
+        if not isinstance(self.mechanical, bool):
+            raise fail("Coupling", "mechanical", self.mechanical, "a bool")
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ joints, sites and bodies are the fingers::
     frame_pairs: [[f1, f2], [f1, f3]]           # the virtual frame's two finger pairs
     effort_limits: 0.5             # one value, a list in joint order, or {joint: value}
     couplings:                     # optional: joint follows ratio * follows
-      - {joint: f1_distal, follows: f1_pitch, ratio: 1.0}
+      - {joint: f1_distal, follows: f1_pitch, ratio: 1.0}   # mechanical: true = a constraint
     object: {shape: sphere, size: [0.02], mass: 0.05}   # optional default object
     units: {length: 1.0, name: m}  # optional: metres per model length unit, its label
 
@@ -44,7 +44,7 @@ TOP_KEYS = {"name", "model", "palm", "fingers", "frame_pairs", "effort_limits", 
 REQUIRED_KEYS = ("model", "fingers", "frame_pairs", "effort_limits")
 FINGER_KEYS = {"name", "joints", "tip"}
 TIP_KEYS = {"site", "body", "offset", "radius"}
-COUPLING_KEYS = {"joint", "follows", "ratio"}
+COUPLING_KEYS = {"joint", "follows", "ratio", "mechanical"}
 OBJECT_KEYS = {"shape", "size", "mass", "friction", "position"}
 UNITS_KEYS = {"length", "name"}
 _ONE_DOF = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
@@ -335,8 +335,11 @@ def _couplings(ck: _Checker, value: object, fingers: list[ModelFinger]
                           f"two joints of one finger ({joint!r} is on {finger_of[joint]}, "
                           f"{follows!r} on {finger_of[follows]})")
         ratio = ck.number(f"{key}.ratio", c.get("ratio", 1.0))
+        mechanical = c.get("mechanical", False)
+        if not isinstance(mechanical, bool):
+            raise ck.fail(f"{key}.mechanical", mechanical, "true or false")
         try:
-            out.append(Coupling(joint, follows, ratio))
+            out.append(Coupling(joint, follows, ratio, mechanical))
         except ConfigError as exc:
             raise ck.fail(key, c, str(exc)) from exc
     return tuple(out)

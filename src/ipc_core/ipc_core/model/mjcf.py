@@ -287,8 +287,9 @@ def build_mjcf(hand: HandDescription, obj: ObjectSpec | None = None,
 
     From the hand's model (:func:`hand_model_text`): the palm frame made the world frame, the
     contact settings in the physics options and the default class, the hand-file tip sites,
-    the object, one motor per joint (ctrlrange the joint's effort limit) instead of the
-    model's actuators, and the initial grasp as keyframe ``grasp``.
+    the object, a joint equality per mechanical coupling, one motor per joint (ctrlrange the
+    joint's effort limit) instead of the model's actuators, and the initial grasp as
+    keyframe ``grasp``.
 
     Args:
         hand: the hand description.
@@ -324,6 +325,15 @@ def build_mjcf(hand: HandDescription, obj: ObjectSpec | None = None,
     for tag in ("actuator", "keyframe"):
         for el in root.findall(tag):
             root.remove(el)
+    mechanical = [c for c in hand.couplings if c.mechanical]
+    if mechanical:  # joint1 = ratio * joint2 (MuJoCo's joint equality about qpos0), as
+        # stiff as the contacts
+        equality = ET.SubElement(root, "equality")
+        for c in mechanical:
+            ET.SubElement(equality, "joint", name=f"{c.joint}_follows_{c.follows}",
+                          joint1=c.joint, joint2=c.follows,
+                          polycoef=_fmt([0.0, c.ratio, 0.0, 0.0, 0.0]),
+                          solref=_fmt(contact.solref), solimp=_fmt(contact.solimp))
     for sensors in root.findall("sensor"):  # sensors of the removed actuators
         for el in list(sensors):
             if el.get("actuator") is not None:
