@@ -401,10 +401,12 @@ def dlr_hand2() -> HandDescription:
                            couplings=distal_couplings(fingers))
 
 
-def distal_couplings(fingers: tuple[FingerSpec, ...], ratio: float = 1.0
-                     ) -> tuple[Coupling, ...]:
-    """theta_3 = ratio theta_4 on every DH finger (the thesis's null-space coupling, 3.83)."""
-    return tuple(Coupling(f.joint_names[2], f.joint_names[3], ratio) for f in fingers)
+def distal_couplings(fingers: tuple[FingerSpec, ...], ratio: float = 1.0,
+                     mechanical: bool = False) -> tuple[Coupling, ...]:
+    """theta_3 = ratio theta_4 on every DH finger (the thesis's null-space coupling, 3.83;
+    ``mechanical`` for a belt the simulated hand enforces, like the DLR Hand II's)."""
+    return tuple(Coupling(f.joint_names[2], f.joint_names[3], ratio, mechanical)
+                 for f in fingers)
 
 
 #: the shipped hands whose model file was generated from a DH description (by
