@@ -340,3 +340,27 @@ def test_thesis_hand_built_in_code_still_validates() -> None:
             dataclasses.replace(thesis_hand().couplings[0], follows="finger2_joint4"),))
     with pytest.raises(ConfigError, match="effort_limits"):
         dataclasses.replace(thesis_hand(), effort_limits=(1.0, 2.0))
+
+
+@pytest.mark.parametrize("meshdir", [True, False])
+def test_mesh_files_relative_to_the_model(tmp_path: Path, meshdir: bool) -> None:
+    """A model's mesh files are found relative to the model file (through its meshdir, or
+    without one), although the assembled model is compiled from a string."""
+    models = tmp_path / "models"
+    (models / "meshes").mkdir(parents=True)
+    (models / "meshes" / "nail.obj").write_text(
+        "v 0 0 0\nv 0.02 0 0\nv 0 0.02 0\nv 0 0 0.02\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n")
+    compiler = ('<compiler angle="radian" autolimits="true" meshdir="meshes"/>' if meshdir
+                else '<compiler angle="radian" autolimits="true"/>')
+    mesh = "nail.obj" if meshdir else "meshes/nail.obj"
+    text = (TRIPOD.parent / "tripod.xml").read_text().replace(
+        '<compiler angle="radian" autolimits="true"/>',
+        compiler + f'\n  <asset><mesh name="nail" file="{mesh}"/></asset>').replace(
+        '<site name="f1_tip"', '<geom name="f1_nail" type="mesh" mesh="nail" pos="0 0 0.6"/>'
+        '\n            <site name="f1_tip"')
+    (models / "hand.xml").write_text(text)
+    data = _tripod()
+    data["model"] = "models/hand.xml"
+    hand = load_hand_file(_write(tmp_path, data))
+    sim = HandSimulation(hand, hand.default_object)  # type: ignore[arg-type]
+    assert sim.model.nmesh == 1 and sim.model.mesh_vertnum[0] == 4

@@ -807,7 +807,7 @@ class CompiledTick:
         self.params = np.zeros(1, PARAMS)
         self.fingers = np.zeros(model.n, FINGER)
         self.joints = np.zeros(model.nv, JOINT)
-        joint, follows, ratio = model.hand.coupling_indices
+        joint, follows, ratio = model.couplings
         self.couplings = np.zeros(joint.size, COUPLING)
         self.couplings["joint"], self.couplings["follows"] = joint, follows
         self.couplings["ratio"] = ratio
@@ -839,7 +839,7 @@ class CompiledTick:
             p[name] = getattr(params, name)
         for name in ("k_conn", "l_rest", "f_internal", "neg_tip_radius"):
             f[name] = getattr(params, name)
-        self.joints["torque_limit"] = params.joint_torque_limits(self.model.hand)
+        self.joints["torque_limit"] = params.joint_torque_limits(self.model.effort_limits)
         self._if_mode = params.if_mode
         self._hand_of = ()  # re-read the model's addresses and arrays on the next tick
 

@@ -30,7 +30,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ..model.hand_description import HandDescription
 from ..model.hand_model import HandModel
 from .controller_config import ControllerConfig
 from .internal_forces import grasp_matrix, null_projector
@@ -124,10 +123,10 @@ class TickParams:
     null_damping: float
     coupling: float
 
-    def joint_torque_limits(self, hand: HandDescription) -> NDArray[np.float64]:
+    def joint_torque_limits(self, effort_limits: NDArray[np.float64]) -> NDArray[np.float64]:
         """Per-joint saturation (n_joints,): ``torque_limit`` within the hand's effort
-        limits."""
-        return np.minimum(self.torque_limit, hand.effort_limit_array)
+        limits (``HandModel.effort_limits``)."""
+        return np.minimum(self.torque_limit, effort_limits)
 
     @classmethod
     def from_config(cls, cfg: ControllerConfig, tip_radius: tuple[float, ...],
@@ -256,7 +255,7 @@ def control_tick(model: HandModel, params: TickParams, q: NDArray[np.float64],
     coord_forces = np.concatenate([wrench, np.zeros(n)]) - damping * velocity
 
     # -- null-space coupling, dynamically consistent projection (3.81-3.83) ----------------
-    joint, follows, ratio = model.hand.coupling_indices
+    joint, follows, ratio = model.couplings
     v_null, grad_null = coupling_potential(q, params.null_stiffness, joint, follows,
                                            params.coupling * ratio)
     tau_null = -grad_null - params.null_damping * qd
@@ -268,7 +267,7 @@ def control_tick(model: HandModel, params: TickParams, q: NDArray[np.float64],
     # -- torques (3.47, 3.73) and saturation ------------------------------------------------
     tau = (rows.T @ coord_forces + jac.T @ tip_forces.reshape(-1) + tau_null_projected
            + gravity)
-    limit = params.joint_torque_limits(model.hand)
+    limit = params.joint_torque_limits(model.effort_limits)
     tau_sat = np.clip(tau, -limit, limit)
     return ControlOutput(
         tau=tau_sat, tau_unsaturated=tau, saturated=bool(np.any(tau_sat != tau)),

@@ -28,6 +28,9 @@ class HandModel:
             fingers' joint ranges, ``hand.finger_joints``).
         jac_rot: rotational Jacobian of the fingertip frames, shape (3N, n_joints).
         gravity: joint torques g(theta) that hold the hand against gravity, (n_joints,).
+        couplings: the hand's couplings as joint indices (joint, follows, ratio), each (C,)
+            (``HandDescription.coupling_indices``).
+        effort_limits: per-joint effort limits [N m], (n_joints,).
     """
 
     def __init__(self, hand: HandDescription) -> None:
@@ -41,6 +44,8 @@ class HandModel:
         if m.nq != m.nv or tuple(names) != hand.joint_names:
             raise ModelError(f"hand {hand.name!r}: the model's joints {names} must be the "
                              f"fingers' joints {list(hand.joint_names)}, one DOF each, in order")
+        self.couplings = hand.coupling_indices
+        self.effort_limits = hand.effort_limit_array
         self._site_ids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, s)
                           for s in hand.tip_sites]
         if min(self._site_ids) < 0:
