@@ -364,3 +364,13 @@ def test_mesh_files_relative_to_the_model(tmp_path: Path, meshdir: bool) -> None
     hand = load_hand_file(_write(tmp_path, data))
     sim = HandSimulation(hand, hand.default_object)  # type: ignore[arg-type]
     assert sim.model.nmesh == 1 and sim.model.mesh_vertnum[0] == 4
+
+
+def test_time_step_and_gravity_of_the_description_apply(tmp_path: Path) -> None:
+    """The simulation steps at the description's time step (a node's ``timestep``
+    parameter replaces it) with its gravity, for a hand from a file too."""
+    hand = dataclasses.replace(hand_by_name("tripod"), timestep=0.0005, gravity=(0, 0, -1.0))
+    sim = HandSimulation(hand, ObjectSpec())
+    assert sim.model.opt.timestep == 0.0005
+    assert sim.model.opt.gravity.tolist() == [0.0, 0.0, -1.0]
+    assert HandModel(hand).model.opt.gravity.tolist() == [0.0, 0.0, -1.0]

@@ -286,7 +286,8 @@ def build_mjcf(hand: HandDescription, obj: ObjectSpec | None = None,
     """Return the MJCF text of the simulation model (with ``obj``) or the hand-only model.
 
     From the hand's model (:func:`hand_model_text`): the palm frame made the world frame, the
-    contact settings in the physics options and the default class, the hand-file tip sites,
+    description's time step and gravity and the contact settings in the physics options and
+    the default class, the hand-file tip sites,
     the object, a joint equality per mechanical coupling, one motor per joint (ctrlrange the
     joint's effort limit) instead of the model's actuators, and the initial grasp as
     keyframe ``grasp``.
@@ -306,6 +307,10 @@ def build_mjcf(hand: HandDescription, obj: ObjectSpec | None = None,
     if hand.palm != "world":
         _to_palm_frame(root, text, hand.palm)
     option = _first(root, "option", ("compiler",))
+    # the description's time step and gravity (read from the model file, unless changed
+    # since, e.g. a node's timestep parameter), gravity in the palm frame
+    option.set("timestep", repr(float(hand.timestep)))
+    option.set("gravity", _fmt(hand.gravity))
     option.set("cone", contact.cone)
     option.set("noslip_iterations", str(contact.noslip_iterations))
     default = _first(root, "default", ("compiler", "option", "size", "visual", "statistic"))
