@@ -191,11 +191,13 @@ class HandDescription:
         frame_pairs: two finger index pairs ``((a, b), (c, d))``; the virtual frame's x axis
             bisects ``x_a - x_b`` and ``x_c - x_d`` and its z axis is their cross product
             (eqs. 3.43-3.45, with the thesis's pairing (1, 3), (2, 4) -> ((0, 2), (1, 3))).
-        timestep: physics time step [s] (Table 4.2: 656.25 us).
-        torque_limit: actuator torque limit per joint [N m].
-        gravity: world gravity [m/s^2].
-        joint_damping: passive viscous damping of each joint [N m s/rad] (0: none, as thesis).
-        armature: reflected rotor inertia added to each joint.
+        timestep: physics time step [s] (Table 4.2: 656.25 us); a hand file's is its model's.
+        torque_limit: actuator torque limit of every joint [N m] (without effort_limits;
+            with them, their largest).
+        gravity: world gravity in the palm frame [m/s^2]; a hand file's is its model's.
+        joint_damping: passive viscous damping of each joint [N m s/rad] (0: none, as thesis)
+            of a generated DH model (a model file has its own).
+        armature: reflected rotor inertia added to each joint of a generated DH model.
         length_unit: metres per model length unit (1.0 for SI models); used only to scale
             defaults such as the connection rest length in the examples.
         length_unit_name: what a model length is called in labels (plot axes, reports):
