@@ -18,14 +18,13 @@ from typing import Any
 
 import numpy as np
 import pytest
+from helpers.graph_probe import start, stop
 from test_realtime_controller import (  # tests/graph is on sys.path (rootdir conftest)
     HELD,
     HELPER,
     Probe,
     _controller_cmd,
     _exit_report,
-    _start,
-    _stop,
 )
 
 pytestmark = pytest.mark.graph
@@ -57,10 +56,10 @@ def test_standin_driver_with_other_order_and_extra_joints_is_held(
     from ipc_core.model.hand_description import thesis_hand
 
     order = _command_order(thesis_hand())
-    ctl = _start(_controller_cmd("-p", "gravity_compensation:=true", "-p", _joints_arg(order)),
+    ctl = start(_controller_cmd("-p", "gravity_compensation:=true", "-p", _joints_arg(order)),
                  ros_env, tmp_path / "ipc_controller.log")
     out = tmp_path / "standin.json"
-    drv = _start([sys.executable, str(HELPER), "--duration", "5", "--state-rate", "200",
+    drv = start([sys.executable, str(HELPER), "--duration", "5", "--state-rate", "200",
                   "--jitter", "0.3", "--normals-rate", "30", "--seed", "3",
                   "--driver-names", "--command-order", ",".join(order),
                   "--wall-limit", "40", "--start-timeout", "90", "--out", str(out)],
@@ -69,8 +68,8 @@ def test_standin_driver_with_other_order_and_extra_joints_is_held(
         drv.wait(timeout=180)
         assert ctl.poll() is None, "the controller died"
     finally:
-        _stop(drv, signal.SIGKILL)
-        code = _stop(ctl)
+        stop(drv, signal.SIGKILL)
+        code = stop(ctl)
     res = json.loads(out.read_text())
     fallbacks, _safe = _exit_report(tmp_path / "ipc_controller.log")
     log = (tmp_path / "ipc_controller.log").read_text(encoding="utf-8", errors="replace")
@@ -124,7 +123,7 @@ def test_commands_in_joints_order_equal_the_core_loop(ros_env: dict[str, str], p
     pub_js = probe.node.create_publisher(JointState, "/joint_states", qos)
     pub_n = probe.node.create_publisher(PointCloud2, "/surface_normals", qos)
     log = tmp_path / "ipc_controller.log"
-    ctl = _start(_controller_cmd("-p", "sensor_max_age:=10.0", "-p", "normals_max_age:=10.0",
+    ctl = start(_controller_cmd("-p", "sensor_max_age:=10.0", "-p", "normals_max_age:=10.0",
                                  "-p", "state_timeout:=10.0", "-p", _joints_arg(order)),
                  ros_env, log)
     rng = np.random.default_rng(11)
@@ -160,7 +159,7 @@ def test_commands_in_joints_order_equal_the_core_loop(ros_env: dict[str, str], p
         probe.spin_until(lambda: False, 1.0)
         assert len(probe.commands) == n, "a state without a hand joint was answered"
     finally:
-        code = _stop(ctl)
+        code = stop(ctl)
     text = log.read_text(encoding="utf-8", errors="replace")
     assert code == 0
     assert "missing joint name" in text and gone in text, text[-2000:]
