@@ -2,21 +2,139 @@
 
 The thesis prints K_o,r = 700 and K_o,t = 200 but measures ~700 translational and ~200
 rotational; the defaults take 700 as translational [N/m] and 200 as rotational [N m/rad].
+
+Any other hand gets the thesis's gains carried over by dimensional analysis
+(:class:`HandScales`, :meth:`ControllerConfig.for_hand`), and a configuration that knows its
+control period refuses gains whose sampled loop would be unstable
+(:func:`sampled_loop_report`). The law and both derivations are in ``docs/units.md``.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ConfigError
+from ..model.scales import HandScales, hand_scales
 from ..validation import fail, finite_vector, in_range, positive, spd_matrix
 
+if TYPE_CHECKING:
+    from ..model.hand_description import HandDescription
+
+__all__ = ["MODES", "THESIS_GAINS", "SAMPLED_LOOP_MARGIN", "ControllerConfig", "HandScales",
+           "LoopCheck", "finger_loop_inertia", "hand_scales", "sampled_loop_report",
+           "scaled_gains", "stability_limit"]
+
 MODES = ("ipc", "ipc_if")
+
+# -- gains by units ----------------------------------------------------------------------------
+#: the gains of section 4.2 on the thesis hand (the ControllerConfig defaults); each is
+#: carried to another hand by the factor of its unit (:func:`scaled_gains`)
+THESIS_GAINS: dict[str, Any] = {
+    "stiffness_translational": (700.0, 700.0, 700.0),
+    "stiffness_rotational": (200.0, 200.0, 200.0),
+    "connection_stiffness": 800.0,
+    "rest_length": 0.15,
+    "internal_force": 150.0,
+    "null_stiffness": 50.0,
+    "null_damping": 0.13 * math.sqrt(50.0),
+}
+
+
+def scaled_gains(scales: HandScales) -> dict[str, Any]:
+    """The thesis's gains in the units of a hand with ``scales`` (damping ratios and the
+    coupling alpha are dimensionless and stay)."""
+    kt, kr = scales.stiffness_translational, scales.torque
+    g = THESIS_GAINS
+    return {
+        "stiffness_translational": tuple(kt * v for v in g["stiffness_translational"]),
+        "stiffness_rotational": tuple(kr * v for v in g["stiffness_rotational"]),
+        "connection_stiffness": kt * g["connection_stiffness"],
+        "rest_length": scales.length * g["rest_length"],
+        "internal_force": scales.force * g["internal_force"],
+        "null_stiffness": kr * g["null_stiffness"],
+        "null_damping": scales.damping_rotational * g["null_damping"],
+    }
+
+
+# -- the sampled-loop check ------------------------------------------------------------------
+#: refuse a loop beyond this fraction of its stability limit: omega ~ m^-1/2, so 1/2 keeps
+#: the loop stable down to a quarter of the inertia it was checked with (other postures)
+SAMPLED_LOOP_MARGIN = 0.5
+
+
+def stability_limit(zeta: float) -> float:
+    """The largest stable omega*dt of a mass-spring-damper whose force is sampled and held
+    over each step of the semi-implicit Euler integrator (MuJoCo's), at damping ratio zeta:
+    2 (sqrt(1 + zeta^2) - zeta) (Jury's test, ``docs/units.md``): 2 undamped, 0.89 at 0.9."""
+    return 2.0 * (math.sqrt(1.0 + zeta * zeta) - zeta)
+
+
+class LoopCheck(NamedTuple):
+    """One loop of the sampled-loop check.
+
+    Attributes:
+        gain: the configuration key of the loop's stiffness.
+        stiffness: the largest stiffness of the loop.
+        inertia: the smallest inertia it acts on (object and, when known, the fingers).
+        zeta: its damping ratio.
+        omega_dt: sqrt(stiffness / inertia) * control_period.
+        bound: SAMPLED_LOOP_MARGIN * stability_limit(zeta).
+    """
+
+    gain: str
+    stiffness: float
+    inertia: float
+    zeta: float
+    omega_dt: float
+    bound: float
+
+    @property
+    def margin(self) -> float:
+        """bound / omega_dt (> 1: accepted)."""
+        return self.bound / self.omega_dt if self.omega_dt > 0 else math.inf
+
+
+def sampled_loop_report(cfg: ControllerConfig) -> list[LoopCheck]:
+    """The loops of ``cfg`` at its control period (empty without one).
+
+    The frame's translation and rotation act on the object's mass and inertia plus the
+    fingers' (``loop_inertia``; without it the object's alone, a lower bound: the fingers
+    only add inertia). The connection springs (IPC) and the null-space spring act on the
+    fingers alone and are checked when ``loop_inertia`` is known.
+    """
+    h = cfg.control_period
+    if h is None:
+        return []
+    fingers = cfg.loop_inertia
+    rows: list[tuple[str, float, float, float]] = [
+        ("stiffness_translational", float(np.linalg.eigvalsh(cfg.k_trans)[-1]),
+         cfg.object_mass + (fingers[0] if fingers else 0.0), float(cfg.damping_ratio[0])),
+        ("stiffness_rotational", float(np.linalg.eigvalsh(cfg.k_rot)[-1]),
+         cfg.object_inertia + (fingers[1] if fingers else 0.0), float(cfg.damping_ratio[1])),
+    ]
+    if fingers:
+        if cfg.mode == "ipc":
+            rows.append(("connection_stiffness", float(cfg.k_conn.max()), fingers[2],
+                         float(cfg.damping_ratio[2])))
+        k_n, d_n, m_n = cfg.null_stiffness, cfg.null_damping, fingers[3]
+        zeta_n = d_n / (2.0 * math.sqrt(k_n * m_n)) if k_n > 0 else math.inf
+        rows.append(("null_stiffness", k_n, m_n, zeta_n))
+    out = []
+    for gain, k, m, zeta in rows:
+        if gain == "null_stiffness" and not math.isfinite(zeta):
+            # damping alone: v' = (1 - d h / m) v is stable for d h / m < 2; reported as
+            # an equivalent omega*dt = d h / m against the bound 2 (times the margin)
+            w = cfg.null_damping * h / m if m > 0 else math.inf
+            out.append(LoopCheck("null_damping", 0.0, m, zeta, w, 2.0 * SAMPLED_LOOP_MARGIN))
+            continue
+        w = math.sqrt(k / m) * h if m > 0 else math.inf
+        out.append(LoopCheck(gain, k, m, zeta, w, SAMPLED_LOOP_MARGIN * stability_limit(zeta)))
+    return out
 
 
 def _per_finger(owner: str, name: str, value: float | tuple[float, ...] | list[float],
@@ -62,6 +180,13 @@ class ControllerConfig:
             the tip sites, as in the thesis.
         grasp_rank_tol: IPC-IF grasp-matrix directions weaker than this times the strongest
             are kept as internal-force modes, above 10x it they are removed; (0, 0.1].
+        control_period: the period the law is sampled at [s] (the hand's control rate);
+            when given, gains whose sampled loop would be unstable are refused
+            (:func:`sampled_loop_report`); None: not checked.
+        loop_inertia: the fingers' own smallest inertias seen by the frame translation [kg],
+            the frame rotation [kg m^2], a connection spring [kg] and the null-space
+            coordinate theta_3 - alpha theta_4 [kg m^2] (the hand model at the grasp,
+            :meth:`for_hand`); None: the check uses the object's mass and inertia alone.
     """
 
     n_fingers: int = 4
@@ -84,6 +209,8 @@ class ControllerConfig:
     tip_force_limit: float = 1.0e6
     grasp_rank_tol: float = 0.01
     contact_point_kinematics: bool = True
+    control_period: float | None = None
+    loop_inertia: tuple[float, float, float, float] | None = None
     # derived, filled in __post_init__
     k_trans: NDArray[np.float64] = field(init=False, repr=False, compare=False)
     k_rot: NDArray[np.float64] = field(init=False, repr=False, compare=False)
@@ -128,6 +255,50 @@ class ControllerConfig:
                        "a bool")
         if not 0.0 < float(self.grasp_rank_tol) <= 0.1:
             raise fail(owner, "grasp_rank_tol", self.grasp_rank_tol, "in (0, 0.1]")
+        if self.control_period is not None:
+            positive(owner, "control_period", self.control_period)
+        if self.loop_inertia is not None:
+            for v in finite_vector(owner, "loop_inertia", self.loop_inertia, 4):
+                positive(owner, "loop_inertia", float(v))
+        for loop in sampled_loop_report(self):
+            if not loop.omega_dt <= loop.bound:
+                raise fail(owner, loop.gain, getattr(self, loop.gain),
+                           f"lower: its sampled loop at control_period "
+                           f"{self.control_period:g} s has omega*dt = {loop.omega_dt:.3g} "
+                           f"(stiffness {loop.stiffness:.4g} on inertia {loop.inertia:.3g}), "
+                           f"above the bound {loop.bound:.3g} ({SAMPLED_LOOP_MARGIN:g} x the "
+                           f"stability limit {loop.bound / SAMPLED_LOOP_MARGIN:.3g} of the "
+                           f"semi-implicit Euler step at damping ratio {loop.zeta:.3g}; "
+                           f"docs/units.md)")
+
+    @classmethod
+    def for_hand(cls, hand: HandDescription, q: NDArray[np.float64] | None = None,
+                 **overrides: Any) -> ControllerConfig:
+        """The defaults for ``hand``: the thesis's gains carried over by its scales
+        (:func:`scaled_gains`), its gravity, torque limit and fingertip force limit, its
+        time step as the control period; ``overrides`` last.
+
+        Args:
+            hand: the hand.
+            q: a grasp posture (4N,): the fingers' inertias at it enter the sampled-loop
+                check (``loop_inertia``); None: the check uses the object alone.
+            overrides: ControllerConfig fields (the object's mass, inertia and COM, ...).
+        """
+        base: dict[str, Any] = {
+            "n_fingers": hand.n_fingers,
+            **scaled_gains(hand_scales(hand)),
+            "gravity": hand.gravity,
+            "torque_limit": hand.torque_limit,
+            "control_period": hand.timestep,
+        }
+        tip = getattr(hand, "tip_force_limit", None)
+        if tip is not None:
+            base["tip_force_limit"] = tip
+        if q is not None and "loop_inertia" not in overrides:
+            alpha = overrides.get("coupling", cls.coupling)
+            base["loop_inertia"] = finger_loop_inertia(hand, q, float(alpha))
+        base.update(overrides)
+        return cls(**base)
 
     def with_changes(self, **changes: Any) -> ControllerConfig:
         """A validated copy with some fields changed (raises ConfigError naming the field)."""
@@ -135,3 +306,41 @@ class ControllerConfig:
         if unknown:
             raise ConfigError(f"ControllerConfig has no field(s) {sorted(unknown)}")
         return replace(self, **changes)
+
+
+def finger_loop_inertia(hand: HandDescription, q: NDArray[np.float64], alpha: float
+                        ) -> tuple[float, float, float, float]:
+    """The fingers' smallest inertias at ``q`` seen by the loops of the control law.
+
+    As the damping design of the law (``tick_spec``, eqs. 3.87-3.99): a coordinate
+    y = j theta_dot has the inertia 1 / (j M^-1 j^T). Returned: the smallest over the frame
+    translation axes, over the frame rotation axes, over the connection lengths (IPC) and
+    over the null-space coordinates theta_3 - alpha theta_4 of the fingers.
+    """
+    from ..model.hand_model import HandModel
+    from .virtual_frame import virtual_frame, virtual_frame_jacobians
+
+    model = HandModel(hand)
+    q = np.asarray(q, dtype=float)
+    model.update(q)
+    n, nv = hand.n_fingers, model.nv
+    frame = virtual_frame(model.tips, hand.frame_pairs)
+    j_pos, j_rot = virtual_frame_jacobians(frame, model.jac, n, hand.frame_pairs)
+    units = model.tips - frame.pos
+    units /= np.linalg.norm(units, axis=1)[:, None]
+    blocks = model.jac.reshape(n, 3, nv)
+    # J_conn,i = u_i^T (J_i - J_xo), the rate of the connection length |x_i - x_o|
+    rows = [j_pos, j_rot, np.einsum("ij,ijk->ik", units, blocks - j_pos)]
+    null = np.zeros((n, nv))
+    per = nv // n
+    for i in range(n):
+        null[i, per * i + 2] = 1.0
+        null[i, per * i + 3] = -alpha
+    rows.append(null)
+
+    def smallest(r: NDArray[np.float64]) -> float:
+        inv = np.einsum("ij,ij->i", r, model.solve_mass(r))
+        return float(1.0 / inv.max())
+
+    out = [smallest(r) for r in rows]
+    return out[0], out[1], out[2], out[3]

@@ -61,6 +61,7 @@ from ..errors import IpcError
 from ..io.health import ERROR_FALLBACKS, Health
 from ..model.hand_description import HandDescription
 from ..model.rotations import mat_to_quat
+from ..model.scales import hand_scales
 from ..validation import fail, positive
 from .scenario import Scenario, desired_pose
 from .sensor_buffer import PAIRINGS, SensorBuffer
@@ -81,9 +82,12 @@ SAFE_COMMANDS = ("gravity_hold", "zero", "none")
 
 
 def default_tip_force_limit(hand: HandDescription) -> float:
-    """The fingertip force limit [N] of a hand: the DLR Hand II's 30 N, else 1000 (thesis
-    units: far above any grasp force, a guard against absurd commands)."""
-    return 30.0 if hand.name == "dlr_hand2" else 1000.0
+    """The fingertip force limit [N] of a hand: its ``tip_force_limit`` (the DLR Hand II's
+    30 N), else 1000 thesis force units carried over by its scales (far above any grasp
+    force: a guard against absurd commands)."""
+    if hand.tip_force_limit is not None:
+        return hand.tip_force_limit
+    return 1000.0 * hand_scales(hand).force
 
 
 @dataclass(frozen=True)
@@ -153,8 +157,16 @@ class ControllerLoopConfig:
 
     @classmethod
     def for_hand(cls, hand: HandDescription, **changes: object) -> ControllerLoopConfig:
-        """The defaults for ``hand`` (its fingertip force limit), with ``changes``."""
-        base: dict[str, object] = {"tip_force_limit": default_tip_force_limit(hand)}
+        """The defaults for ``hand``, with ``changes``: its fingertip force limit, and the
+        hold gains and the normals' hold time carried over by its scales (``docs/units.md``;
+        the sensor and driver times stay: they belong to the sensors and the driver)."""
+        scales = hand_scales(hand)
+        base: dict[str, object] = {
+            "tip_force_limit": default_tip_force_limit(hand),
+            "hold_kp": scales.torque * cls.hold_kp,
+            "hold_kd": scales.damping_rotational * cls.hold_kd,
+            "normals_max_age": scales.time * cls.normals_max_age,
+        }
         base.update(changes)
         return cls(**base)  # type: ignore[arg-type]
 

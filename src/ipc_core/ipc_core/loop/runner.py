@@ -32,6 +32,7 @@ from ..model.hand_description import HandDescription, thesis_hand
 from ..model.mjcf import ContactParams
 from ..model.objects import ObjectSpec
 from ..model.rotations import mat_to_quat
+from ..model.scales import default_object
 from ..sim.normals import (
     SUM_COUNT,
     SUM_NORMAL,
@@ -66,7 +67,9 @@ def object_com_in_virtual_frame(hand: HandDescription, initial: InitialGrasp,
 
 def controller_config_for(hand: HandDescription, obj: ObjectSpec, initial: InitialGrasp,
                           **overrides: Any) -> ControllerConfig:
-    """Controller defaults (section 4.2 gains) with the object's mass, inertia and COM.
+    """Controller defaults for ``hand`` (:meth:`ControllerConfig.for_hand`: the section 4.2
+    gains carried over by the hand's scales, checked at its control period with the fingers'
+    inertias at the initial grasp) with the object's mass, inertia and COM.
 
     The COM lever arm is computed for the frame the chosen mode controls (tip sites for IPC,
     contact points for IPC-IF with contact-point kinematics) unless given in ``overrides``.
@@ -76,16 +79,12 @@ def controller_config_for(hand: HandDescription, obj: ObjectSpec, initial: Initi
                                    if k in ("mode", "contact_point_kinematics")}})
     on_contacts = probe.mode == "ipc_if" and probe.contact_point_kinematics
     base: dict[str, Any] = {
-        "n_fingers": hand.n_fingers,
         "object_mass": obj.mass,
         "object_inertia": float(np.mean(obj.inertia_diag)),
         "object_com_virtual": tuple(object_com_in_virtual_frame(hand, initial, on_contacts)),
-        "gravity": hand.gravity,
-        "torque_limit": hand.torque_limit,
-        "rest_length": 0.15 * hand.length_unit,
     }
     base.update(overrides)
-    return ControllerConfig(**base)
+    return ControllerConfig.for_hand(hand, initial.q, **base)
 
 
 @dataclass
@@ -124,7 +123,7 @@ class InProcessRunner:
 
     Args:
         hand: hand description (default: the thesis hand).
-        obj: object (default: the thesis's sphere).
+        obj: object (default: the hand's, :func:`~ipc_core.model.scales.default_object`).
         config_overrides: ControllerConfig fields to change from the defaults.
         grasp: initial-grasp placement.
         normals: normal extractor settings (default: from contacts).
@@ -140,7 +139,7 @@ class InProcessRunner:
                  record_energy: bool = False, contact: ContactParams | None = None,
                  loop_config: ControllerLoopConfig | None = None) -> None:
         self.hand = hand or thesis_hand()
-        self.obj = obj or ObjectSpec()
+        self.obj = obj or default_object(self.hand)
         self.sim = HandSimulation(self.hand, self.obj, grasp, contact)
         self.config = controller_config_for(self.hand, self.obj, self.sim.initial,
                                             **(config_overrides or {}))

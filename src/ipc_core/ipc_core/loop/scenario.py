@@ -9,14 +9,19 @@ pose, in the palm frame: position ``x_des = x_o(0) + translation`` and orientati
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..model.rotations import axis_angle_to_mat
+from ..model.scales import HandScales, hand_scales
 from ..sim.disturbance import WrenchProfile
 from ..validation import fail, finite_vector, positive
+
+if TYPE_CHECKING:
+    from ..model.hand_description import HandDescription
 
 
 @dataclass(frozen=True)
@@ -214,3 +219,46 @@ def scenario_by_name(name: str, length_unit: float = 1.0) -> Scenario:
     if name not in table:
         raise fail("scenario", "name", name, f"one of {sorted(table)}")
     return table[name]
+
+
+# -- scenarios at a hand's scales ----------------------------------------------------------------
+def scale_scenario(scenario: Scenario, scales: HandScales, times: bool = False) -> Scenario:
+    """``scenario`` in the units of a hand with ``scales`` (``docs/units.md``).
+
+    Translations scale with L, forces with M G, torques with M L G; rotations are angles
+    and stay. Times stay too unless ``times``: the hand's own dynamics are faster by
+    T = sqrt(L / G), so the thesis's event times and durations give it at least as long to
+    settle, and every analysis window (the last 0.3 s of a step, the 0.2 s before
+    compensation, the staircase's steady-state fractions) keeps its meaning. ``times``
+    also scales every time by T (and the wrench frequency by 1 / T): the experiment of a
+    dynamically similar hand, step for step.
+    """
+    if scales == HandScales():
+        return scenario
+    k = scales.time if times else 1.0
+    steps = tuple(replace(s, time=k * s.time,
+                          translation=tuple(scales.length * v for v in s.translation))
+                  for s in scenario.pose_steps)
+    w = scenario.wrench
+    force, torque = scales.force, scales.torque
+    wrench = replace(w, wrench=(*(force * v for v in w.wrench[:3]),
+                                *(torque * v for v in w.wrench[3:])),
+                     force_step=force * w.force_step, torque_step=torque * w.torque_step,
+                     start=k * w.start, duration=k * w.duration, frequency=w.frequency / k,
+                     step_time=k * w.step_time, rest_time=k * w.rest_time)
+
+    def at(t: float | None) -> float | None:
+        return None if t is None else k * t
+
+    drops = tuple(replace(d, start=k * d.start, duration=k * d.duration)
+                  for d in scenario.normals_dropouts)
+    return replace(scenario, duration=k * scenario.duration, pose_steps=steps, wrench=wrench,
+                   gravity_on_at=at(scenario.gravity_on_at),
+                   compensation_on_at=at(scenario.compensation_on_at), normals_dropouts=drops)
+
+
+def scenarios_for_hand(hand: HandDescription) -> dict[str, Scenario]:
+    """The built-in scenarios (:func:`builtin_scenarios`, thesis units) at ``hand``'s
+    scales (:func:`scale_scenario`); the thesis hand's are the built-in ones."""
+    scales = hand_scales(hand)
+    return {name: scale_scenario(s, scales) for name, s in builtin_scenarios().items()}

@@ -23,8 +23,28 @@ import math
 from dataclasses import dataclass, field
 
 from ..validation import fail, finite_vector, positive
+from .objects import ObjectSpec
 
 JOINTS_PER_FINGER = 4
+
+
+@dataclass(frozen=True)
+class JointCoupling:
+    """A mechanical coupling ``q[joint] = ratio * q[follows]`` (a hand file's
+    ``couplings`` entry ``{joint, follows, ratio}``), e.g. the DLR Hand II's belt between
+    the medial and distal joints. The simulated model enforces it (a MuJoCo joint equality).
+    """
+
+    joint: str
+    follows: str
+    ratio: float = 1.0
+
+    def __post_init__(self) -> None:
+        owner = f"JointCoupling[{self.joint}]"
+        if self.joint == self.follows:
+            raise fail(owner, "follows", self.follows, "another joint than 'joint'")
+        if not (math.isfinite(self.ratio) and self.ratio != 0.0):
+            raise fail(owner, "ratio", self.ratio, "finite and non-zero")
 
 
 @dataclass(frozen=True)
@@ -103,6 +123,12 @@ class HandDescription:
             defaults such as the connection rest length in the examples.
         length_unit_name: what a model length is called in labels (plot axes, reports):
             ``m`` for SI models; forces are in N and torques in N times this unit.
+        couplings: mechanical joint couplings (both joints of the same finger).
+        tip_force_limit: the fingertip force the hand can exert [N] (the controller's
+            internal-force and the loop's fingertip-force limits); None: the thesis's
+            defaults carried over by the hand's scales.
+        default_object: the object the hand grasps when none is given; None: the thesis's
+            sphere at the hand's scales.
     """
 
     name: str
@@ -116,6 +142,9 @@ class HandDescription:
     length_unit: float = 1.0
     extra: dict[str, float] = field(default_factory=dict, compare=False)
     length_unit_name: str = "m"
+    couplings: tuple[JointCoupling, ...] = ()
+    tip_force_limit: float | None = None
+    default_object: ObjectSpec | None = None
 
     def __post_init__(self) -> None:
         owner = f"HandDescription[{self.name}]"
@@ -142,6 +171,22 @@ class HandDescription:
         if not isinstance(self.length_unit_name, str) or not self.length_unit_name.strip():
             raise fail(owner, "length_unit_name", self.length_unit_name,
                        "a non-empty name of the model's length unit (e.g. 'm')")
+        finger_of = {j: f.name for f in self.fingers for j in f.joint_names}
+        for c in self.couplings:
+            for key in ("joint", "follows"):
+                if getattr(c, key) not in finger_of:
+                    raise fail(owner, f"couplings.{key}", getattr(c, key),
+                               f"a joint of the hand ({sorted(finger_of)[:4]}, ...)")
+            if finger_of[c.joint] != finger_of[c.follows]:
+                raise fail(owner, "couplings", (c.joint, c.follows),
+                           "two joints of the same finger")
+        if len({c.joint for c in self.couplings}) != len(self.couplings):
+            raise fail(owner, "couplings", [c.joint for c in self.couplings],
+                       "at most one coupling per joint")
+        if self.tip_force_limit is not None:
+            positive(owner, "tip_force_limit", self.tip_force_limit)
+        if self.default_object is not None and not isinstance(self.default_object, ObjectSpec):
+            raise fail(owner, "default_object", self.default_object, "an ObjectSpec or None")
 
     @property
     def n_fingers(self) -> int:
@@ -201,20 +246,36 @@ def thesis_hand(n_fingers: int = 4) -> HandDescription:
 
 
 def dlr_hand2() -> HandDescription:
-    """DLR Hand II kinematics in SI units (Table 4.1): links 75/40/40 mm, 187/94/94 g.
+    """DLR Hand II in SI units (Table 4.1): links 75/40/40 mm, 187/94/94 g.
 
-    Finger bases and capsule radii are the thesis's, scaled by 75 mm per thesis unit; the
-    torque limit corresponds to the 30 N fingertip force over the 155 mm finger.
+    As the real hand (4.1.1): four joints per finger, the distal one coupled 1:1 to the
+    medial one (the belt; a joint equality in the simulated model), 30 N of fingertip force
+    (the torque limit: 30 N over the 155 mm finger), the joint loop closed at 1 kHz (the
+    time step). Joint ranges DLR Hand II-like (the thesis gives none): abduction +-30 deg,
+    flexion -10..90 deg at the base and -10..110 deg at the medial (and, coupled, the distal)
+    joint. Finger bases and capsule radii are the thesis's, scaled by 75 mm per thesis unit;
+    the object is the thesis's sphere at that scale (diameter 40.5 mm, 60 g).
     """
     scale = 0.075
     lengths, masses = (0.075, 0.040, 0.040), (0.187, 0.094, 0.094)
     radii = (0.04 * scale, 0.04 * scale, 0.02 * scale)
+    deg = math.pi / 180.0
+    limits = ((-30 * deg, 30 * deg), (-10 * deg, 90 * deg), (-10 * deg, 110 * deg),
+              (-10 * deg, 110 * deg))
     fingers = tuple(
-        _finger(f"finger{k + 1}", tuple(scale * c for c in THESIS_BASES[k]),  # type: ignore[arg-type]
-                lengths, masses, radii, 0.005, abduction=0.52)  # +-30 deg
-        for k in range(4))
+        FingerSpec(name=f"finger{k + 1}", base_pos=base, base_yaw=_yaw_outward(base),
+                   link_lengths=lengths, link_masses=masses, link_radii=radii,
+                   joint_limits=limits, base_mass=0.005)
+        for k in range(4)
+        for base in [(scale * THESIS_BASES[k][0], scale * THESIS_BASES[k][1],
+                      scale * THESIS_BASES[k][2])])
+    couplings = tuple(JointCoupling(joint=f.joint_names[3], follows=f.joint_names[2],
+                                    ratio=1.0) for f in fingers)
+    sphere = ObjectSpec("sphere", (0.27 * scale,), 0.060)
     return HandDescription(name="dlr_hand2", fingers=fingers, frame_pairs=((0, 2), (1, 3)),
-                           torque_limit=30.0 * 0.155, length_unit=scale)
+                           timestep=1.0e-3, torque_limit=30.0 * 0.155, length_unit=scale,
+                           couplings=couplings, tip_force_limit=30.0,
+                           default_object=sphere)
 
 
 HANDS = {"thesis": thesis_hand, "dlr_hand2": dlr_hand2}

@@ -116,6 +116,23 @@ def _add_object(world: ET.Element, obj: ObjectSpec, pos: NDArray[np.float64],
     ET.SubElement(body, "site", name="object_com", pos="0 0 0", size=repr(0.05 * obj.size[0]))
 
 
+def _add_couplings(root: ET.Element, hand: HandDescription) -> None:
+    """The hand's mechanical couplings as joint equalities ``q_joint = ratio q_follows``.
+
+    A belt is stiff: the constraint's time constant is two time steps, the shortest MuJoCo
+    integrates stably (with the contacts' impedance), instead of MuJoCo's soft 20 ms default.
+    """
+    if not hand.couplings:
+        return
+    equality = ET.SubElement(root, "equality")
+    for c in hand.couplings:
+        ET.SubElement(equality, "joint", name=f"{c.joint}_follows_{c.follows}",
+                      joint1=c.joint, joint2=c.follows,
+                      polycoef=_fmt([0.0, c.ratio, 0.0, 0.0, 0.0]),
+                      solref=_fmt([2.0 * hand.timestep, 1.0]),
+                      solimp=_fmt([0.95, 0.99, 0.001]))
+
+
 def build_mjcf(hand: HandDescription, obj: ObjectSpec | None = None,
                object_pos: NDArray[np.float64] | None = None,
                object_quat: NDArray[np.float64] | None = None,
@@ -162,6 +179,7 @@ def build_mjcf(hand: HandDescription, obj: ObjectSpec | None = None,
         pos = np.zeros(3) if object_pos is None else np.asarray(object_pos, dtype=float)
         quat = np.array([1.0, 0, 0, 0]) if object_quat is None else np.asarray(object_quat)
         _add_object(world, obj, pos, quat)
+    _add_couplings(root, hand)
     actuator = ET.SubElement(root, "actuator")
     for name in hand.joint_names:
         ET.SubElement(actuator, "motor", name=name, joint=name, gear="1",

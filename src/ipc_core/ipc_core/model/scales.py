@@ -1,0 +1,101 @@
+"""A hand's scales relative to the thesis hand, and its default object.
+
+The thesis's gains, scenarios and object carry over to another hand by dimensional analysis
+(``docs/units.md``): :class:`HandScales` holds the hand's length, mass and gravity relative
+to the thesis hand and the factors of the derived units.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..validation import positive
+from .hand_description import HandDescription
+from .objects import ObjectSpec
+
+#: the thesis hand's finger (Table 4.3), the reference of every scale: reach l1 + l2 + l3 and
+#: link mass m1 + m2 + m3 (thesis units), under the thesis's gravity
+REFERENCE_LINK_LENGTHS = (1.0, 0.53, 0.53)
+REFERENCE_LINK_MASSES = (2.49, 1.25, 1.25)
+REFERENCE_GRAVITY = 9.81
+
+
+@dataclass(frozen=True)
+class HandScales:
+    """A hand's length, mass and gravity relative to the thesis hand, and the derived units.
+
+    With lengths scaled by ``length`` (L), masses by ``mass`` (M) and gravity by ``gravity``
+    (G), the dynamics stay similar when time scales by T = sqrt(L / G) (the pendulum time of
+    a finger under gravity). Every other quantity follows from its dimension
+    (``docs/units.md``): force M L / T^2 = M G, torque M L G, translational stiffness
+    M / T^2 = M G / L, rotational stiffness M L G, their dampings M / T and M L^2 / T.
+    The thesis hand has every scale exactly 1.0, so its gains are unchanged bit for bit.
+    """
+
+    length: float = 1.0
+    mass: float = 1.0
+    gravity: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("length", "mass", "gravity"):
+            positive("HandScales", name, getattr(self, name))
+
+    @property
+    def time(self) -> float:
+        """T = sqrt(L / G) [s per thesis second]."""
+        return math.sqrt(self.length / self.gravity)
+
+    @property
+    def force(self) -> float:
+        """M L T^-2 = M G."""
+        return self.mass * self.gravity
+
+    @property
+    def torque(self) -> float:
+        """M L^2 T^-2 = M L G (also a rotational stiffness [N m/rad])."""
+        return self.mass * self.length * self.gravity
+
+    @property
+    def stiffness_translational(self) -> float:
+        """M T^-2 = M G / L [N/m]."""
+        return self.mass * self.gravity / self.length
+
+    @property
+    def damping_rotational(self) -> float:
+        """M L^2 T^-1 [N m s/rad]."""
+        return self.mass * self.length * self.length / self.time
+
+    @property
+    def inertia(self) -> float:
+        """M L^2 [kg m^2]."""
+        return self.mass * self.length * self.length
+
+
+def hand_scales(hand: HandDescription) -> HandScales:
+    """The scales of ``hand`` relative to the thesis hand.
+
+    L: the mean over the fingers of reach / the thesis finger's reach; M: the mean of the
+    fingers' link mass / the thesis finger's; G: |gravity| / 9.81 (1 for a hand with gravity
+    off: the time scale then follows the lengths alone). Each finger's ratio is taken before
+    the mean so that the thesis hand's scales are exactly 1.0.
+    """
+    ref_reach = float(sum(REFERENCE_LINK_LENGTHS))
+    ref_mass = float(sum(REFERENCE_LINK_MASSES))
+    n = len(hand.fingers)
+    length = sum(f.reach / ref_reach for f in hand.fingers) / n
+    mass = sum(float(sum(f.link_masses)) / ref_mass for f in hand.fingers) / n
+    g = math.sqrt(sum(float(c) * float(c) for c in hand.gravity))
+    return HandScales(length=length, mass=mass,
+                      gravity=g / REFERENCE_GRAVITY if g > 0.0 else 1.0)
+
+
+def default_object(hand: HandDescription) -> ObjectSpec:
+    """The object ``hand`` grasps when none is given: its ``default_object``, else the
+    thesis's sphere (diameter 0.54, mass 0.8) at the hand's length and mass scales."""
+    if hand.default_object is not None:
+        return hand.default_object
+    scales = hand_scales(hand)
+    ref = ObjectSpec()
+    return ObjectSpec(ref.shape, tuple(scales.length * s for s in ref.size),
+                      scales.mass * ref.mass, ref.friction)
