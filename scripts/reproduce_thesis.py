@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Reproduce the thesis's Chapter 4 experiments (sections 4.2-4.5) for IPC and IPC-IF.
 
-    reproduce_thesis.py --out DIR [--backend inprocess|ros] [--jobs N]
+    reproduce_thesis.py --out DIR [--backend inprocess|ros] [--jobs N] [--hand NAME]
 
 Runs the step responses rotz(0.6 rad) and tranx(0.40), the disturbance staircase and the
 gravity experiment for both controllers with the gains of section 4.2, and writes
@@ -35,7 +35,7 @@ from tqdm import tqdm  # noqa: E402
 
 from ipc_core.control.controller_config import MODES  # noqa: E402
 from ipc_core.loop.runner import BACKENDS  # noqa: E402
-from ipc_core.loop.scenario import Scenario, builtin_scenarios  # noqa: E402
+from ipc_core.loop.scenario import Scenario  # noqa: E402
 from ipc_core.report import analysis  # noqa: E402
 from ipc_core.report.progress import PhaseLog  # noqa: E402
 
@@ -56,13 +56,49 @@ GOALS = {"stiffness_diag_rel": 0.01, "coupling": 0.01, "ipc_if_force_error_N": 0
          "sag_m": 0.5e-3, "tilt_rad": 1e-3}
 
 
+# -- the hand (--hand) ------------------------------------------------------------------------
+#: the hand the experiments run on (--hand; forked workers inherit it) and the tranx step
+#: [the hand's lengths] (--tranx; None: the thesis's 0.40 at the hand's scale)
+HAND = "thesis"
+TRANX: float | None = None
+
+
+def _hand() -> Any:
+    from ipc_core.model.hand_description import hand_by_name
+
+    return hand_by_name(HAND)
+
+
+def _hand_scenarios() -> dict[str, Scenario]:
+    """The built-in scenarios at the hand's scales (docs/units.md; the thesis hand's are
+    the built-in ones), the tranx step set by --tranx, and for another hand than the
+    thesis's also the 10 s hold."""
+    from ipc_core.loop.scenario import PoseStep, scenarios_for_hand
+
+    table = scenarios_for_hand(_hand())
+    if TRANX is not None:
+        t0 = table["tranx"].pose_steps[0].time
+        table["tranx"] = replace(table["tranx"], pose_steps=(
+            PoseStep(t0, translation=(TRANX, 0.0, 0.0)),))
+    if HAND != "thesis":
+        table["hold_10s"] = replace(table["hold"], name="hold_10s")
+    return table
+
+
+def _controller_config(mode: str) -> Any:
+    """The controller configuration of the runs of ``mode`` (the hand's defaults)."""
+    from ipc_core.loop.runner import InProcessRunner
+
+    return InProcessRunner(_hand(), config_overrides=config_overrides_for(mode)).config
+
+
 def experiments() -> dict[str, Scenario]:
-    table = builtin_scenarios()
+    table = _hand_scenarios()
     grav = table["gravity"]
     if grav.duration < GRAVITY_DURATION:
         grav = replace(grav, duration=GRAVITY_DURATION)
     return {"rotz": table["rotz"], "tranx": table["tranx"], "staircase": table["staircase"],
-            "gravity": grav}
+            "gravity": grav, **({"hold_10s": table["hold_10s"]} if "hold_10s" in table else {})}
 
 
 # -- backends -------------------------------------------------------------------------------
@@ -87,7 +123,7 @@ def run_scenario_inprocess(scenario: Scenario, mode: str,
     from ipc_core.loop.runner import InProcessRunner
     from ipc_core.sim.simulation import HandSimulation
 
-    runner = InProcessRunner(config_overrides=config_overrides or {"mode": mode})
+    runner = InProcessRunner(_hand(), config_overrides=config_overrides or {"mode": mode})
     if contact is not None:
         runner.sim = HandSimulation(runner.hand, runner.obj, None, contact)
     for key, value in (model_options or {}).items():
@@ -150,10 +186,9 @@ def _slim(rec: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
 def _units() -> Any:
     """The plot units of the reproduction's hand (the thesis hand: the in-process runner's
     default and run_scenario_ros's)."""
-    from ipc_core.model.hand_description import thesis_hand
     from ipc_core.report.plots import PlotUnits
 
-    return PlotUnits.of(thesis_hand())
+    return PlotUnits.of(_hand())
 
 
 def _plots(rec: dict[str, np.ndarray], out: Path, name: str, mode: str) -> list[str]:
@@ -226,10 +261,10 @@ def _internal_resultants(rec: dict[str, np.ndarray], mode: str, tail: float = 0.
     impedance force (spring term f_o) it leaves, recorded here too.
     """
     from ipc_core.model.dh_kinematics import hand_tips_and_jacobian
-    from ipc_core.model.hand_description import thesis_hand
 
-    hand = thesis_hand()
+    hand = _hand()
     n = hand.n_fingers
+    cfg = _controller_config(mode)
     t = rec["t"]
     steady = np.nonzero(t >= t[-1] - tail)[0]
     sparse = np.arange(0, t.size, 10)
@@ -245,9 +280,9 @@ def _internal_resultants(rec: dict[str, np.ndarray], mode: str, tail: float = 0.
         else:
             tips = np.asarray(hand_tips_and_jacobian(hand.fingers, rec["q"][k])[0]).reshape(n, 3)
             center = rec["object_pos"][k]
-            w = analysis.connection_resultant(tips, np.full(n, 800.0), np.full(n, 0.15), center)
+            w = analysis.connection_resultant(tips, cfg.k_conn, cfg.l_rest, center)
             from ipc_core.control.potentials import connection
-            forces = -connection(tips, np.full(n, 800.0), np.full(n, 0.15))[1]
+            forces = -connection(tips, cfg.k_conn, cfg.l_rest)[1]
             points = tips
         mag = np.linalg.norm(forces, axis=1)
         lever = np.linalg.norm(points - center, axis=1)
@@ -279,8 +314,7 @@ def overrides_com(mode: str) -> tuple[float, float, float]:
     """The gravity-compensation lever arm the run used (object COM in the virtual frame)."""
     com = config_overrides_for(mode).get("object_com_virtual")
     if com is None:
-        from ipc_core.loop.runner import InProcessRunner
-        com = InProcessRunner(config_overrides={"mode": mode}).config.object_com_virtual
+        com = _controller_config(mode).object_com_virtual
     return tuple(float(c) for c in com)
 
 
@@ -288,8 +322,9 @@ def analyse(recs: dict[tuple[str, str], dict[str, np.ndarray]], scen: dict[str, 
             out: Path) -> dict[str, Any]:
     results: dict[str, Any] = {}
     for mode in CONTROLLERS:
-        r: dict[str, Any] = {"stiffness_translational_commanded": [700.0, 700.0, 700.0],
-                             "stiffness_rotational_commanded": [200.0, 200.0, 200.0]}
+        cfg = _controller_config(mode)
+        r: dict[str, Any] = {"stiffness_translational_commanded": cfg.k_trans.diagonal().tolist(),
+                             "stiffness_rotational_commanded": cfg.k_rot.diagonal().tolist()}
         profile = scen["staircase"].wrench
         samples = analysis.staircase_samples(recs[(mode, "staircase")], profile)
         fits = analysis.stiffness_fits(samples)
@@ -307,9 +342,11 @@ def analyse(recs: dict[tuple[str, str], dict[str, np.ndarray]], scen: dict[str, 
                 r[f"apparent_stiffness_{kind}{suffix}"] = fit.apparent_stiffness
         r["staircase_residual_motion_max_m"] = float(np.max(samples.residual_motion))
         r["staircase_residual_rotation_max_rad"] = float(np.max(samples.residual_rotation))
-        r["step_rotz"] = analysis.step_response(recs[(mode, "rotz")], "rot", 0.6,
+        r["step_rotz"] = analysis.step_response(recs[(mode, "rotz")], "rot",
+                                                scen["rotz"].pose_steps[0].rotation[2],
                                                 scen["rotz"].pose_steps[0].time, 2)
-        r["step_tranx"] = analysis.step_response(recs[(mode, "tranx")], "trans", 0.40,
+        r["step_tranx"] = analysis.step_response(recs[(mode, "tranx")], "trans",
+                                                 scen["tranx"].pose_steps[0].translation[0],
                                                  scen["tranx"].pose_steps[0].time, 0)
         g = scen["gravity"]
         r["gravity"] = analysis.gravity_metrics(recs[(mode, "gravity")], g.gravity_on_at,
@@ -337,12 +374,11 @@ def analyse(recs: dict[tuple[str, str], dict[str, np.ndarray]], scen: dict[str, 
 
 # -- renderings -----------------------------------------------------------------------------
 def render_all(recs: dict[tuple[str, str], dict[str, np.ndarray]], out: Path) -> list[str]:
-    from ipc_core.model.hand_description import thesis_hand
-    from ipc_core.model.objects import ObjectSpec
+    from ipc_core.model.scales import default_object
     from ipc_core.report.render import render_state, save_png
     from ipc_core.sim.simulation import HandSimulation
 
-    sim = HandSimulation(thesis_hand(), ObjectSpec())
+    sim = HandSimulation(_hand(), default_object(_hand()))
     names = []
     shots = [("initial", recs[("ipc_if", "rotz")], 0)]
     for mode in CONTROLLERS:
@@ -375,12 +411,11 @@ def _video_job(args: tuple[str, dict[str, np.ndarray], str]) -> tuple[str, int]:
 def render_videos(recs: dict[tuple[str, str], dict[str, np.ndarray]], out: Path, jobs: int
                   ) -> dict[str, int]:
     """An MP4 of every experiment run (not the diagnosis variants); file name -> bytes."""
-    from ipc_core.model.hand_description import thesis_hand
-    from ipc_core.model.objects import ObjectSpec
+    from ipc_core.model.scales import default_object
     from ipc_core.report.video import REQUIRED_KEYS
     from ipc_core.sim.simulation import HandSimulation
 
-    xml = HandSimulation(thesis_hand(), ObjectSpec()).xml
+    xml = HandSimulation(_hand(), default_object(_hand())).xml
     keys = (*REQUIRED_KEYS, "tau")
     payload = [(xml, {k: rec[k] for k in keys if k in rec}, str(out / f"video_{name}_{mode}.mp4"))
                for (mode, name), rec in sorted(recs.items()) if not name.startswith("diag_")]
@@ -418,15 +453,20 @@ def write_report(results: dict[str, Any], out: Path, backend: str, wall: float,
     a(f"Backend: `{backend}`; wall time {wall:.1f} s. "
       "Generated by `scripts/reproduce_thesis.py`.\n")
     a("## What was run\n")
-    a("Thesis hand (4 fingers), sphere of section 4.2.1 (diameter 0.54, mass 0.8), gains of "
-      "section 4.2: K_t = 700 N/m, K_r = 200 N m/rad (isotropic), xi = 0.9, l_des = 0.15, "
-      "K_conn = 800 (IPC), K_N = 50, D_N = 0.13 sqrt(K_N); IPC-IF desired internal force "
-      "150 N per finger, soft rank tolerance 0.01 (controller defaults). Physics step "
-      "656.25 us.\n")
+    if HAND != "thesis":
+        a(_hand_text())
+    else:
+        a("Thesis hand (4 fingers), sphere of section 4.2.1 (diameter 0.54, mass 0.8), gains "
+          "of section 4.2: K_t = 700 N/m, K_r = 200 N m/rad (isotropic), xi = 0.9, l_des = "
+          "0.15, K_conn = 800 (IPC), K_N = 50, D_N = 0.13 sqrt(K_N); IPC-IF desired internal "
+          "force 150 N per finger, soft rank tolerance 0.01 (controller defaults). Physics "
+          "step 656.25 us.\n")
     for name, s in scen.items():
         a(f"- `{name}`: {s.duration:.2f} s simulated; "
           + {"rotz": "desired orientation steps by 0.6 rad about z at 0.1 s.",
-             "tranx": "desired position steps by 0.40 along x at 0.1 s.",
+             "tranx": (f"desired position steps by {s.pose_steps[0].translation[0]:.4g} along x "
+                       f"at 0.1 s." if s.pose_steps else ""),
+             "hold_10s": "the initial grasp held, no step, no wrench.",
              "staircase": (f"external wrench at the object COM (palm frame) from "
                            f"{s.wrench.start} s: +{s.wrench.force_step} N every "
                            f"{s.wrench.step_time} s, {s.wrench.steps_per_axis} steps along x, "
@@ -616,6 +656,8 @@ def write_report(results: dict[str, Any], out: Path, backend: str, wall: float,
         a("Initial grasp (Fig. 4.4), final poses after rotz (Fig. 4.5) and tranx (Fig. 4.6), "
           "gravity before compensation / final (Fig. 4.37).\n")
         a(" ".join(f"![{p}]({p})" for p in renders) + "\n")
+    if "hand_goals" in results:
+        a(_hand_goals_text(results))
     (out / "report.md").write_text("\n".join(L))
 
 
@@ -703,6 +745,104 @@ column), which would otherwise balance it. 'peak': over the whole run (every 10t
 """
 
 
+# -- goals of another hand than the thesis's (--hand) ------------------------------------------
+def _hand_text() -> str:
+    from ipc_core.model.scales import default_object, hand_scales
+
+    hand, cfg = _hand(), _controller_config("ipc_if")
+    obj, sc = default_object(_hand()), hand_scales(_hand())
+    return (f"Hand `{HAND}` (scales L = {sc.length:.5g}, M = {sc.mass:.5g}, G = {sc.gravity:.4g} "
+            f"of the thesis hand's, T = {sc.time:.4g}), {obj.shape} of size {obj.size} "
+            f"and mass {obj.mass:g}; the gains of section 4.2 carried over by docs/units.md: "
+            f"K_t = {cfg.k_trans[0, 0]:.4g}, K_r = {cfg.k_rot[0, 0]:.4g}, l_des = "
+            f"{cfg.l_rest[0]:.4g}, K_conn = {cfg.k_conn[0]:.4g} (IPC), K_N = "
+            f"{cfg.null_stiffness:.4g}, D_N = {cfg.null_damping:.4g}, internal force "
+            f"{cfg.f_internal[0]:.4g} N, tip force limit {cfg.tip_force_limit:g} N, torque "
+            f"limit {cfg.torque_limit:.4g}; joint couplings "
+            f"{[(c.joint, c.follows, c.ratio) for c in hand.couplings]}; physics step and "
+            f"control period {hand.timestep * 1e6:g} us. Wrenches, translations scaled by the "
+            f"hand's scales; times as the thesis's.\n")
+
+
+def hand_goals(recs: dict[tuple[str, str], dict[str, np.ndarray]],
+               results: dict[str, Any], tail: float = 0.3) -> dict[str, Any]:
+    """The goals of a hand other than the thesis's, per controller: the object held for
+    the hold run (every fingertip in contact at every tick), the rotz and tranx steps
+    settled (a finite 2 % settling time), the frame stiffness within 1 % of commanded,
+    gravity compensation at least tenfold, no torque saturation over the last ``tail`` s
+    of every run."""
+    out: dict[str, Any] = {}
+    for mode in CONTROLLERS:
+        r = results[mode]
+        hold = recs[(mode, "hold_10s")]
+        drift = np.linalg.norm(hold["object_pos"] - hold["object_pos"][0], axis=1)
+        steady_sat = {}
+        sat_any = {}
+        for (m, name), rec in recs.items():
+            if m != mode or name.startswith("diag_"):
+                continue
+            end = rec["t"] >= rec["t"][-1] - tail
+            steady_sat[name] = float(np.mean(rec["saturated"][end]))
+            sat_any[name] = float(np.mean(rec["saturated"]))
+        de_t = max(abs(v) for v in r["diagonal_error_translational"])
+        de_r = max(abs(v) for v in r["diagonal_error_rotational"])
+        g = r["gravity"]
+        out[mode] = {
+            # the steps played: the last state's stamp plus its step
+            "hold_duration_s": float(hold["t"][-1] - 2 * hold["t"][0] + hold["t"][1]),
+            "hold_contacts_kept": bool((hold["contact_count"] > 0).all()),
+            "hold_object_displacement_max_m": float(drift.max()),
+            "rotz_settling_time_s": r["step_rotz"]["settling_time_s"],
+            "tranx_settling_time_s": r["step_tranx"]["settling_time_s"],
+            "tranx_step_m": float(recs[(mode, "tranx")]["desired_pos"][-1, 0]
+                                  - recs[(mode, "tranx")]["desired_pos"][0, 0]),
+            "tranx_final_displacement_m": r["step_tranx"]["final_displacement"],
+            "stiffness_diag_error_translational_max": de_t,
+            "stiffness_diag_error_rotational_max": de_r,
+            "gravity_reduction_factor": g["reduction_factor"],
+            "saturated_fraction_steady": steady_sat,
+            "saturated_fraction_run": sat_any,
+            "met": {
+                "held_10s": bool((hold["contact_count"] > 0).all()
+                                 and hold["t"][-1] - 2 * hold["t"][0] + hold["t"][1]
+                                 >= 10.0 - 1e-9),
+                "rotz_settles": bool(np.isfinite(r["step_rotz"]["settling_time_s"])),
+                "tranx_settles": bool(np.isfinite(r["step_tranx"]["settling_time_s"])),
+                "stiffness_within_1pct": bool(de_t <= 0.01 and de_r <= 0.01),
+                "gravity_tenfold": bool(g["reduction_factor"] >= 10.0),
+                "no_steady_saturation": bool(max(steady_sat.values()) == 0.0),
+            },
+        }
+    return out
+
+
+def _hand_goals_text(results: dict[str, Any]) -> str:
+    hg = results["hand_goals"]
+    lines = [f"## Goals for `{results['hand']}`\n",
+             "| goal | IPC | IPC-IF |", "|---|---|---|"]
+    rows = (("held 10 s (every fingertip in contact every tick); max object displacement",
+             lambda d: f"{d['met']['held_10s']}; "
+                       f"{d['hold_object_displacement_max_m'] * 1e3:.3f} mm"),
+            ("rotz 0.6 rad settles (2 % settling time)",
+             lambda d: f"{d['met']['rotz_settles']}; {d['rotz_settling_time_s']:.3f} s"),
+            ("tranx settles (step; final frame displacement; 2 % settling time)",
+             lambda d: f"{d['met']['tranx_settles']}; {d['tranx_step_m'] * 1e3:.2f} mm; "
+                       f"{d['tranx_final_displacement_m'] * 1e3:.2f} mm; "
+                       f"{d['tranx_settling_time_s']:.3f} s"),
+            ("frame stiffness within 1 % (max diagonal error transl. / rot.)",
+             lambda d: f"{d['met']['stiffness_within_1pct']}; "
+                       f"{100 * d['stiffness_diag_error_translational_max']:.3f} % / "
+                       f"{100 * d['stiffness_diag_error_rotational_max']:.3f} %"),
+            ("gravity compensation at least tenfold (sag reduction)",
+             lambda d: f"{d['met']['gravity_tenfold']}; {d['gravity_reduction_factor']:.1f}"),
+            ("no torque saturation in the last 0.3 s of any run (max fraction)",
+             lambda d: f"{d['met']['no_steady_saturation']}; "
+                       f"{max(d['saturated_fraction_steady'].values()):.3f}"))
+    for label, cell in rows:
+        lines.append(f"| {label} | {cell(hg['ipc'])} | {cell(hg['ipc_if'])} |")
+    return "\n".join(lines) + "\n"
+
+
 # -- main -----------------------------------------------------------------------------------
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__,
@@ -720,7 +860,22 @@ def main(argv: list[str] | None = None) -> int:
                         help="skip the offscreen MuJoCo renderings (no GL needed)")
     parser.add_argument("--no-diagnosis", action="store_true",
                         help="skip the gravity runs with other contact models (in-process)")
+    parser.add_argument("--hand", default="thesis", metavar="NAME",
+                        help="the hand (thesis, dlr_hand2, ...): gains, object and scenarios "
+                             "at its scales (docs/units.md); default thesis")
+    parser.add_argument("--tranx", type=float, default=None, metavar="SIZE",
+                        help="the tranx step [the hand's lengths]; default 0.40 at the hand's "
+                             "scale")
     args = parser.parse_args(argv)
+    global HAND, TRANX
+    from ipc_core.model.hand_description import hand_names
+
+    if args.hand not in hand_names():
+        parser.error(f"--hand {args.hand!r}: one of {hand_names()}")
+    if args.hand != "thesis" and args.backend != "inprocess":
+        parser.error("--hand other than thesis: --backend inprocess only (the nodes do not "
+                     "take the hand's default object yet)")
+    HAND, TRANX = args.hand, args.tranx
     log = PhaseLog("reproduce")
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -780,6 +935,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"rendering failed ({exc}); report without renderings", file=sys.stderr)
     wall = time.perf_counter() - start
     results["backend"] = args.backend
+    if HAND != "thesis":
+        results["hand"] = HAND
+        results["hand_goals"] = hand_goals(recs, results)
     results["wall_time_s"] = wall
     (out / "results.json").write_text(json.dumps(results, indent=2))
     write_report(results, out, args.backend, wall, scen, plots, renders)

@@ -210,6 +210,13 @@ def test_dlr_hand2_description() -> None:
     cfg = ControllerConfig.for_hand(hand)
     assert cfg.tip_force_limit == 30.0 and cfg.torque_limit == pytest.approx(4.65)
     assert ControllerLoopConfig.for_hand(hand).tip_force_limit == 30.0
+    # the null-space subtask is the belt's 1:1, and may not pull against it
+    assert cfg.coupling == 1.0
+    with pytest.raises(ConfigError, match="coupling"):
+        ControllerConfig.for_hand(hand, coupling=0.5)
+    belt2 = tuple(replace(c, ratio=2.0) for c in hand.couplings)
+    assert ControllerConfig.for_hand(replace(hand, couplings=belt2)).coupling == 0.5
+    assert ControllerConfig.for_hand(thesis_hand(), coupling=0.5).coupling == 0.5
 
 
 @pytest.mark.parametrize(("coupling", "key"), [

@@ -26,8 +26,8 @@ if TYPE_CHECKING:
     from ..model.hand_description import HandDescription
 
 __all__ = ["MODES", "THESIS_GAINS", "SAMPLED_LOOP_MARGIN", "ControllerConfig", "HandScales",
-           "LoopCheck", "finger_loop_inertia", "hand_scales", "sampled_loop_report",
-           "scaled_gains", "stability_limit"]
+           "LoopCheck", "finger_loop_inertia", "hand_scales", "mechanical_alpha",
+           "sampled_loop_report", "scaled_gains", "stability_limit"]
 
 MODES = ("ipc", "ipc_if")
 
@@ -294,6 +294,16 @@ class ControllerConfig:
         tip = getattr(hand, "tip_force_limit", None)
         if tip is not None:
             base["tip_force_limit"] = tip
+        belt = mechanical_alpha(hand)
+        if belt is not None:
+            # the null-space subtask theta_3 = alpha theta_4 must be the belt's, or the
+            # spring pulls against the mechanism
+            given = overrides.get("coupling", belt)
+            if given != belt:
+                raise fail("ControllerConfig", "coupling", given,
+                           f"{belt:g} for hand {hand.name!r}: its distal joints follow the "
+                           f"medial ones mechanically (couplings)")
+            base["coupling"] = belt
         if q is not None and "loop_inertia" not in overrides:
             alpha = overrides.get("coupling", cls.coupling)
             base["loop_inertia"] = finger_loop_inertia(hand, q, float(alpha))
@@ -306,6 +316,25 @@ class ControllerConfig:
         if unknown:
             raise ConfigError(f"ControllerConfig has no field(s) {sorted(unknown)}")
         return replace(self, **changes)
+
+
+def mechanical_alpha(hand: HandDescription) -> float | None:
+    """The alpha of theta_3 = alpha theta_4 that the hand's mechanical couplings impose
+    (every finger's joint 4 following its joint 3 with the same ratio r: alpha = 1 / r), or
+    None (no such couplings)."""
+    per_finger = []
+    for f in hand.fingers:
+        names = f.joint_names
+        for c in getattr(hand, "couplings", ()):
+            if (c.joint, c.follows) == (names[3], names[2]):
+                per_finger.append(1.0 / c.ratio)
+            elif (c.joint, c.follows) == (names[2], names[3]):
+                per_finger.append(c.ratio)
+    ratios = set(per_finger)
+    if len(per_finger) != hand.n_fingers or len(ratios) != 1:
+        return None
+    alpha = ratios.pop()
+    return alpha if 0.0 <= alpha <= 1.0 else None
 
 
 def finger_loop_inertia(hand: HandDescription, q: NDArray[np.float64], alpha: float
