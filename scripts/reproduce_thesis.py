@@ -860,18 +860,16 @@ def main(argv: list[str] | None = None) -> int:
                         help="skip the offscreen MuJoCo renderings (no GL needed)")
     parser.add_argument("--no-diagnosis", action="store_true",
                         help="skip the gravity runs with other contact models (in-process)")
-    parser.add_argument("--hand", default="thesis", metavar="NAME",
-                        help="the hand (thesis, dlr_hand2, ...): gains, object and scenarios "
-                             "at its scales (docs/units.md); default thesis")
+    from ipc_core.model.hand_description import hand_names
+
+    parser.add_argument("--hand", default="thesis", choices=hand_names(),
+                        help=f"the hand, one of {', '.join(hand_names())}: gains, object and "
+                             "scenarios at its scales (docs/units.md); default thesis")
     parser.add_argument("--tranx", type=float, default=None, metavar="SIZE",
                         help="the tranx step [the hand's lengths]; default 0.40 at the hand's "
                              "scale")
     args = parser.parse_args(argv)
     global HAND, TRANX
-    from ipc_core.model.hand_description import hand_names
-
-    if args.hand not in hand_names():
-        parser.error(f"--hand {args.hand!r}: one of {hand_names()}")
     if args.hand != "thesis" and args.backend != "inprocess":
         parser.error("--hand other than thesis: --backend inprocess only (the nodes do not "
                      "take the hand's default object yet)")
