@@ -243,3 +243,34 @@ def test_dlr_hand2_simulation_keeps_the_distal_joints_coupled_and_holds_10_s() -
     drift = np.linalg.norm(rec["object_pos"] - rec["object_pos"][0], axis=1).max()
     assert drift < 0.5e-3
     assert not rec["saturated"].any() and not rec["tip_force_limited"].any()
+
+
+# -- reproduce_thesis.py --hand ---------------------------------------------------------------
+def _reproduce_module():  # type: ignore[no-untyped-def]
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "scripts" / "reproduce_thesis.py"
+    spec = importlib.util.spec_from_file_location("_reproduce_units", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_reproduction_experiments_at_the_hands_scales(monkeypatch: pytest.MonkeyPatch
+                                                      ) -> None:
+    rep = _reproduce_module()
+    thesis = rep.experiments()
+    assert set(thesis) == {"rotz", "tranx", "staircase", "gravity"}
+    assert thesis["tranx"] == builtin_scenarios()["tranx"]
+    monkeypatch.setattr(rep, "HAND", "dlr_hand2")
+    dlr = rep.experiments()
+    assert dlr["hold_10s"].duration == 10.0
+    assert dlr["tranx"] == scenarios_for_hand(dlr_hand2())["tranx"]
+    monkeypatch.setattr(rep, "TRANX", 0.015)
+    assert rep.experiments()["tranx"].pose_steps[0].translation == (0.015, 0.0, 0.0)
+    cfg = rep._controller_config("ipc_if")
+    assert cfg.tip_force_limit == 30.0 and cfg.control_period == 1.0e-3
+    with pytest.raises(SystemExit):
+        rep.main(["--hand", "dlr_hand2", "--backend", "ros", "--out", "/nonexistent"])
