@@ -119,8 +119,10 @@ class HandDescription:
         gravity: world gravity [m/s^2].
         joint_damping: passive viscous damping of each joint [N m s/rad] (0: none, as thesis).
         armature: reflected rotor inertia added to each joint.
-        length_unit: metres per model length unit (1.0 for SI models); used only to scale
-            defaults such as the connection rest length in the examples.
+        length_unit: the model's length relative to the thesis hand's, as the examples'
+            scenarios (``builtin_scenarios``) and parameter ranges scale with it; the gains
+            and :func:`~ipc_core.loop.scenario.scenarios_for_hand` use the scales measured
+            on the fingers (:func:`~ipc_core.model.scales.hand_scales`).
         length_unit_name: what a model length is called in labels (plot axes, reports):
             ``m`` for SI models; forces are in N and torques in N times this unit.
         couplings: mechanical joint couplings (both joints of the same finger).
