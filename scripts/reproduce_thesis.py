@@ -465,8 +465,8 @@ def write_report(results: dict[str, Any], out: Path, backend: str, wall: float,
         a(f"- `{name}`: {s.duration:.2f} s simulated; "
           + {"rotz": "desired orientation steps by 0.6 rad about z at 0.1 s.",
              "tranx": ("desired position steps by 0.40 along x at 0.1 s." if HAND == "thesis"
-                       else f"desired position steps by {s.pose_steps[0].translation[0]:.4g} "
-                            f"along x at 0.1 s."),
+                       or not s.pose_steps else f"desired position steps by "
+                       f"{s.pose_steps[0].translation[0]:.4g} along x at 0.1 s."),
              "hold_10s": "the initial grasp held, no step, no wrench.",
              "staircase": (f"external wrench at the object COM (palm frame) from "
                            f"{s.wrench.start} s: +{s.wrench.force_step} N every "
