@@ -74,8 +74,15 @@ def test_dh_hand_file_is_the_dh_description(name: str) -> None:
 def test_dlr_hand2_keeps_its_description() -> None:
     hand = hand_by_name("dlr_hand2")
     assert hand.torque_limit == dlr_hand2().torque_limit == pytest.approx(30.0 * 0.155)
-    assert [c.ratio for c in hand.couplings] == [1.0] * 4
+    assert [(c.ratio, c.mechanical) for c in hand.couplings] == [(1.0, True)] * 4
     assert hand.default_object == ObjectSpec("sphere", (0.02025,), 0.06)
+    assert hand.tip_force_limit == 30.0 and hand.timestep == 1.0e-3
+
+
+def test_tip_force_limit_is_optional(tmp_path: Path) -> None:
+    assert load_hand_file(TRIPOD).tip_force_limit is None
+    path = _write(tmp_path, _set(_tripod(), "tip_force_limit", 12.5))
+    assert load_hand_file(path).tip_force_limit == 12.5
 
 
 def test_hand_by_name_takes_a_path_and_refuses_unknown_names() -> None:
@@ -284,6 +291,10 @@ MISTAKES = [
     ("model not found", "model", "nope.xml", r"model = 'nope.xml': must be a MuJoCo model"),
     ("units not positive", "units.length", 0.0,
      r"units\.length = 0\.0: must be a finite number > 0"),
+    ("tip force limit not positive", "tip_force_limit", 0.0,
+     r"tip_force_limit = 0\.0: must be a finite number > 0"),
+    ("tip force limit not a number", "tip_force_limit", "strong",
+     r"tip_force_limit = 'strong': must be a number"),
 ]
 
 

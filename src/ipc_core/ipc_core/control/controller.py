@@ -42,7 +42,7 @@ from ..jit import load_kernel
 from ..model.hand_description import HandDescription
 from ..model.hand_model import HandModel
 from ..model.rotations import quat_to_mat
-from .controller_config import ControllerConfig
+from .controller_config import ControllerConfig, check_coupling
 from .tick_spec import ControlOutput, TickParams, contact_offsets, control_tick
 from .virtual_frame import virtual_frame
 
@@ -64,6 +64,7 @@ class IpcController:
         if config.n_fingers != hand.n_fingers:
             raise ConfigError(f"ControllerConfig.n_fingers = {config.n_fingers}: must be "
                               f"{hand.n_fingers}, the number of fingers of hand {hand.name!r}")
+        check_coupling(hand, config.coupling)
         self.hand = hand
         self.model = HandModel(hand)
         self.n = hand.n_fingers
@@ -132,6 +133,7 @@ class IpcController:
         if config.n_fingers != self.n:
             raise ConfigError(f"ControllerConfig.n_fingers = {config.n_fingers}: must be "
                               f"{self.n}")
+        check_coupling(self.hand, config.coupling)
         self.config = config
 
     def set_desired(self, pos: NDArray[np.float64], quat: NDArray[np.float64]) -> None:

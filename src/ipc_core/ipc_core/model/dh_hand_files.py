@@ -17,11 +17,7 @@ from pathlib import Path
 from .hand_description import DH_GENERATORS, HANDS_DIR, HandDescription
 from .mjcf import dh_hand_mjcf
 from .objects import ObjectSpec
-
-#: the default object of each shipped DH hand (the thesis's sphere; for the DLR Hand II the
-#: thesis's sphere at the hand's scale, diameter 40.5 mm and about 60 g, issue 11)
-DH_OBJECTS = {"thesis": ObjectSpec(), "thesis3": ObjectSpec(),
-              "dlr_hand2": ObjectSpec("sphere", (0.02025,), 0.06)}
+from .scales import default_object
 
 
 def _num(x: float) -> str:
@@ -46,6 +42,8 @@ def dh_hand_yaml(hand: HandDescription, model: str, obj: ObjectSpec | None) -> s
     else:
         lines.append("effort_limits: {" + ", ".join(
             f"{j}: {_num(v)}" for j, v in zip(hand.joint_names, limits, strict=True)) + "}")
+    if hand.tip_force_limit is not None:
+        lines.append(f"tip_force_limit: {_num(hand.tip_force_limit)}")
     if hand.couplings:
         lines.append("couplings:")
         lines += [f"  - {{joint: {c.joint}, follows: {c.follows}, ratio: {_num(c.ratio)}"
@@ -61,7 +59,8 @@ def dh_hand_yaml(hand: HandDescription, model: str, obj: ObjectSpec | None) -> s
 def dh_hand_files(name: str) -> dict[str, str]:
     """{file name: text} of the shipped DH hand ``name`` (its hand file and model)."""
     hand = DH_GENERATORS[name]()
-    return {f"{name}.yaml": dh_hand_yaml(hand, f"{name}.xml", DH_OBJECTS.get(name)),
+    # the description's object, else the thesis's sphere at the hand's scales
+    return {f"{name}.yaml": dh_hand_yaml(hand, f"{name}.xml", default_object(hand)),
             f"{name}.xml": dh_hand_mjcf(hand)}
 
 

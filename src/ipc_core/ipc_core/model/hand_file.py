@@ -11,7 +11,8 @@ joints, sites and bodies are the fingers::
         tip: {site: f1_tip, radius: 0.008}       # or {body: f1_distal, offset: [..], radius}
     frame_pairs: [[f1, f2], [f1, f3]]           # the virtual frame's two finger pairs
     effort_limits: 0.5             # one value, a list in joint order, or {joint: value}
-    couplings:                     # optional: joint follows ratio * follows
+    tip_force_limit: 30.0          # optional: the fingertip force the hand can exert [N]
+    couplings:                     # optional: q[joint] = ratio * q[follows]
       - {joint: f1_distal, follows: f1_pitch, ratio: 1.0}   # mechanical: true = a constraint
     object: {shape: sphere, size: [0.02], mass: 0.05}   # optional default object
     units: {length: 1.0, name: m}  # optional: metres per model length unit, its label
@@ -39,8 +40,8 @@ from .hand_description import MIN_FINGER_JOINTS, Coupling, HandDescription, Mode
 from .mjcf import model_file_text
 from .objects import SHAPES, ObjectSpec
 
-TOP_KEYS = {"name", "model", "palm", "fingers", "frame_pairs", "effort_limits", "couplings",
-            "object", "units"}
+TOP_KEYS = {"name", "model", "palm", "fingers", "frame_pairs", "effort_limits",
+            "tip_force_limit", "couplings", "object", "units"}
 REQUIRED_KEYS = ("model", "fingers", "frame_pairs", "effort_limits")
 FINGER_KEYS = {"name", "joints", "tip"}
 TIP_KEYS = {"site", "body", "offset", "radius"}
@@ -256,6 +257,8 @@ def load_hand_file(path: str | Path) -> HandDescription:
 
     pairs = _frame_pairs(ck, data["frame_pairs"], names)
     effort = _effort_limits(ck, data["effort_limits"], listed)
+    tip_force_limit = (None if "tip_force_limit" not in data
+                       else ck.number("tip_force_limit", data["tip_force_limit"], positive=True))
     couplings = _couplings(ck, data.get("couplings", []), fingers)
     obj, obj_pos = _object(ck, data.get("object"))
     length_unit, unit_name = 1.0, "m"
@@ -273,7 +276,8 @@ def load_hand_file(path: str | Path) -> HandDescription:
             timestep=float(model.opt.timestep), torque_limit=float(max(effort)),
             gravity=tuple(float(v) for v in gravity), length_unit=length_unit,  # type: ignore[arg-type]
             length_unit_name=unit_name, model_file=str(model_path), palm=palm_name,
-            couplings=couplings, effort_limits=effort, default_object=obj,
+            couplings=couplings, effort_limits=effort, tip_force_limit=tip_force_limit,
+            default_object=obj,
             object_pos=obj_pos, source=str(path))
     except ConfigError as exc:
         raise ConfigError(f"hand file {path}: {exc}") from exc

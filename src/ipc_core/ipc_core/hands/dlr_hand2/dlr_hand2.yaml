@@ -18,10 +18,11 @@ fingers:
     tip: {site: finger4_tip, radius: 0.0015}
 frame_pairs: [[finger1, finger3], [finger2, finger4]]
 effort_limits: 4.65
+tip_force_limit: 30.0
 couplings:
-  - {joint: finger1_joint3, follows: finger1_joint4, ratio: 1.0}
-  - {joint: finger2_joint3, follows: finger2_joint4, ratio: 1.0}
-  - {joint: finger3_joint3, follows: finger3_joint4, ratio: 1.0}
-  - {joint: finger4_joint3, follows: finger4_joint4, ratio: 1.0}
+  - {joint: finger1_joint3, follows: finger1_joint4, ratio: 1.0, mechanical: true}
+  - {joint: finger2_joint3, follows: finger2_joint4, ratio: 1.0, mechanical: true}
+  - {joint: finger3_joint3, follows: finger3_joint4, ratio: 1.0, mechanical: true}
+  - {joint: finger4_joint3, follows: finger4_joint4, ratio: 1.0, mechanical: true}
 object: {shape: sphere, size: [0.02025], mass: 0.06, friction: 1.0}
 units: {length: 0.075, name: m}
