@@ -147,7 +147,7 @@ def hand_file_dir() -> Path:
 def test_mechanical_coupling_is_a_constraint_of_the_simulation(tmp_path: Path) -> None:
     """``mechanical: true`` makes the coupling a joint equality of the simulated hand: under
     random torques the coupled joints keep their ratio (within the constraint's softness,
-    the contacts' solref), while without it they part by about a radian."""
+    a time constant of two time steps), while without it they part by about a radian."""
     data = yaml.safe_load(MIXED.read_text())
     (tmp_path / "mixed.xml").write_text((MIXED.parent / "mixed.xml").read_text())
     worst = {}

@@ -331,14 +331,17 @@ def build_mjcf(hand: HandDescription, obj: ObjectSpec | None = None,
         for el in root.findall(tag):
             root.remove(el)
     mechanical = [c for c in hand.couplings if c.mechanical]
-    if mechanical:  # joint1 = ratio * joint2 (MuJoCo's joint equality about qpos0), as
-        # stiff as the contacts
+    if mechanical:  # joint1 = ratio * joint2 (MuJoCo's joint equality about qpos0). A belt
+        # is stiff: the constraint's time constant is two time steps, the shortest MuJoCo
+        # integrates stably (not the contacts' softer one: the fingertip force of a held
+        # object would bend the coupled joints apart), with the contacts' impedance
         equality = ET.SubElement(root, "equality")
         for c in mechanical:
             ET.SubElement(equality, "joint", name=f"{c.joint}_follows_{c.follows}",
                           joint1=c.joint, joint2=c.follows,
                           polycoef=_fmt([0.0, c.ratio, 0.0, 0.0, 0.0]),
-                          solref=_fmt(contact.solref), solimp=_fmt(contact.solimp))
+                          solref=_fmt([2.0 * float(hand.timestep), 1.0]),
+                          solimp=_fmt(contact.solimp))
     for sensors in root.findall("sensor"):  # sensors of the removed actuators
         for el in list(sensors):
             if el.get("actuator") is not None:
