@@ -1,8 +1,10 @@
-# Parameters of the `ipc_controller` node (defaults = thesis section 4.2 gains)
+# Parameters of the `ipc_controller` node
 #   python -m ipc_controller_pkg.ipc_controller_node --ros-args --params-file ipc_controller_pkg/config/ipc_controller.yaml
-# Gains left out here take the core defaults (ipc_core.loop.runner.controller_config_for), which is
-# what the equivalence test relies on; every gain can be changed at run time and is
-# validated by ipc_core.ControllerConfig (a bad value is rejected with the reason).
+# The gains are not set here: they take the core defaults of the hand
+# (ipc_core.loop.runner.controller_config_for: the thesis's section 4.2 gains, carried over by
+# the hand's scales for another hand, docs/units.md), which is what the equivalence tests rely
+# on; a gain written here would apply to every hand. Every gain can be changed at run time
+# and is validated by ipc_core.ControllerConfig (a bad value is rejected with the reason).
 # /**/ipc_controller: this node under any namespace (a plain `ipc_controller:` key matches only the root's)
 /**/ipc_controller:
   ros__parameters:
@@ -13,13 +15,6 @@
     object_model_mass: 0.8
     mode: ipc_if                       # ipc | ipc_if
     gravity_compensation: false
-    stiffness_translational: [700.0, 700.0, 700.0]   # [N/m]
-    stiffness_rotational: [200.0, 200.0, 200.0]      # [N m/rad]
-    damping_ratio: [0.9, 0.9, 0.9]
-    connection_stiffness: [800.0]
-    internal_force: [150.0]
-    null_stiffness: 50.0
-    coupling: 1.0
     scenario: ""                       # play a built-in scenario's pose steps (rotz, demo, ...)
     compensation_on_at: -1.0
     normals_timeout: 0.05              # [s] wall

@@ -16,7 +16,7 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.node import Node
 
 from ipc_core.control.controller_config import ControllerConfig
-from ipc_core.loop.controller_loop import ControllerLoopConfig, default_tip_force_limit
+from ipc_core.loop.controller_loop import ControllerLoopConfig
 from ipc_core.loop.runner import controller_config_for
 from ipc_core.loop.scenario import Scenario, parse_pose_steps, scenario_by_name
 from ipc_core.model.grasp import solve_initial_grasp
@@ -77,8 +77,11 @@ def _d(text: str, read_only: bool = False, lo: float | None = None,
 
 
 def _policy_parameters(hand: HandDescription) -> list[tuple[str, Any, ParameterDescriptor]]:
-    """(name, default, descriptor) of every parameter beside the model and the gains."""
+    """(name, default, descriptor) of every parameter beside the model and the gains; the
+    loop's defaults are the hand's (:meth:`ControllerLoopConfig.for_hand`, as the in-process
+    runner's)."""
     ro = True
+    loop = ControllerLoopConfig.for_hand(hand)
     return [
         ("scenario", "", _d("built-in scenario whose pose steps / compensation event to play",
                             ro)),
@@ -97,7 +100,7 @@ def _policy_parameters(hand: HandDescription) -> list[tuple[str, Any, ParameterD
                                     "every N ticks")),
         ("markers_every", 50, _d("publish RViz markers every N ticks while subscribed (0 = "
                                  "never)")),
-        ("fingertip_force_limit", default_tip_force_limit(hand), _d(
+        ("fingertip_force_limit", loop.tip_force_limit, _d(
             "limit of the commanded Cartesian fingertip force |(J_i^T)^+ (tau_i - g_i)| [N]; "
             "finger torques are scaled down (DLR Hand II: 30 N; thesis units: 1000)",
             lo=1e-6, hi=1e12)),
@@ -107,13 +110,14 @@ def _policy_parameters(hand: HandDescription) -> list[tuple[str, Any, ParameterD
                                   "[s]", ro)),
         ("max_desired_offset", 1.0 * hand.length_unit, _d(
             "reject desired poses farther than this from the initial frame", ro)),
-        ("normals_max_age", 0.5, _d("IPC-IF: hold the last normals at most this long [sim s], "
-                                    "then fall back to the IPC springs", ro)),
+        ("normals_max_age", loop.normals_max_age, _d(
+            "IPC-IF: hold the last normals at most this long [sim s], then fall back to the "
+            "IPC springs", ro)),
         ("min_frame_conditioning", 0.02, _d("hold the joints when the virtual frame is worse "
                                             "conditioned", ro)),
         ("max_inertia_condition", 1.0e6, _d("hold the joints when cond(M) exceeds this", ro)),
-        ("hold_kp", 50.0, _d("fallback hold stiffness", ro)),
-        ("hold_kd", 2.0, _d("fallback hold damping", ro)),
+        ("hold_kp", loop.hold_kp, _d("fallback hold stiffness", ro)),
+        ("hold_kd", loop.hold_kd, _d("fallback hold damping", ro)),
         ("diagnostics_period", 1.0, _d("/diagnostics period [wall s]", ro)),
         ("sensor_pairing", "latest", _d(
             "how /surface_normals pair with a joint state: latest (real time, a real hand: "
