@@ -159,12 +159,17 @@ Finger = FingerSpec | ModelFinger
 
 @dataclass(frozen=True)
 class Coupling:
-    """``joint`` should follow ``ratio`` times ``follows`` (two joints of one finger).
+    """q[joint] = ratio * q[follows] (two joints of one finger), one equation for everyone.
 
-    The controller's null-space subtask pulls every coupling towards it with the stiffness
-    K_N (the thesis's theta_3 = alpha theta_4, eq. 3.83; a belt like the DLR Hand II's 1:1
-    distal coupling), and the initial grasp satisfies it exactly. A ``mechanical`` coupling
-    is also a constraint of the simulated hand (a MuJoCo joint equality).
+    The controller's null-space subtask pulls every coupling towards
+    q[joint] = alpha * ratio * q[follows] with the stiffness K_N (alpha the
+    ``ControllerConfig.coupling``; the thesis's theta_3 = alpha theta_4, eq. 3.83, is
+    :func:`distal_couplings` with ratio 1), and the initial grasp satisfies
+    q[joint] = ratio * q[follows] exactly. A ``mechanical`` coupling (a belt like the DLR
+    Hand II's 1:1 medial-distal one) is also a constraint of the simulated hand: the MuJoCo
+    joint equality joint1 = ``joint``, joint2 = ``follows``, polycoef (0, ratio), i.e. the
+    same equation; the controller then keeps alpha = 1 so that its subtask pulls along the
+    mechanism, never against it (:meth:`ControllerConfig.for_hand`).
     """
 
     joint: str
@@ -207,9 +212,13 @@ class HandDescription:
         palm: the model body whose frame is the controller's world frame ('world': the
             model's world frame).
         couplings: the joint couplings (:class:`Coupling`).
+        tip_force_limit: the fingertip force the hand can exert [N] (the controller's
+            internal-force and the loop's fingertip-force limits); None: the thesis's
+            defaults carried over by the hand's scales.
         effort_limits: per-joint actuator limits [N m] in joint order; empty: ``torque_limit``
             for every joint.
-        default_object: the object grasped when none is given.
+        default_object: the object grasped when none is given; None: the thesis's sphere at
+            the hand's scales (:func:`ipc_core.model.scales.default_object`).
         object_pos: where the initial grasp holds the object (palm frame), or None: found
             from the fingers (:func:`ipc_core.model.grasp.default_object_pos`).
         source: the hand file this description was read from (None: built in code).
@@ -230,6 +239,7 @@ class HandDescription:
     palm: str = "world"
     couplings: tuple[Coupling, ...] = ()
     effort_limits: tuple[float, ...] = ()
+    tip_force_limit: float | None = None
     default_object: ObjectSpec | None = None
     object_pos: tuple[float, float, float] | None = None
     source: str | None = None
@@ -289,6 +299,10 @@ class HandDescription:
                            "a joint that does not itself follow another (no chains)")
         if self.object_pos is not None:
             finite_vector(owner, "object_pos", self.object_pos, 3)
+        if self.tip_force_limit is not None:
+            positive(owner, "tip_force_limit", self.tip_force_limit)
+        if self.default_object is not None and not isinstance(self.default_object, ObjectSpec):
+            raise fail(owner, "default_object", self.default_object, "an ObjectSpec or None")
 
     @property
     def n_fingers(self) -> int:
@@ -386,21 +400,35 @@ def thesis_hand(n_fingers: int = 4) -> HandDescription:
 
 
 def dlr_hand2() -> HandDescription:
-    """DLR Hand II kinematics in SI units (Table 4.1): links 75/40/40 mm, 187/94/94 g.
+    """DLR Hand II in SI units (Table 4.1): links 75/40/40 mm, 187/94/94 g.
 
-    Finger bases and capsule radii are the thesis's, scaled by 75 mm per thesis unit; the
-    torque limit corresponds to the 30 N fingertip force over the 155 mm finger.
+    As the real hand (4.1.1): four joints per finger, the medial and distal joints coupled
+    1:1 (the belt: theta_3 = theta_4, a mechanical coupling, i.e. a joint equality of the
+    simulated model), 30 N of fingertip force (the torque limit: 30 N over the 155 mm
+    finger), the joint loop closed at 1 kHz (the time step). Joint ranges DLR Hand II-like
+    (the thesis gives none): abduction +-30 deg, flexion -10..90 deg at the base and
+    -10..110 deg at the medial and (coupled) the distal joint. Finger bases and capsule radii
+    are the thesis's, scaled by 75 mm per thesis unit; the object is the thesis's sphere at
+    that scale (diameter 40.5 mm, 60 g).
     """
     scale = 0.075
     lengths, masses = (0.075, 0.040, 0.040), (0.187, 0.094, 0.094)
     radii = (0.04 * scale, 0.04 * scale, 0.02 * scale)
+    deg = math.pi / 180.0
+    limits = ((-30 * deg, 30 * deg), (-10 * deg, 90 * deg), (-10 * deg, 110 * deg),
+              (-10 * deg, 110 * deg))
     fingers = tuple(
-        _finger(f"finger{k + 1}", tuple(scale * c for c in THESIS_BASES[k]),  # type: ignore[arg-type]
-                lengths, masses, radii, 0.005, abduction=0.52)  # +-30 deg
-        for k in range(4))
+        FingerSpec(name=f"finger{k + 1}", base_pos=base, base_yaw=_yaw_outward(base),
+                   link_lengths=lengths, link_masses=masses, link_radii=radii,
+                   joint_limits=limits, base_mass=0.005)
+        for k in range(4)
+        for base in [(scale * THESIS_BASES[k][0], scale * THESIS_BASES[k][1],
+                      scale * THESIS_BASES[k][2])])
+    sphere = ObjectSpec("sphere", (0.27 * scale,), 0.060)
     return HandDescription(name="dlr_hand2", fingers=fingers, frame_pairs=((0, 2), (1, 3)),
-                           torque_limit=30.0 * 0.155, length_unit=scale,
-                           couplings=distal_couplings(fingers))
+                           timestep=1.0e-3, torque_limit=30.0 * 0.155, length_unit=scale,
+                           couplings=distal_couplings(fingers, 1.0, mechanical=True),
+                           tip_force_limit=30.0, default_object=sphere)
 
 
 def distal_couplings(fingers: tuple[FingerSpec, ...], ratio: float = 1.0,
@@ -454,6 +482,7 @@ def with_dh_fingers(loaded: HandDescription, generated: HandDescription) -> Hand
                    couplings=loaded.couplings,
                    effort_limits=() if uniform else loaded.effort_limits,
                    default_object=loaded.default_object, object_pos=loaded.object_pos,
+                   tip_force_limit=loaded.tip_force_limit,
                    source=loaded.source, timestep=loaded.timestep, gravity=loaded.gravity,
                    length_unit=loaded.length_unit, length_unit_name=loaded.length_unit_name)
 
