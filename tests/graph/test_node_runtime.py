@@ -52,12 +52,9 @@ else:                       # a teardown that completes: the normal exit, code 3
 def test_teardown_watchdog_ends_a_hung_teardown_only(mode: str, code: int, said: bool) -> None:
     import subprocess
     import sys
-    import time
 
-    t0 = time.monotonic()
+    # a teardown the watchdog does not end sleeps 60 s: the 30 s bound of the wait raises
     out = subprocess.run([sys.executable, "-c", _WATCHED, mode], capture_output=True,
                          text=True, timeout=30.0, check=False)
-    took = time.monotonic() - t0
     assert out.returncode == code, out.stderr
     assert ("teardown did not end within" in out.stderr) == said, out.stderr
-    assert took < 20.0  # the hung cases end at the bound, not at the 60 s sleep

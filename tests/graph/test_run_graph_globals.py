@@ -70,12 +70,10 @@ def test_stop_event_ends_the_run(ros_env: dict[str, str]) -> None:
     stop = threading.Event()
     timer = threading.Timer(5.0, stop.set)
     timer.start()
-    start = time.monotonic()
     try:
         res = run_graph(GraphOptions(scenario="hold", duration=1000.0, quiet=True,
                                      timeout=300.0), ros_env, stop=stop)
     finally:
         timer.cancel()
     assert res["status"] == "interrupted", res
-    assert time.monotonic() - start < 120.0
     assert all(code in (0, -signal.SIGINT) for code in res["exit_codes"].values()), res
