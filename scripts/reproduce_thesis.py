@@ -54,6 +54,12 @@ THESIS = {
 }
 GOALS = {"stiffness_diag_rel": 0.01, "coupling": 0.01, "ipc_if_force_error_N": 0.5,
          "sag_m": 0.5e-3, "tilt_rad": 1e-3}
+#: object-level goals (staircase at H_o, stiffness from the object's motion): the thesis's
+#: own worst per-axis deviations from the commanded stiffness (Sections 4.2.2, 4.3.2:
+#: translational 710.2 / 700 = +1.46 %, rotational 189 / 200 = -5.5 %), coupling as at the
+#: frame
+OBJECT_GOALS = {"stiffness_translational_rel": 0.015, "stiffness_rotational_rel": 0.055,
+                "coupling": 0.01}
 
 
 def experiments() -> dict[str, Scenario]:
@@ -76,18 +82,19 @@ def config_overrides_for(mode: str) -> dict[str, Any]:
 def run_scenario_inprocess(scenario: Scenario, mode: str,
                            progress: Callable[[int, int], None] | None = None,
                            config_overrides: dict[str, Any] | None = None,
-                           contact: Any = None, model_options: dict[str, Any] | None = None
-                           ) -> dict[str, np.ndarray]:
+                           contact: Any = None, model_options: dict[str, Any] | None = None,
+                           obj: Any = None) -> dict[str, np.ndarray]:
     """One run with the in-process runner. Also records the normals and contact points the
     controller used (for the IPC-IF internal-force resultant), keys 'normals', 'points'.
 
     ``contact`` (an ``ipc_core.model.mjcf.ContactParams``) and ``model_options`` (MjModel.opt
     fields, e.g. ``noslip_iterations``) change the simulated contact model; they are for the
-    gravity diagnosis only (the ROS backend's hand_sim does not take them)."""
+    gravity diagnosis and the object-level stiffness (the ROS backend's hand_sim does not
+    take them); ``obj`` (an ``ipc_core.model.objects.ObjectSpec``) replaces the sphere."""
     from ipc_core.loop.runner import InProcessRunner
     from ipc_core.sim.simulation import HandSimulation
 
-    runner = InProcessRunner(config_overrides=config_overrides or {"mode": mode})
+    runner = InProcessRunner(obj=obj, config_overrides=config_overrides or {"mode": mode})
     if contact is not None:
         runner.sim = HandSimulation(runner.hand, runner.obj, None, contact)
     for key, value in (model_options or {}).items():
@@ -128,6 +135,8 @@ DIAGNOSIS = {
 def _job(args: tuple[str, str, Scenario, str, dict[str, Any]]
          ) -> tuple[str, str, dict[str, np.ndarray], list[str]]:
     mode, name, scenario, out_dir, overrides = args
+    if name in SETUPS:
+        return _setup_job(mode, name, scenario, Path(out_dir), overrides)
     if name.startswith("diag_"):
         from ipc_core.model.mjcf import ContactParams
 
@@ -144,6 +153,76 @@ def _job(args: tuple[str, str, Scenario, str, dict[str, Any]]
 def _slim(rec: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     keep = ("t", "object_pos", "object_quat", "frame_pos", "frame_quat", "force", "torque")
     return {k: rec[k] for k in keep}
+
+
+# -- the thesis's set-ups where the builtin scenarios differ --------------------------------
+#: in-process runs on both backends (the ROS graph's hand_sim has the sphere, the disturbance
+#: node the palm-axes wrench): name -> what it is
+SETUPS = {
+    "gravity_cylinder": "gravity compensation on the cylinder of Figure 4.37 (section 4.5)",
+    "staircase_ho": "the staircase at H_o along H_o's axes (sections 4.2.2, 4.3.2)",
+    "staircase_ho_stiff_contact": (
+        "the staircase at H_o with a stiffer contact: solref (0.002, 1), "
+        "solimp (0.99, 0.999, 0.001)"),
+}
+STIFF_CONTACT = {"solref": (0.002, 1.0), "solimp": (0.99, 0.999, 0.001)}
+
+
+def setup_scenarios(scen: dict[str, Scenario]) -> dict[tuple[str, str], Scenario]:
+    """(mode, setup name) -> the scenario it plays; the staircase at each controller's H_o
+    (the frame its own kinematics builds from the initial grasp)."""
+    from ipc_core.report.thesis_setups import initial_frame, staircase_at_frame
+
+    out: dict[tuple[str, str], Scenario] = {}
+    for mode in CONTROLLERS:
+        pos, rot, com = initial_frame(mode)
+        ho = staircase_at_frame(scen["staircase"], pos, rot, com)
+        out[(mode, "gravity_cylinder")] = replace(scen["gravity"], name="gravity_cylinder")
+        out[(mode, "staircase_ho")] = ho
+        out[(mode, "staircase_ho_stiff_contact")] = replace(ho, name="staircase_ho_stiff_contact")
+    return out
+
+
+def _setup_job(mode: str, name: str, scenario: Scenario, out: Path,
+               overrides: dict[str, Any]) -> tuple[str, str, dict[str, np.ndarray], list[str]]:
+    from ipc_core.model.mjcf import ContactParams
+    from ipc_core.report.thesis_setups import THESIS_CYLINDER, in_frame
+
+    if name == "gravity_cylinder":
+        rec = run_scenario_inprocess(scenario, mode, config_overrides=overrides,
+                                     obj=THESIS_CYLINDER)
+        return mode, name, rec, _plots(rec, out, name, mode)
+    contact = ContactParams(**STIFF_CONTACT) if name.endswith("stiff_contact") else None
+    rec = in_frame(run_scenario_inprocess(scenario, mode, config_overrides=overrides,
+                                          contact=contact), scenario.wrench)
+    if contact is not None:
+        return mode, name, rec, []
+    paths = [p.name for p in _plot_frame_staircase(rec, out, name, mode)]
+    return mode, name, rec, paths
+
+
+def _plot_frame_staircase(rec: dict[str, np.ndarray], out: Path, name: str, mode: str
+                          ) -> list[Path]:
+    """Frame and object pose under the staircase at H_o, in H_o's axes (Figs. 4.16-4.21,
+    4.31-4.36)."""
+    from ipc_core.report.plots import AXES, plot_series
+
+    units = _units()
+    prefix = f"{name}_{mode}"
+    t = rec["t"]
+    return [
+        plot_series(out / f"{prefix}_frame_position.png", t, rec["frame_pos"], AXES,
+                    "virtual frame position x_o (H_o axes)", f"[{units.length}]"),
+        plot_series(out / f"{prefix}_frame_quaternion.png", t, rec["frame_quat"][:, 1:], AXES,
+                    "virtual frame quaternion vector e_b (H_o axes)", "[-]"),
+        plot_series(out / f"{prefix}_object_position.png", t, rec["object_pos"], AXES,
+                    "object point at H_o (H_o axes)", f"[{units.length}]"),
+        plot_series(out / f"{prefix}_object_quaternion.png", t, rec["object_quat"][:, 1:],
+                    AXES, "object quaternion vector (H_o axes)", "[-]"),
+        plot_series(out / f"{prefix}_external_wrench.png", t, rec["external_wrench"],
+                    ("fx", "fy", "fz", "mx", "my", "mz"), "applied wrench at H_o (H_o axes)",
+                    f"[{units.force}], [{units.torque}]"),
+    ]
 
 
 # -- plots ----------------------------------------------------------------------------------
@@ -178,7 +257,8 @@ def _plots(rec: dict[str, np.ndarray], out: Path, name: str, mode: str) -> list[
 
 
 def _stiffness_plot(samples: analysis.StaircaseSamples, fits: dict[str, analysis.StiffnessFit],
-                    out: Path, mode: str) -> str:
+                    out: Path, mode: str, stem: str = "stiffness_fit",
+                    where: str = "virtual frame") -> str:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -200,11 +280,11 @@ def _stiffness_plot(samples: analysis.StaircaseSamples, fits: dict[str, analysis
         ax.set_xlabel(f"steady-state displacement [{unit}]")
         ax.set_ylabel("applied " + (f"force [{units.force}]" if shift == 0
                                     else f"torque [{units.torque}]"))
-        ax.set_title(f"{LABEL[mode]} {kind} stiffness (virtual frame)")
+        ax.set_title(f"{LABEL[mode]} {kind} stiffness ({where})")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
     fig.tight_layout()
-    path = out / f"stiffness_fit_{mode}.png"
+    path = out / f"{stem}_{mode}.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path.name
@@ -335,6 +415,67 @@ def analyse(recs: dict[tuple[str, str], dict[str, np.ndarray]], scen: dict[str, 
     return results
 
 
+def _fit_keys(fits: dict[str, analysis.StiffnessFit]) -> dict[str, Any]:
+    """The stiffness keys of a staircase (the names of the palm-axes keys)."""
+    r: dict[str, Any] = {}
+    for kind, kc in (("translational", 700.0), ("rotational", 200.0)):
+        for suffix in ("", "_object"):
+            fit = fits[kind + suffix]
+            r[f"stiffness_{kind}_measured{suffix}"] = fit.stiffness.tolist()
+            r[f"diagonal_error_{kind}{suffix}"] = analysis.diagonal_error(
+                fit.stiffness, np.full(3, kc)).tolist()
+            r[f"coupling_{kind}{suffix}"] = analysis.coupling(fit.stiffness)
+            r[f"fit_error_{kind}{suffix}"] = fit.rms_relative_residual
+            r[f"mse_{kind}{suffix}"] = fit.mse_per_axis.tolist()
+    return r
+
+
+def analyse_setups(recs: dict[tuple[str, str], dict[str, np.ndarray]],
+                   setups: dict[tuple[str, str], Scenario], out: Path) -> dict[str, Any]:
+    """mode -> the keys of the thesis's set-ups: 'gravity_cylinder', 'staircase_ho',
+    'staircase_ho_stiff_contact' (each with the keys of its palm-axes / sphere counterpart),
+    and 'staircase_ho.compliance_split' (rolling against contact compliance)."""
+    from ipc_core.report.thesis_setups import THESIS_CYLINDER, FrameWrenchProfile
+
+    res: dict[str, Any] = {}
+    for mode in CONTROLLERS:
+        r: dict[str, Any] = {}
+        g = setups[(mode, "gravity_cylinder")]
+        r["gravity_cylinder"] = {
+            "object": {"shape": THESIS_CYLINDER.shape, "size": list(THESIS_CYLINDER.size),
+                       "mass": THESIS_CYLINDER.mass},
+            **analysis.gravity_metrics(recs[(mode, "gravity_cylinder")], g.gravity_on_at,
+                                       g.compensation_on_at)}
+        for name in ("staircase_ho", "staircase_ho_stiff_contact"):
+            sc = setups[(mode, name)]
+            prof = sc.wrench
+            assert isinstance(prof, FrameWrenchProfile)
+            rec = recs[(mode, name)]
+            samples = analysis.staircase_samples(rec, prof)
+            fits = analysis.stiffness_fits(samples)
+            d: dict[str, Any] = {"frame_rotation": list(prof.rotation),
+                                 "lever_m": list(prof.lever), **_fit_keys(fits)}
+            d["residual_motion_max_m"] = float(np.max(samples.residual_motion))
+            d["residual_rotation_max_rad"] = float(np.max(samples.residual_rotation))
+            force_rows = samples.axis < 3
+            d["object_rotation_max_under_force_rad"] = float(
+                np.max(np.linalg.norm(samples.object_dr[force_rows], axis=1)))
+            d["contacts_kept"] = bool(np.all(rec["contact_count"] >= 1))
+            if name == "staircase_ho":
+                split = analysis.contact_point_motion(rec, prof)
+                for kind in ("translational", "rotational"):
+                    split[kind]["frame"] = np.diag(np.linalg.inv(
+                        fits[kind].stiffness)).tolist()
+                    split[kind]["object"] = np.diag(np.linalg.inv(
+                        fits[kind + "_object"].stiffness)).tolist()
+                d["compliance_split"] = split
+                d["plots"] = {"stiffness_fit": _stiffness_plot(
+                    samples, fits, out, mode, "stiffness_fit_ho", "H_o, virtual frame")}
+            r[name] = d
+        res[mode] = r
+    return res
+
+
 # -- renderings -----------------------------------------------------------------------------
 def render_all(recs: dict[tuple[str, str], dict[str, np.ndarray]], out: Path) -> list[str]:
     from ipc_core.model.hand_description import thesis_hand
@@ -356,6 +497,26 @@ def render_all(recs: dict[tuple[str, str], dict[str, np.ndarray]], out: Path) ->
                               rec["object_quat"][k])
         for cam, img in images.items():
             names.append(save_png(out / f"render_{label}_{cam}.png", img).name)
+    return names
+
+
+def render_cylinder(recs: dict[tuple[str, str], dict[str, np.ndarray]], out: Path) -> list[str]:
+    """Figure 4.37: the cylinder before compensation (a) and after it (b), IPC-IF."""
+    from ipc_core.model.hand_description import thesis_hand
+    from ipc_core.report.render import render_state, save_png
+    from ipc_core.report.thesis_setups import THESIS_CYLINDER
+    from ipc_core.sim.simulation import HandSimulation
+
+    sim = HandSimulation(thesis_hand(), THESIS_CYLINDER)
+    rec = recs[("ipc_if", "gravity_cylinder")]
+    before = int(np.nonzero(rec["t"] < 1.3)[0][-1])
+    names = []
+    for label, k in (("before_compensation", before), ("final", -1)):
+        images = render_state(sim.model, sim.data, rec["q"][k], rec["object_pos"][k],
+                              rec["object_quat"][k])
+        for cam, img in images.items():
+            names.append(save_png(out / f"render_gravity_cylinder_ipc_if_{label}_{cam}.png",
+                                  img).name)
     return names
 
 
@@ -383,7 +544,8 @@ def render_videos(recs: dict[tuple[str, str], dict[str, np.ndarray]], out: Path,
     xml = HandSimulation(thesis_hand(), ObjectSpec()).xml
     keys = (*REQUIRED_KEYS, "tau")
     payload = [(xml, {k: rec[k] for k in keys if k in rec}, str(out / f"video_{name}_{mode}.mp4"))
-               for (mode, name), rec in sorted(recs.items()) if not name.startswith("diag_")]
+               for (mode, name), rec in sorted(recs.items())
+               if not name.startswith("diag_") and name not in SETUPS]
     if jobs > 1 and len(payload) > 1:
         ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
         with ctx.Pool(jobs) as pool:
@@ -527,6 +689,7 @@ def write_report(results: dict[str, Any], out: Path, backend: str, wall: float,
       f"{iff['staircase_residual_rotation_max_rad'] * 1e3:.3f} mrad.\n")
     a(f"![stiffness IPC]({ipc['plots']['stiffness_fit']}) "
       f"![stiffness IPC-IF]({iff['plots']['stiffness_fit']})\n")
+    L.extend(_staircase_ho_lines(results))
     a("## 3. Gravity compensation (4.5)\n")
     a("Sag = displacement from the pose just before gravity is switched on (0.3 s); tilt = "
       "rotation angle vs that pose; for the object and for the virtual frame (what the "
@@ -579,6 +742,7 @@ def write_report(results: dict[str, Any], out: Path, backend: str, wall: float,
               f"{gd['object_creep_rate_mps'] * 1e3:.3f} |")
         a("")
     a(GRAVITY_TEXT)
+    L.extend(_cylinder_lines(results))
     a("## Internal forces\n")
     a(INTERNAL_TEXT)
     a("| run | controller | peak abs(sum f) [N] / rel. | peak abs(sum r x f) [N m] / rel. | "
@@ -611,12 +775,157 @@ def write_report(results: dict[str, Any], out: Path, backend: str, wall: float,
         for mode in CONTROLLERS:
             a(f"**{LABEL[mode]}**\n")
             a(" ".join(f"![{p}]({p})" for p in plots.get((mode, name), [])) + "\n")
+    for name in SETUPS:
+        if any(plots.get((mode, name)) for mode in CONTROLLERS):
+            a(f"### {name}\n")
+            for mode in CONTROLLERS:
+                a(f"**{LABEL[mode]}**\n")
+                a(" ".join(f"![{p}]({p})" for p in plots.get((mode, name), [])) + "\n")
     if renders:
         a("## Renderings (offscreen MuJoCo, cameras 'front' and 'top')\n")
         a("Initial grasp (Fig. 4.4), final poses after rotz (Fig. 4.5) and tranx (Fig. 4.6), "
-          "gravity before compensation / final (Fig. 4.37).\n")
+          "gravity before compensation / final (Fig. 4.37; the sphere, and the cylinder "
+          "with IPC-IF).\n")
         a(" ".join(f"![{p}]({p})" for p in renders) + "\n")
     (out / "report.md").write_text("\n".join(L))
+
+
+def _pct(values: list[float]) -> str:
+    return ", ".join(f"{100 * v:+.2f}" for v in values)
+
+
+def _staircase_ho_lines(results: dict[str, Any]) -> list[str]:
+    """Section 2b: the staircase at H_o along H_o's axes, frame and object, per axis."""
+    turn = {m: results[m]["staircase_ho"]["object_rotation_max_under_force_rad"]
+            for m in CONTROLLERS}
+    L = ["## 2b. Stiffness at H_o along H_o's axes (the thesis's set-up of 4.2.2, 4.3.2)\n",
+         "The staircase of section 2, applied at each controller's H_o (its virtual frame at "
+         "the initial grasp: turned -135 deg (225 deg) about z, origin 0.11-0.12 from the "
+         "centre of mass) along H_o's axes, as the thesis does; section 2 applies it at the "
+         "centre of mass along the palm axes, which loads the frame with a moment r x F as "
+         "well. The frame's displacement and the displacement of the object's point at H_o's "
+         "origin are expressed in H_o's axes (`ipc_core.report.thesis_setups`). The lever is "
+         "held at its initial value; the object turns by at most "
+         + ", ".join(f"{LABEL[m]} {turn[m] * 1e3:.1f}" for m in CONTROLLERS)
+         + " mrad under the force steps, which moves the point of application by under "
+           "1 mm.\n",
+         "| axis | K IPC frame | K IPC object | IPC thesis | K IPC-IF frame | K IPC-IF object "
+         "| IPC-IF thesis |", "|---|---|---|---|---|---|---|"]
+    for kind, th_key, unit in (("translational", "stiffness_translational_measured", "N/m"),
+                               ("rotational", "stiffness_rotational_measured", "N m/rad")):
+        for a_ in range(3):
+            cells = []
+            for mode in CONTROLLERS:
+                d = results[mode]["staircase_ho"]
+                kf = np.array(d[f"stiffness_{kind}_measured"])[a_, a_]
+                ko = np.array(d[f"stiffness_{kind}_measured_object"])[a_, a_]
+                cmd = 700.0 if kind == "translational" else 200.0
+                th = THESIS[th_key][mode][a_]
+                cells += [f"{kf:.1f} ({100 * (kf / cmd - 1):+.2f} %)",
+                          f"{ko:.1f} ({100 * (ko / cmd - 1):+.2f} %)",
+                          f"{th:.1f} ({100 * (th / cmd - 1):+.2f} %)"]
+            L.append(f"| {kind[:5]}. {'xyz'[a_]} [{unit}] | " + " | ".join(cells) + " |")
+    for label, key in (("coupling [%]", "coupling"), ("fit error [%]", "fit_error")):
+        for kind in ("translational", "rotational"):
+            cells = []
+            for mode in CONTROLLERS:
+                d = results[mode]["staircase_ho"]
+                cells += [f"{100 * d[f'{key}_{kind}']:.2f}",
+                          f"{100 * d[f'{key}_{kind}_object']:.2f}", "-"]
+            L.append(f"| {label} {kind[:5]}. | " + " | ".join(cells) + " |")
+    for kind, tab in (("translational", "4.4"), ("rotational", "4.5")):
+        cells = []
+        for mode in CONTROLLERS:
+            d = results[mode]["staircase_ho"]
+            th = THESIS[f"mse_{kind}"][mode]
+            cells += [", ".join(f"{v:.2f}" for v in d[f"mse_{kind}"]),
+                      ", ".join(f"{v:.2f}" for v in d[f"mse_{kind}_object"]),
+                      ", ".join(f"{v:.2f}" for v in th)]
+        L.append(f"| MSE x, y, z (Table {tab}) {kind[:5]}. | " + " | ".join(cells) + " |")
+    L.append("")
+    L.append("**Why the object is softer than the frame, measured.** Compliance per axis "
+             "(displacement per load) as a percentage of the commanded one (1/700 m/N, "
+             "1/200 rad/(N m)): the object's beyond the frame's, and what the contact points' "
+             "motion over the object's surface predicts for it, split into the motion across "
+             "the normal (the fingertips rolling or slipping) and along it (the penetration "
+             "changing: contact compliance); `analysis.contact_point_motion`. The last column "
+             "is the object's stiffness with a stiffer contact model (solref (0.002, 1), "
+             "solimp (0.99, 0.999, 0.001)).\n")
+    L.append("| controller | axis | object - frame [%] | rolling [%] | penetration [%] | "
+             "unexplained [%] | K object, default contact | K object, stiffer contact |")
+    L.append("|---|---|---|---|---|---|---|---|")
+    for mode in CONTROLLERS:
+        d = results[mode]["staircase_ho"]
+        ds = results[mode]["staircase_ho_stiff_contact"]
+        for kind, cmd in (("translational", 700.0), ("rotational", 200.0)):
+            sp = d["compliance_split"][kind]
+            for a_ in range(3):
+                ko = np.array(d[f"stiffness_{kind}_measured_object"])[a_, a_]
+                ks = np.array(ds[f"stiffness_{kind}_measured_object"])[a_, a_]
+                L.append(f"| {LABEL[mode]} | {kind[:5]}. {'xyz'[a_]} | "
+                         f"{100 * cmd * sp['object_minus_frame'][a_]:.2f} | "
+                         f"{100 * cmd * sp['rolling'][a_]:.2f} | "
+                         f"{100 * cmd * sp['penetration'][a_]:.2f} | "
+                         f"{100 * cmd * sp['closure'][a_]:.2f} | {ko:.1f} | {ks:.1f} |")
+    L.append("")
+    L.append(EQUILIBRIUM_TEXT)
+    L.append("")
+    L.append(f"![stiffness at H_o IPC]({results['ipc']['staircase_ho']['plots']['stiffness_fit']})"
+             f" ![stiffness at H_o IPC-IF]"
+             f"({results['ipc_if']['staircase_ho']['plots']['stiffness_fit']})\n")
+    return L
+
+
+EQUILIBRIUM_TEXT = """Why the frame figure follows from equilibrium, and the object figure does not.
+IPC-IF builds its virtual frame from the contact points, where its fingertip forces act, and
+its squeeze lies in the null space of the grasp matrix of those points (what the soft rank
+decision leaves is taken back through the frame): the squeeze has no resultant. At rest the
+hand is static, so the forces the fingertips apply are the commanded ones, and the object is
+static, so they balance the applied wrench. The commanded wrench at H_o is therefore the
+applied wrench, and since it is K (x_des - x_o), the frame moves by K^-1 W: the frame-measured
+stiffness is the commanded one whatever the contact model, and measuring it tests the
+equilibrium and the projection, not the grasp. The object moves with the frame only as long
+as the contact points stay where they are on its surface. They do not: under load the
+fingertips roll over the object (the tips are balls on compliant finger joints), and the
+table shows that this rolling accounts for the whole difference between the object and the
+frame (the unexplained column is the rest of the linearisation), while the contact
+compliance (the penetration changing) accounts for hundredths of a percent -- which is why a
+stiffer contact model leaves the object's stiffness where it is. Making the object follow
+the frame needs a controller that regulates the object's pose (object-pose feedback, or
+contact kinematics that integrate the rolling), not a stiffer contact; MuJoCo's rolling and
+torsional friction (condim 6) did not give a clean rolling-free contact either: with
+coefficients 0.002-0.05 the frame's own stiffness moved by 5-30 % and at 0.05 contacts were
+lost (stick-slip of the rolling constraint), so that variant is not run here."""
+
+
+def _cylinder_lines(results: dict[str, Any]) -> list[str]:
+    """Section 3b: gravity on the cylinder of Figure 4.37, beside the sphere."""
+    cyl = results["ipc"]["gravity_cylinder"]["object"]
+    L = ["### 3b. Gravity on the cylinder of Figure 4.37\n",
+         f"Section 4.5 of the thesis runs this experiment on a cylinder (Figure 4.37) and gives "
+         f"no dimensions; the cylinder here keeps the sphere's radius and mass (radius "
+         f"{cyl['size'][0]}, half-height {cyl['size'][1]}, mass {cyl['mass']}, axis vertical), "
+         f"so the shape is the only change. Same schedule (gravity at 0.3 s, compensation at "
+         f"1.3 s) and metrics as above; the thesis reports the recovery qualitatively "
+         f"(Figures 4.37-4.41).\n",
+         "| | IPC sphere | IPC cylinder | IPC-IF sphere | IPC-IF cylinder | goal |",
+         "|---|---|---|---|---|---|"]
+    for label, key, scale, goal in (
+            ("object sag before compensation [mm]", "error_before_compensation_m", 1e3, ""),
+            ("object tilt before compensation [mrad]", "tilt_before_compensation_rad", 1e3, ""),
+            ("object sag after compensation [mm]", "error_after_compensation_m", 1e3, "<= 0.5"),
+            ("object tilt after compensation [mrad]", "tilt_after_compensation_rad", 1e3,
+             "<= 1"),
+            ("virtual frame sag after [mm]", "frame_error_after_compensation_m", 1e3, ""),
+            ("virtual frame tilt after [mrad]", "frame_tilt_after_compensation_rad", 1e3, ""),
+            ("object creep relative to the frame [mm/s]", "object_creep_rate_mps", 1e3, "")):
+        cells = []
+        for mode in CONTROLLERS:
+            cells += [_f(results[mode]["gravity"][key] * scale, 3),
+                      _f(results[mode]["gravity_cylinder"][key] * scale, 3)]
+        L.append(f"| {label} | " + " | ".join(cells) + f" | {goal} |")
+    L.append("")
+    return L
 
 
 def _goals_text(results: dict[str, Any]) -> str:
@@ -650,10 +959,55 @@ def _goals_text(results: dict[str, Any]) -> str:
         ok = v[key] <= lim
         lines.append(f"| {label} | {v[key] * scale:.3f} {unit} | {'yes' if ok else '**no**'} | "
                      f"{w[key] * scale:.3f} {unit} |")
+    lines += _object_goal_rows(results)
     return "\n".join(lines) + "\n\n" + EXPLANATION + "\n"
 
 
-EXPLANATION = """Notes on the goals. The stiffness is measured at the virtual frame (the frame
+def object_goal_values(r: dict[str, Any]) -> dict[str, float]:
+    """The staircase-at-H_o figures the goals table states (one controller's results)."""
+    d = r["staircase_ho"]
+    return {
+        "ho_de_t": max(abs(v) for v in d["diagonal_error_translational"]),
+        "ho_de_r": max(abs(v) for v in d["diagonal_error_rotational"]),
+        "ho_c": max(d["coupling_translational"], d["coupling_rotational"]),
+        "obj_de_t": max(abs(v) for v in d["diagonal_error_translational_object"]),
+        "obj_de_r": max(abs(v) for v in d["diagonal_error_rotational_object"]),
+        "obj_c": max(d["coupling_translational_object"], d["coupling_rotational_object"]),
+        "cyl_sag": r["gravity_cylinder"]["error_after_compensation_m"],
+        "cyl_tilt": r["gravity_cylinder"]["tilt_after_compensation_rad"]}
+
+
+def _object_goal_rows(results: dict[str, Any]) -> list[str]:
+    v, w = object_goal_values(results["ipc_if"]), object_goal_values(results["ipc"])
+    og = OBJECT_GOALS
+    items = [
+        ("staircase at H_o: diagonal stiffness within 1 % (translational, virtual frame)",
+         "ho_de_t", 100, "%", GOALS["stiffness_diag_rel"]),
+        ("staircase at H_o: diagonal stiffness within 1 % (rotational, virtual frame)",
+         "ho_de_r", 100, "%", GOALS["stiffness_diag_rel"]),
+        ("staircase at H_o: coupling < 1 % (virtual frame)", "ho_c", 100, "%",
+         GOALS["coupling"]),
+        (f"object level, staircase at H_o: diagonal stiffness within "
+         f"{100 * og['stiffness_translational_rel']:.1f} % (translational; the thesis's worst)",
+         "obj_de_t", 100, "%", og["stiffness_translational_rel"]),
+        (f"object level, staircase at H_o: diagonal stiffness within "
+         f"{100 * og['stiffness_rotational_rel']:.1f} % (rotational; the thesis's worst)",
+         "obj_de_r", 100, "%", og["stiffness_rotational_rel"]),
+        (f"object level, staircase at H_o: coupling < {100 * og['coupling']:.0f} %", "obj_c",
+         100, "%", og["coupling"]),
+        ("gravity on the cylinder: object sag after compensation <= 0.5 mm", "cyl_sag", 1e3,
+         "mm", GOALS["sag_m"]),
+        ("gravity on the cylinder: object tilt after compensation <= 1 mrad", "cyl_tilt", 1e3,
+         "mrad", GOALS["tilt_rad"]),
+    ]
+    return [f"| {label} | {v[key] * scale:.3f} {unit} | {'yes' if v[key] <= lim else '**no**'} "
+            f"| {w[key] * scale:.3f} {unit} |" for label, key, scale, unit, lim in items]
+
+
+EXPLANATION = """The object-level rows are not met: the object is softer than the frame by the
+fingertips' rolling (section 2b measures it). The frame-level rows are met as equilibrium
+makes them (section 2b says why); the object-level ones are the figures a user of the hand
+would measure. Notes on the goals. The stiffness is measured at the virtual frame (the frame
 the controller regulates; with contact-point kinematics, IPC-IF builds it from the contact
 points on the fingertip surfaces) and, for information, at the object. In MuJoCo the contacts
 are soft and the fingertips roll on the sphere, so the object moves relative to the
@@ -734,13 +1088,16 @@ def main(argv: list[str] | None = None) -> int:
                   key=lambda j: -j[2].duration)
     diag = [] if args.no_diagnosis else [
         (m, f"diag_{d}", scen["gravity"]) for d in DIAGNOSIS for m in CONTROLLERS]
-    total = sum(s.duration for _, _, s in jobs + diag)
+    setups = setup_scenarios(scen)
+    extra = sorted(((m, n, s) for (m, n), s in setups.items()), key=lambda j: -j[2].duration)
+    duration = {(m, n): s.duration for m, n, s in jobs + diag + extra}
+    total = sum(duration.values())
     bar = tqdm(total=round(total, 2), unit="sim s", desc=f"reproduce ({args.backend})")
 
     def collect(mode: str, name: str, rec: dict[str, np.ndarray], paths: list[str]) -> None:
         recs[(mode, name)] = rec
         plots[(mode, name)] = paths
-        bar.update(scen[name].duration if name in scen else scen["gravity"].duration)
+        bar.update(duration[(mode, name)])
         # a line per finished experiment (stderr, above the bar)
         tqdm.write(f"[reproduce {log.elapsed:7.1f} s] {name} {LABEL[mode]} done",
                    file=sys.stderr)
@@ -755,7 +1112,7 @@ def main(argv: list[str] | None = None) -> int:
             arrays = {k: np.asarray(v) for k, v in rec.items()}
             collect(mode, name, arrays, _plots(arrays, out, name, mode))
         jobs = []  # the gravity diagnosis (contact-model variants) runs in-process
-    payload = [(m, n, s, str(out), overrides[m]) for m, n, s in jobs + diag]
+    payload = [(m, n, s, str(out), overrides[m]) for m, n, s in extra + jobs + diag]
     if args.jobs > 1 and len(payload) > 1:
         ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
         with ctx.Pool(args.jobs) as pool:
@@ -767,6 +1124,9 @@ def main(argv: list[str] | None = None) -> int:
     bar.close()
     with log.phase("analysis and stiffness plots"):
         results = analyse(recs, scen, out)
+        for mode, keys in analyse_setups(recs, setups, out).items():
+            results[mode].update(keys)
+        results["object_goals"] = OBJECT_GOALS
     renders: list[str] = []
     if not args.no_render:
         try:  # before the renderings: the video workers fork from a process without GL
@@ -775,7 +1135,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"video rendering failed ({exc})", file=sys.stderr)
         try:
             with log.phase("renderings"):
-                renders = render_all(recs, out)
+                renders = render_all(recs, out) + render_cylinder(recs, out)
         except Exception as exc:  # noqa: BLE001 - a missing GL must not lose the numbers
             print(f"rendering failed ({exc}); report without renderings", file=sys.stderr)
     wall = time.perf_counter() - start

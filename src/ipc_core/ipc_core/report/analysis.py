@@ -356,3 +356,110 @@ def connection_resultant(tips: Arr, k_conn: Arr, rest: Arr, center: Arr) -> Arr:
     forces = -grad
     lever = np.asarray(tips) - np.asarray(center)
     return np.concatenate([forces.sum(axis=0), np.cross(lever, forces).sum(axis=0)])
+
+
+# -- object-level stiffness: where the object's extra compliance comes from -----------------
+def _rigid_fit(delta: Arr, points: Arr) -> Arr:
+    """(translation, rotation) (6,) of the small rigid motion closest to the point
+    displacements ``delta`` (n, 3) of ``points`` (n, 3): delta_i ~ t + w x p_i."""
+    rows = []
+    for p in points:
+        skew = np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
+        rows.append(np.hstack([np.eye(3), -skew]))
+    sol, *_ = np.linalg.lstsq(np.vstack(rows), delta.reshape(-1), rcond=None)
+    return np.asarray(sol, dtype=float)
+
+
+def contact_point_motion(rec: dict[str, Arr], profile: WrenchProfile,
+                         settle_fraction: float = 0.3) -> dict[str, Any]:
+    """Split the object's compliance beyond the frame's into rolling and contact compliance.
+
+    A frame built from the contact points moves rigidly with the object as long as the
+    points stay where they are on the object. The object therefore moves relative to the
+    frame only by the points' motion over its surface. In the object's body frame, each
+    point's displacement from its zero-wrench position is split into a part along the
+    contact normal (the penetration changing: contact compliance) and a part across it
+    (the fingertip rolling or slipping over the surface). The rigid motion (t, w) closest
+    to each part is what it moves the frame by relative to the object.
+
+    Uses the staircase windows of :func:`staircase_samples` and the recorded ``points`` and
+    ``normals`` (the ones the controller used; outward object normals). Compliances are
+    least-squares slopes (affine fit, as the stiffness) of displacement over load:
+
+    * ``frame`` and ``object``: the diagonal of the inverse of the fitted stiffness;
+    * ``object_minus_frame``: the measured object-minus-frame displacement per load;
+    * ``rolling`` and ``penetration``: the same predicted from the tangential and the normal
+      point motion; ``closure`` = object_minus_frame - rolling - penetration.
+
+    Returns:
+        {'translational': {...}, 'rotational': {...}} with per-axis lists [m/N], [rad/(N m)].
+    """
+    t = rec["t"]
+    st, w = profile.step_time, settle_fraction * profile.step_time
+    ref = window(t, profile.start - min(w, profile.start), profile.start)
+    if not ref.any():
+        ref = np.zeros_like(t, dtype=bool)
+        ref[0] = True
+
+    def body(mask: NDArray[np.bool_]) -> tuple[Arr, Arr, Arr]:
+        """Mean contact points and normals over the window, object body frame; and the
+        frame origin in the body frame."""
+        idx = np.nonzero(mask)[0]
+        pts, nrm, org = [], [], []
+        for k in idx:
+            r = quat_to_mat(rec["object_quat"][k])
+            o = rec["object_pos"][k]
+            pts.append((rec["points"][k] - o) @ r)
+            nrm.append(rec["normals"][k] @ r)
+            org.append((rec["frame_pos"][k] - o) @ r)
+        n = np.mean(nrm, axis=0)
+        return (np.mean(pts, axis=0), n / np.linalg.norm(n, axis=1, keepdims=True),
+                np.mean(org, axis=0))
+
+    p_ref, n_ref, o_ref = body(ref)
+    r_ref = quat_to_mat(rec["object_quat"][np.nonzero(ref)[0][-1]])
+    p0 = rec["frame_pos"][ref].mean(axis=0)
+    po0 = rec["object_pos"][ref].mean(axis=0)
+    qf0 = rec["frame_quat"][np.nonzero(ref)[0][-1]]
+    qo0 = rec["object_quat"][np.nonzero(ref)[0][-1]]
+    rows: dict[str, list[Any]] = {k: [] for k in ("axis", "wrench", "rel", "roll", "pen")}
+    for axis in range(6):
+        t_axis = profile.start + axis * profile.staircase_axis_time
+        ends = [t_axis + lv * st for lv in range(1, profile.steps_per_axis + 1)]
+        ends.append(t_axis + profile.staircase_axis_time)
+        for t_end in ends:
+            mask = window(t, t_end - w, t_end)
+            if mask.sum() < 2:
+                continue
+            pts, _, _ = body(mask)
+            delta = pts - p_ref
+            normal = np.sum(delta * n_ref, axis=1, keepdims=True) * n_ref
+            parts = []
+            for d in (delta - normal, normal):
+                tw = _rigid_fit(d, p_ref)
+                # the frame origin's motion relative to the object, and the rotation
+                parts.append(np.concatenate([r_ref @ (tw[:3] + np.cross(tw[3:], o_ref)),
+                                             r_ref @ tw[3:]]))
+            fdx = rec["frame_pos"][mask].mean(axis=0) - p0
+            odx = rec["object_pos"][mask].mean(axis=0) - po0
+            fdr = rotvecs_relative(rec["frame_quat"][mask], qf0).mean(axis=0)
+            odr = rotvecs_relative(rec["object_quat"][mask], qo0).mean(axis=0)
+            rows["axis"].append(axis)
+            rows["wrench"].append(rec["external_wrench"][mask].mean(axis=0))
+            # the object moves against the frame by minus the points' motion on it
+            rows["rel"].append(np.concatenate([odx - fdx, odr - fdr]))
+            rows["roll"].append(-parts[0])
+            rows["pen"].append(-parts[1])
+    axis = np.array(rows["axis"])
+    wrench = np.array(rows["wrench"])
+    out: dict[str, Any] = {}
+    for kind, sel, sh in (("translational", axis < 3, 0), ("rotational", axis >= 3, 3)):
+        load = wrench[sel, sh:sh + 3]
+        res: dict[str, list[float]] = {}
+        for key in ("rel", "roll", "pen"):
+            c, _, _ = fit_stiffness(np.array(rows[key])[sel, sh:sh + 3], load)
+            res[key] = np.diag(c).tolist()
+        out[kind] = {"object_minus_frame": res["rel"], "rolling": res["roll"],
+                     "penetration": res["pen"],
+                     "closure": (np.array(res["rel"]) - res["roll"] - res["pen"]).tolist()}
+    return out
