@@ -227,8 +227,10 @@ class ControllerLoop:
         self._max_age_ns = int(round(lc.sensor_max_age * 1e9))
         self._scenario = scenario
         self._pose_times = sorted(s.time for s in scenario.pose_steps)
-        # a Scenario subclass may vary the offset between steps: evaluate it every tick
-        self._pose_every_tick = type(scenario).pose_offset is not Scenario.pose_offset
+        # a Scenario subclass or a min-jerk step varies the offset between steps: evaluate
+        # it every tick
+        self._pose_every_tick = (type(scenario).pose_offset is not Scenario.pose_offset
+                                 or scenario.smooth_pose)
 
     def set_config(self, config: ControllerConfig) -> None:
         """New gains (validated by the controller); raises IpcError if refused. A reset

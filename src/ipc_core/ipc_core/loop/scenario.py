@@ -14,23 +14,72 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ..model.rotations import axis_angle_to_mat
+from ..model.rotations import axis_angle_to_mat, mat_to_quat
 from ..sim.disturbance import WrenchProfile
 from ..validation import fail, finite_vector, positive
+
+#: how a pose step moves the desired pose: 'step' jumps at ``time``; 'min_jerk' moves from
+#: the previous offset to this one over ``duration`` along a minimum-jerk path (the thesis's
+#: object-level path planning: zero velocity and acceleration at both ends)
+POSE_PROFILES = ("step", "min_jerk")
 
 
 @dataclass(frozen=True)
 class PoseStep:
-    """From ``time`` on, the desired pose is offset by ``translation`` and ``rotation``."""
+    """From ``time`` on, the desired pose is offset by ``translation`` and ``rotation``.
+
+    ``profile`` 'min_jerk' reaches the offset at ``time + duration`` instead, from the offset
+    in force at ``time`` (see :func:`min_jerk`); 'step' (the default, the thesis's
+    experiments) jumps to it at ``time``.
+    """
 
     time: float
     translation: tuple[float, float, float] = (0.0, 0.0, 0.0)
     rotation: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    profile: str = "step"
+    duration: float = 0.0
 
     def __post_init__(self) -> None:
         positive("PoseStep", "time", self.time, allow_zero=True)
         finite_vector("PoseStep", "translation", self.translation, 3)
         finite_vector("PoseStep", "rotation", self.rotation, 3)
+        if self.profile not in POSE_PROFILES:
+            raise fail("PoseStep", "profile", self.profile, f"one of {POSE_PROFILES}")
+        positive("PoseStep", "duration", self.duration, allow_zero=self.profile == "step")
+
+
+def min_jerk(tau: float) -> float:
+    """The minimum-jerk blend s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5, tau clipped to [0, 1]:
+    s(0) = 0, s(1) = 1, and s', s'' vanish at both ends."""
+    x = min(max(tau, 0.0), 1.0)
+    return x * x * x * (10.0 + x * (-15.0 + 6.0 * x))
+
+
+def _rotvec_of(rot: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rotation vector of a rotation matrix (via its quaternion, w >= 0)."""
+    q = mat_to_quat(rot)
+    s = float(np.linalg.norm(q[1:]))
+    if s < 1e-15:
+        return 2.0 * q[1:]
+    return q[1:] * (2.0 * np.arctan2(s, q[0]) / s)
+
+
+def _rot_of(rotvec: NDArray[np.float64]) -> NDArray[np.float64]:
+    angle = float(np.linalg.norm(rotvec))
+    return np.eye(3) if angle == 0.0 else axis_angle_to_mat(rotvec / angle, angle)
+
+
+def blend_offset(start: tuple[NDArray[np.float64], NDArray[np.float64]],
+                 target: tuple[NDArray[np.float64], NDArray[np.float64]], s: float
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The offset a fraction ``s`` of the way from ``start`` to ``target`` ((translation,
+    rotation vector) each): translation on the line, orientation on the geodesic of SO(3)
+    (``Rot(r) = Rot(s w) Rot(r_start)`` with ``Rot(w) = Rot(r_target) Rot(r_start)^T``)."""
+    t0, r0 = start
+    t1, r1 = target
+    r_start = _rot_of(r0)
+    w = _rotvec_of(_rot_of(r1) @ r_start.T)
+    return t0 + s * (t1 - t0), _rotvec_of(_rot_of(s * w) @ r_start)
 
 
 @dataclass(frozen=True)
@@ -94,8 +143,19 @@ class Scenario:
         translation, rotation = np.zeros(3), np.zeros(3)
         for s in self.pose_steps:
             if s.time <= t:
-                translation, rotation = np.asarray(s.translation), np.asarray(s.rotation)
+                target = np.asarray(s.translation), np.asarray(s.rotation)
+                if s.profile == "min_jerk" and t < s.time + s.duration:
+                    translation, rotation = blend_offset(
+                        (translation, rotation), target, min_jerk((t - s.time) / s.duration))
+                else:
+                    translation, rotation = target
         return translation, rotation
+
+    @property
+    def smooth_pose(self) -> bool:
+        """Whether a pose step moves the desired pose between step times (the controller
+        loop then evaluates :meth:`pose_offset` every tick)."""
+        return any(s.profile != "step" for s in self.pose_steps)
 
     def dropped_fingers(self, t: float) -> tuple[int, ...]:
         """The fingers whose normal is dropped at time ``t`` (usually none)."""
@@ -157,6 +217,10 @@ def node_parameters(scenario: Scenario) -> dict[str, dict[str, object]]:
         "hand_sim": {}, "ipc_controller": {}, "surface_normals": {}, "disturbance": {}}
     if scenario.gravity_on_at is not None:
         per["hand_sim"]["gravity_on_at"] = float(scenario.gravity_on_at)
+    for st in scenario.pose_steps:
+        if st.profile != "step":  # the node's pose_steps layout carries steps only
+            raise fail("Scenario", "pose_steps.profile", st.profile,
+                       "'step' for the node graph (min_jerk plays in-process)")
     flat = [float(v) for st in scenario.pose_steps
             for v in (st.time, *st.translation, *st.rotation)]
     if flat:
