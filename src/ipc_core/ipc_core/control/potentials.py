@@ -167,3 +167,29 @@ def nullspace_coupling(q: NDArray[np.float64], stiffness: float, alpha: float,
     return 0.5 * stiffness * float(residual @ residual), grad.reshape(-1)
 
 
+
+
+def posture(q: NDArray[np.float64], q_ref: NDArray[np.float64], stiffness: NDArray[np.float64],
+            lower: NDArray[np.float64], upper: NDArray[np.float64], margin: float,
+            barrier: float) -> tuple[float, NDArray[np.float64]]:
+    """A null-space posture potential: a spring to a reference posture plus a stiffening
+    near the joint limits (for the orientation workspace of thesis 5.2).
+
+        V = 1/2 sum_j k_j (theta_j - theta_ref,j)^2
+            + b/3 sum_j (max(0, theta_j - (u_j - m))^3 + max(0, (l_j + m) - theta_j)^3)
+
+    with ``stiffness`` k (per joint), limits l, u, ``margin`` m and ``barrier`` b. It is a
+    function of theta alone and C^2, so its gradient torque is conservative: added through
+    the null-space projector it changes the storage function by V, not the passivity of 3.1.4.
+
+    Returns:
+        (V, dV/dtheta), shapes () and q's.
+    """
+    q = np.asarray(q, dtype=float)
+    e = q - np.asarray(q_ref, dtype=float)
+    k = np.asarray(stiffness, dtype=float)
+    over = np.maximum(0.0, q - (np.asarray(upper, dtype=float) - margin))
+    under = np.maximum(0.0, (np.asarray(lower, dtype=float) + margin) - q)
+    value = 0.5 * float(np.sum(k * e * e)) + barrier / 3.0 * float(np.sum(over ** 3 + under ** 3))
+    grad = k * e + barrier * (over ** 2 - under ** 2)
+    return value, grad
