@@ -164,7 +164,26 @@ SETUPS = {
     "staircase_ho_stiff_contact": (
         "the staircase at H_o with a stiffer contact: solref (0.002, 1), "
         "solimp (0.99, 0.999, 0.001)"),
+    "step_combined": ("rotz(0.6) then tranx(0.40) without undoing the rotation, each a "
+                      "minimum-jerk path over 1 s (the orientation workspace, thesis 5.2)"),
+    "step_combined_steps": "the same combined motion as two steps (at 0.2 s and 1.6 s)",
 }
+#: the combined motion's goal (IPC-IF): settled within these, every fingertip in contact at
+#: every tick
+COMBINED_GOALS = {"position_m": 1e-3, "orientation_rad": 1e-3}
+
+
+def combined_scenario(smooth: bool = True) -> Scenario:
+    """rotz(0.6) over 0.2-1.2 s, then tranx(0.40) keeping the rotation over 1.6-2.6 s
+    (minimum-jerk; ``smooth=False``: steps at 0.2 and 1.6 s), held to 5 s."""
+    from ipc_core.loop.scenario import PoseStep
+
+    kw: dict[str, Any] = {"profile": "min_jerk", "duration": 1.0} if smooth else {}
+    return Scenario("step_combined" if smooth else "step_combined_steps", 5.0, (
+        PoseStep(0.2, rotation=(0.0, 0.0, 0.6), **kw),
+        PoseStep(1.6, translation=(0.40, 0.0, 0.0), rotation=(0.0, 0.0, 0.6), **kw)))
+#: the set-ups that diagnose (skipped with --no-diagnosis)
+DIAGNOSTIC_SETUPS = ("staircase_ho_stiff_contact", "step_combined_steps")
 STIFF_CONTACT = {"solref": (0.002, 1.0), "solimp": (0.99, 0.999, 0.001)}
 
 
@@ -180,6 +199,8 @@ def setup_scenarios(scen: dict[str, Scenario]) -> dict[tuple[str, str], Scenario
         out[(mode, "gravity_cylinder")] = replace(scen["gravity"], name="gravity_cylinder")
         out[(mode, "staircase_ho")] = ho
         out[(mode, "staircase_ho_stiff_contact")] = replace(ho, name="staircase_ho_stiff_contact")
+        out[(mode, "step_combined")] = combined_scenario()
+        out[(mode, "step_combined_steps")] = combined_scenario(smooth=False)
     return out
 
 
@@ -192,6 +213,10 @@ def _setup_job(mode: str, name: str, scenario: Scenario, out: Path,
         rec = run_scenario_inprocess(scenario, mode, config_overrides=overrides,
                                      obj=THESIS_CYLINDER)
         return mode, name, rec, _plots(rec, out, name, mode)
+    if name.startswith("step_combined"):
+        rec = run_scenario_inprocess(scenario, mode, config_overrides=overrides)
+        return mode, name, rec, (_plots(rec, out, name, mode) if name == "step_combined"
+                                 else [])
     contact = ContactParams(**STIFF_CONTACT) if name.endswith("stiff_contact") else None
     rec = in_frame(run_scenario_inprocess(scenario, mode, config_overrides=overrides,
                                           contact=contact), scenario.wrench)
@@ -447,6 +472,8 @@ def analyse_setups(recs: dict[tuple[str, str], dict[str, np.ndarray]],
             **analysis.gravity_metrics(recs[(mode, "gravity_cylinder")], g.gravity_on_at,
                                        g.compensation_on_at)}
         for name in ("staircase_ho", "staircase_ho_stiff_contact"):
+            if (mode, name) not in setups:
+                continue
             sc = setups[(mode, name)]
             prof = sc.wrench
             assert isinstance(prof, FrameWrenchProfile)
@@ -472,8 +499,52 @@ def analyse_setups(recs: dict[tuple[str, str], dict[str, np.ndarray]],
                 d["plots"] = {"stiffness_fit": _stiffness_plot(
                     samples, fits, out, mode, "stiffness_fit_ho", "H_o, virtual frame")}
             r[name] = d
+        for name in ("step_combined", "step_combined_steps"):
+            if (mode, name) in setups:
+                r[name] = combined_metrics(recs[(mode, name)])
         res[mode] = r
     return res
+
+
+def combined_metrics(rec: dict[str, np.ndarray], tail: float = 0.5) -> dict[str, Any]:
+    """The combined motion: final pose error of the virtual frame, contacts at every tick,
+    the motion over the last ``tail`` s, and the kinematic cause the issue names (the
+    abduction of each finger and the smallest singular value of its positional Jacobian)."""
+    from ipc_core.model.dh_kinematics import hand_tips_and_jacobian
+    from ipc_core.model.hand_description import thesis_hand
+    from ipc_core.model.rotations import quat_to_mat
+
+    hand = thesis_hand()
+    n = hand.n_fingers
+    t = rec["t"]
+    pos_err = rec["frame_pos"][-1] - rec["desired_pos"][-1]
+    rot_err = analysis.rotvec(quat_to_mat(rec["frame_quat"][-1])
+                              @ quat_to_mat(rec["desired_quat"][-1]).T)
+    end = t >= t[-1] - tail
+    counts = rec["contact_count"]
+    sigma = np.full(n, np.inf)
+    for k in range(0, t.size, 20):
+        jac = hand_tips_and_jacobian(hand.fingers, rec["q"][k])[1]
+        for i in range(n):
+            sv = np.linalg.svd(jac[3 * i:3 * i + 3, 4 * i:4 * i + 4], compute_uv=False)
+            sigma[i] = min(sigma[i], float(sv[-1]))
+    jac0 = hand_tips_and_jacobian(hand.fingers, rec["q"][0])[1]
+    sigma0 = [float(np.linalg.svd(jac0[3 * i:3 * i + 3, 4 * i:4 * i + 4],
+                                  compute_uv=False)[-1]) for i in range(n)]
+    q = rec["q"].reshape(t.size, n, 4)
+    return {
+        "final_position_error_m": float(np.linalg.norm(pos_err)),
+        "final_orientation_error_rad": float(np.linalg.norm(rot_err)),
+        "contacts_kept": bool(np.all(counts >= 1)),
+        "ticks_without_all_contacts": int(np.sum(np.any(counts < 1, axis=1))),
+        "tail_motion_m": float(np.max(np.ptp(rec["frame_pos"][end], axis=0))),
+        "final_impedance_force_N": float(np.linalg.norm(rec["force"][end].mean(axis=0))),
+        "peak_impedance_force_N": float(np.max(np.linalg.norm(rec["force"], axis=1))),
+        "max_abduction_rad": np.max(np.abs(q[:, :, 0]), axis=0).tolist(),
+        "min_jacobian_singular_value": sigma.tolist(),
+        "initial_jacobian_singular_value": sigma0,
+        "saturated_ticks": int(np.sum(rec["saturated"] > 0)),
+    }
 
 
 # -- renderings -----------------------------------------------------------------------------
@@ -690,6 +761,7 @@ def write_report(results: dict[str, Any], out: Path, backend: str, wall: float,
     a(f"![stiffness IPC]({ipc['plots']['stiffness_fit']}) "
       f"![stiffness IPC-IF]({iff['plots']['stiffness_fit']})\n")
     L.extend(_staircase_ho_lines(results))
+    L.extend(_combined_lines(results))
     a("## 3. Gravity compensation (4.5)\n")
     a("Sag = displacement from the pose just before gravity is switched on (0.3 s); tilt = "
       "rotation angle vs that pose; for the object and for the virtual frame (what the "
@@ -856,17 +928,18 @@ def _staircase_ho_lines(results: dict[str, Any]) -> list[str]:
     L.append("|---|---|---|---|---|---|---|---|")
     for mode in CONTROLLERS:
         d = results[mode]["staircase_ho"]
-        ds = results[mode]["staircase_ho_stiff_contact"]
+        ds = results[mode].get("staircase_ho_stiff_contact")
         for kind, cmd in (("translational", 700.0), ("rotational", 200.0)):
             sp = d["compliance_split"][kind]
             for a_ in range(3):
                 ko = np.array(d[f"stiffness_{kind}_measured_object"])[a_, a_]
-                ks = np.array(ds[f"stiffness_{kind}_measured_object"])[a_, a_]
+                ks = ("-" if ds is None else
+                      f"{np.array(ds[f'stiffness_{kind}_measured_object'])[a_, a_]:.1f}")
                 L.append(f"| {LABEL[mode]} | {kind[:5]}. {'xyz'[a_]} | "
                          f"{100 * cmd * sp['object_minus_frame'][a_]:.2f} | "
                          f"{100 * cmd * sp['rolling'][a_]:.2f} | "
                          f"{100 * cmd * sp['penetration'][a_]:.2f} | "
-                         f"{100 * cmd * sp['closure'][a_]:.2f} | {ko:.1f} | {ks:.1f} |")
+                         f"{100 * cmd * sp['closure'][a_]:.2f} | {ko:.1f} | {ks} |")
     L.append("")
     L.append(EQUILIBRIUM_TEXT)
     L.append("")
@@ -896,6 +969,79 @@ contact kinematics that integrate the rolling), not a stiffer contact; MuJoCo's 
 torsional friction (condim 6) did not give a clean rolling-free contact either: with
 coefficients 0.002-0.05 the frame's own stiffness moved by 5-30 % and at 0.05 contacts were
 lost (stick-slip of the rolling constraint), so that variant is not run here."""
+
+
+def _combined_lines(results: dict[str, Any]) -> list[str]:
+    """Section 2c: the combined motion (orientation workspace, thesis 5.2)."""
+    L = ["## 2c. The combined motion: rotz(0.6) then tranx(0.40) (thesis 5.2)\n",
+         SETUPS["step_combined"] + "; the desired pose then held until 5 s. The goal "
+         f"(IPC-IF): the virtual frame within {COMBINED_GOALS['position_m'] * 1e3:.0f} mm and "
+         f"{COMBINED_GOALS['orientation_rad'] * 1e3:.0f} mrad of the desired pose at the end, "
+         "every fingertip in contact at every tick. 'steps': the same motion as two steps "
+         "(a diagnosis run). Fingers are numbered as in the thesis (finger 1 the thumb).\n",
+         "| | " + " | ".join(f"{LABEL[m]}{' (steps)' if st else ''}"
+                            for m in CONTROLLERS for st in (False, True)) + " |",
+         "|---|" + "---|" * (2 * len(CONTROLLERS))]
+    rows = (("final position error [mm]", "final_position_error_m", 1e3),
+            ("final orientation error [mrad]", "final_orientation_error_rad", 1e3),
+            ("every fingertip in contact at every tick", "contacts_kept", None),
+            ("ticks with a fingertip out of contact", "ticks_without_all_contacts", None),
+            ("frame motion over the last 0.5 s [mm]", "tail_motion_m", 1e3),
+            ("peak impedance force abs(f_o) [N]", "peak_impedance_force_N", 1.0),
+            ("final impedance force abs(f_o) [N]", "final_impedance_force_N", 1.0),
+            ("largest abduction per finger [rad]", "max_abduction_rad", None),
+            ("smallest singular value of J_i (start -> lowest)",
+             "min_jacobian_singular_value", None),
+            ("saturated ticks", "saturated_ticks", None))
+    for label, key, scale in rows:
+        cells = []
+        for mode in CONTROLLERS:
+            for name in ("step_combined", "step_combined_steps"):
+                d = results[mode].get(name)
+                if d is None:
+                    cells.append("-")
+                elif key == "min_jacobian_singular_value":
+                    cells.append(", ".join(f"{a:.2f}->{b:.2f}" for a, b in zip(
+                        d["initial_jacobian_singular_value"], d[key], strict=True)))
+                elif isinstance(d[key], list):
+                    cells.append(", ".join(f"{v:.2f}" for v in d[key]))
+                elif scale is None:
+                    cells.append(str(d[key]))
+                else:
+                    cells.append(_f(d[key] * scale, 2))
+        L.append(f"| {label} | " + " | ".join(cells) + " |")
+    L.append("")
+    L.append(_combined_text(results))
+    L.append("")
+    return L
+
+
+def _combined_text(results: dict[str, Any]) -> str:
+    d = results["ipc_if"]["step_combined"]
+    st = results["ipc_if"].get("step_combined_steps")
+    ab = d["max_abduction_rad"]
+    sig0, sig = d["initial_jacobian_singular_value"], d["min_jacobian_singular_value"]
+    worst = int(np.argmin(np.array(sig) / np.array(sig0)))
+    spike = ("" if st is None else
+             f" (peak abs(f_o) {d['peak_impedance_force_N']:.0f} N against "
+             f"{st['peak_impedance_force_N']:.0f} N for the steps, which lose contact for "
+             f"{st['ticks_without_all_contacts']} ticks)")
+    return (
+        "The goal is not met. For IPC-IF the minimum-jerk path removes the impedance-force "
+        f"spike of a step{spike} and keeps every fingertip in contact, but it does not make "
+        "the combined pose reachable: after the rotation the translation swings fingers 2 "
+        f"and 3 to {ab[1]:.2f} and {ab[2]:.2f} rad of abduction, and finger {worst + 1}'s "
+        f"positional Jacobian nearly loses rank (smallest singular value {sig0[worst]:.2f} "
+        f"-> {sig[worst]:.2f}); the joint torques can then no longer produce the fingertip "
+        "force the impedance asks for along that direction, the frame stays "
+        f"{d['final_position_error_m'] * 1e3:.1f} mm off with "
+        f"{d['final_impedance_force_N']:.1f} N of impedance force unbalanced, and it still "
+        f"moves {d['tail_motion_m'] * 1e3:.1f} mm over the last 0.5 s (the fingertips "
+        "stick and slip). Reaching it needs a posture term in the null space that keeps the "
+        "fingers away from that configuration (`control.potentials.posture`, a gradient so "
+        "that passivity holds) wired into the controller, or a regrasp; neither is part of "
+        "the controller yet.")
+
 
 
 def _cylinder_lines(results: dict[str, Any]) -> list[str]:
@@ -974,7 +1120,10 @@ def object_goal_values(r: dict[str, Any]) -> dict[str, float]:
         "obj_de_r": max(abs(v) for v in d["diagonal_error_rotational_object"]),
         "obj_c": max(d["coupling_translational_object"], d["coupling_rotational_object"]),
         "cyl_sag": r["gravity_cylinder"]["error_after_compensation_m"],
-        "cyl_tilt": r["gravity_cylinder"]["tilt_after_compensation_rad"]}
+        "cyl_tilt": r["gravity_cylinder"]["tilt_after_compensation_rad"],
+        "comb_pos": r["step_combined"]["final_position_error_m"],
+        "comb_rot": r["step_combined"]["final_orientation_error_rad"],
+        "comb_lost": float(r["step_combined"]["ticks_without_all_contacts"])}
 
 
 def _object_goal_rows(results: dict[str, Any]) -> list[str]:
@@ -999,6 +1148,12 @@ def _object_goal_rows(results: dict[str, Any]) -> list[str]:
          "mm", GOALS["sag_m"]),
         ("gravity on the cylinder: object tilt after compensation <= 1 mrad", "cyl_tilt", 1e3,
          "mrad", GOALS["tilt_rad"]),
+        ("combined motion (min-jerk): final position error <= 1 mm", "comb_pos", 1e3, "mm",
+         COMBINED_GOALS["position_m"]),
+        ("combined motion (min-jerk): final orientation error <= 1 mrad", "comb_rot", 1e3,
+         "mrad", COMBINED_GOALS["orientation_rad"]),
+        ("combined motion (min-jerk): ticks with a fingertip out of contact = 0", "comb_lost",
+         1, "", 0),
     ]
     return [f"| {label} | {v[key] * scale:.3f} {unit} | {'yes' if v[key] <= lim else '**no**'} "
             f"| {w[key] * scale:.3f} {unit} |" for label, key, scale, unit, lim in items]
@@ -1007,7 +1162,10 @@ def _object_goal_rows(results: dict[str, Any]) -> list[str]:
 EXPLANATION = """The object-level rows are not met: the object is softer than the frame by the
 fingertips' rolling (section 2b measures it). The frame-level rows are met as equilibrium
 makes them (section 2b says why); the object-level ones are the figures a user of the hand
-would measure. Notes on the goals. The stiffness is measured at the virtual frame (the frame
+would measure. The combined motion is not met either: a finger's Jacobian nearly loses rank
+on the way (section 2c).
+
+Notes on the goals. The stiffness is measured at the virtual frame (the frame
 the controller regulates; with contact-point kinematics, IPC-IF builds it from the contact
 points on the fingertip surfaces) and, for information, at the object. In MuJoCo the contacts
 are soft and the fingertips roll on the sphere, so the object moves relative to the
@@ -1073,7 +1231,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-render", action="store_true",
                         help="skip the offscreen MuJoCo renderings (no GL needed)")
     parser.add_argument("--no-diagnosis", action="store_true",
-                        help="skip the gravity runs with other contact models (in-process)")
+                        help="skip the runs with other contact models (in-process): the "
+                             "gravity diagnosis and the staircase at H_o with a stiffer "
+                             "contact")
     args = parser.parse_args(argv)
     log = PhaseLog("reproduce")
     out: Path = args.out
@@ -1089,6 +1249,8 @@ def main(argv: list[str] | None = None) -> int:
     diag = [] if args.no_diagnosis else [
         (m, f"diag_{d}", scen["gravity"]) for d in DIAGNOSIS for m in CONTROLLERS]
     setups = setup_scenarios(scen)
+    if args.no_diagnosis:  # the stiffer contact model is a diagnosis of the object's stiffness
+        setups = {k: v for k, v in setups.items() if k[1] not in DIAGNOSTIC_SETUPS}
     extra = sorted(((m, n, s) for (m, n), s in setups.items()), key=lambda j: -j[2].duration)
     duration = {(m, n): s.duration for m, n, s in jobs + diag + extra}
     total = sum(duration.values())
@@ -1127,6 +1289,7 @@ def main(argv: list[str] | None = None) -> int:
         for mode, keys in analyse_setups(recs, setups, out).items():
             results[mode].update(keys)
         results["object_goals"] = OBJECT_GOALS
+        results["combined_goals"] = COMBINED_GOALS
     renders: list[str] = []
     if not args.no_render:
         try:  # before the renderings: the video workers fork from a process without GL

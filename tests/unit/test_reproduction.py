@@ -1,6 +1,8 @@
 """The thesis reproduction (scripts/reproduce_thesis.py, in-process backend): its conclusions.
 
-Runs the full reproduction once per module (about 70-95 s on 2 cores).
+Runs the full reproduction once per module (the script as a user runs it, without the
+contact-model diagnosis runs), asserts the goals its report states, and that the run
+reproduces the committed docs/reproduction/results.json.
 """
 
 from __future__ import annotations
@@ -14,7 +16,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "reproduce_thesis.py"
+ROOT = Path(__file__).resolve().parents[2]
+SCRIPT = ROOT / "scripts" / "reproduce_thesis.py"
+COMMITTED = ROOT / "docs" / "reproduction" / "results.json"
+#: keys of results.json a --no-diagnosis run does not make (the contact-model diagnosis),
+#: or that are the machine's (wall time, the encoder's video sizes)
+NOT_REPRODUCED = ("gravity_diagnosis", "staircase_ho_stiff_contact", "wall_time_s", "videos")
 PER_CONTROLLER = (
     "stiffness_translational_commanded", "stiffness_rotational_commanded",
     "stiffness_translational_measured", "stiffness_rotational_measured",
@@ -65,13 +72,145 @@ def test_outputs_and_documented_keys(reproduction: tuple[Path, dict[str, Any]]) 
         assert (out / name).stat().st_size == size < 500_000, name
 
 
-def test_stiffness_is_a_stiff_linear_spring(reproduction: tuple[Path, dict[str, Any]]) -> None:
+def test_ipc_stiffness_is_a_stiff_linear_spring(reproduction: tuple[Path, dict[str, Any]]
+                                                ) -> None:
+    """IPC (the comparison; no goal): within 20 % of commanded, linear (fit error < 1 %)."""
+    _, res = reproduction
+    for key in ("", "staircase_ho"):
+        r = res["ipc"][key] if key else res["ipc"]
+        kt = np.diag(r["stiffness_translational_measured"])
+        kr = np.diag(r["stiffness_rotational_measured"])
+        assert np.all(np.abs(kt / 700.0 - 1) < 0.2), (key, kt)
+        assert np.all(np.abs(kr / 200.0 - 1) < 0.2), (key, kr)
+        assert r["fit_error_translational"] < 0.01 and r["fit_error_rotational"] < 0.01
+
+
+@pytest.mark.parametrize("setup", ["palm axes at the COM", "H_o"])
+def test_ipc_if_frame_stiffness_goals(reproduction: tuple[Path, dict[str, Any]],
+                                      setup: str) -> None:
+    """The report's goals: diagonal within 1 % of commanded, coupling < 1 % (virtual frame),
+    for the staircase at the COM along the palm axes and at H_o along H_o's axes."""
+    _, res = reproduction
+    goals = res["goals"]
+    r = res["ipc_if"]["staircase_ho"] if setup == "H_o" else res["ipc_if"]
+    for kind in ("translational", "rotational"):
+        de = np.abs(r[f"diagonal_error_{kind}"])
+        assert np.all(de <= goals["stiffness_diag_rel"]), (setup, kind, de)
+        assert r[f"coupling_{kind}"] <= goals["coupling"], (setup, kind)
+    # cross-check of the stored errors against the stored matrices
+    k = np.array(r["stiffness_translational_measured"])
+    np.testing.assert_allclose(np.diag(k) / 700.0 - 1, r["diagonal_error_translational"],
+                               atol=1e-12)
+
+
+def test_ipc_if_step_and_gravity_goals(reproduction: tuple[Path, dict[str, Any]]) -> None:
+    """The report's goals: impedance force error < 0.5 N after the steps; object sag
+    <= 0.5 mm and tilt <= 1 mrad after compensation, on the sphere and on the cylinder."""
+    _, res = reproduction
+    goals, r = res["goals"], res["ipc_if"]
+    for exp in ("step_rotz", "step_tranx"):
+        assert r[exp]["impedance_force_error"] < goals["ipc_if_force_error_N"], exp
+    for key in ("gravity", "gravity_cylinder"):
+        g = r[key]
+        assert g["error_after_compensation_m"] <= goals["sag_m"], (key, g)
+        assert g["tilt_after_compensation_rad"] <= goals["tilt_rad"], (key, g)
+        assert g["error_after_compensation_m"] * 10 <= g["error_before_compensation_m"], key
+    assert r["gravity_cylinder"]["object"]["shape"] == "cylinder"
+
+
+def test_object_softer_than_frame_by_rolling(reproduction: tuple[Path, dict[str, Any]]
+                                             ) -> None:
+    """Section 2b's conclusion: at H_o the object is softer than the frame, and the contact
+    points' tangential motion (rolling) predicts that difference within a tenth of it (or
+    0.01 % of the commanded compliance), the penetration change within 0.1 %."""
     _, res = reproduction
     for mode in ("ipc", "ipc_if"):
-        kt = np.diag(res[mode]["stiffness_translational_measured"])
-        kr = np.diag(res[mode]["stiffness_rotational_measured"])
-        assert np.all(np.abs(kt / 700.0 - 1) < 0.2), (mode, kt)
-        assert np.all(np.abs(kr / 200.0 - 1) < 0.2), (mode, kr)
+        d = res[mode]["staircase_ho"]
+        for kind, cmd in (("translational", 700.0), ("rotational", 200.0)):
+            sp = d["compliance_split"][kind]
+            rel = np.array(sp["object_minus_frame"]) * cmd
+            np.testing.assert_allclose(rel, (np.array(sp["object"]) - sp["frame"]) * cmd,
+                                       atol=2e-3)  # two measurements of the same difference
+            assert np.all(rel > 0.0), (mode, kind, rel)
+            assert np.all(np.abs(np.array(sp["rolling"]) * cmd - rel) <= 0.1 * rel + 1e-4), (
+                mode, kind, sp)
+            assert np.all(np.abs(np.array(sp["penetration"]) * cmd) < 1e-3), (mode, kind, sp)
+        assert d["contacts_kept"]
+
+
+@pytest.mark.xfail(strict=True, reason="the fingertips roll on the object: at H_o the object "
+                   "is 1.7-2.5 % soft in translation and 9.3-10.4 % in rotation (section 2b)")
+def test_ipc_if_object_level_goals(reproduction: tuple[Path, dict[str, Any]]) -> None:
+    """The object-level goals of the report (the thesis's own worst deviations)."""
+    _, res = reproduction
+    og, d = res["object_goals"], res["ipc_if"]["staircase_ho"]
+    assert np.all(np.abs(d["diagonal_error_translational_object"])
+                  <= og["stiffness_translational_rel"])
+    assert np.all(np.abs(d["diagonal_error_rotational_object"])
+                  <= og["stiffness_rotational_rel"])
+    assert max(d["coupling_translational_object"], d["coupling_rotational_object"]) \
+        <= og["coupling"]
+
+
+def test_combined_motion_min_jerk_keeps_every_contact(
+        reproduction: tuple[Path, dict[str, Any]]) -> None:
+    """The minimum-jerk path keeps every fingertip in contact at every tick (both
+    controllers) and is smooth: its impedance force stays below the 280 N a step commands
+    (0.4 x 700)."""
+    _, res = reproduction
+    for mode in ("ipc", "ipc_if"):
+        d = res[mode]["step_combined"]
+        assert d["contacts_kept"] and d["ticks_without_all_contacts"] == 0, (mode, d)
+        assert d["peak_impedance_force_N"] < 0.5 * 0.40 * 700.0, (mode, d)
+        assert d["saturated_ticks"] == 0
+
+
+@pytest.mark.xfail(strict=True, reason="finger 3's Jacobian nearly loses rank after the "
+                   "rotation: the frame stays about 26 mm / 5 mrad off (section 2c)")
+def test_ipc_if_combined_motion_goal(reproduction: tuple[Path, dict[str, Any]]) -> None:
+    _, res = reproduction
+    g, d = res["combined_goals"], res["ipc_if"]["step_combined"]
+    assert d["contacts_kept"]
+    assert d["final_position_error_m"] <= g["position_m"]
+    assert d["final_orientation_error_rad"] <= g["orientation_rad"]
+
+
+def test_fresh_run_reproduces_committed_results(reproduction: tuple[Path, dict[str, Any]]
+                                                ) -> None:
+    """Every number of docs/reproduction/results.json but the NOT_REPRODUCED keys equals the
+    fresh run's within 1e-9 (relative, absolute below 1): the committed report is the code's."""
+    _, res = reproduction
+    committed = json.loads(COMMITTED.read_text())
+    diffs: list[str] = []
+
+    def walk(a: Any, b: Any, path: str) -> None:
+        if isinstance(a, dict):
+            if not isinstance(b, dict):
+                diffs.append(f"{path}: {type(b).__name__}")
+                return
+            for key in a:
+                if key in NOT_REPRODUCED:
+                    continue
+                if key not in b:
+                    diffs.append(f"{path}/{key}: missing in the fresh run")
+                else:
+                    walk(a[key], b[key], f"{path}/{key}")
+        elif isinstance(a, list):
+            if not isinstance(b, list) or len(a) != len(b):
+                diffs.append(f"{path}: length")
+                return
+            for i, (u, v) in enumerate(zip(a, b, strict=True)):
+                walk(u, v, f"{path}[{i}]")
+        elif isinstance(a, float) and isinstance(b, (int, float)):
+            same = (np.isnan(a) and np.isnan(b)) or abs(a - b) <= 1e-9 * max(1.0, abs(a))
+            if not same:
+                diffs.append(f"{path}: committed {a!r}, fresh {b!r}")
+        elif a != b:
+            diffs.append(f"{path}: committed {a!r}, fresh {b!r}")
+
+    walk(committed, res, "")
+    assert not diffs, f"{len(diffs)} differences (regenerate docs/reproduction with " \
+                      f"scripts/reproduce_thesis.py --out docs/reproduction): {diffs[:20]}"
 
 
 def test_ipc_if_stiffness_closer_to_commanded_than_ipc(

@@ -42,10 +42,33 @@ def rotvec(rot: Arr) -> Arr:
     return w * (angle / (2.0 * np.sin(angle)))
 
 
+def quats_to_mats(quats: Arr) -> Arr:
+    """Rotation matrices (K, 3, 3) of quaternions (K, 4) (w, x, y, z), normalised first
+    (:func:`ipc_core.model.rotations.quat_to_mat` for many at once)."""
+    q = np.atleast_2d(np.asarray(quats, dtype=float))
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    w, x, y, z = q.T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], axis=1)
+
+
 def rotvecs_relative(quats: Arr, quat_ref: Arr) -> Arr:
-    """Rotation vectors of ``R(q_k) R(q_ref)^T`` for quaternions (K, 4) (w, x, y, z)."""
-    r_ref = quat_to_mat(quat_ref)
-    return np.array([rotvec(quat_to_mat(q) @ r_ref.T) for q in np.atleast_2d(quats)])
+    """Rotation vectors of ``R(q_k) R(q_ref)^T`` for quaternions (K, 4) (w, x, y, z):
+    :func:`rotvec` of each, vectorised."""
+    rel = quats_to_mats(quats) @ quat_to_mat(quat_ref).T
+    c = np.clip(0.5 * (np.trace(rel, axis1=1, axis2=2) - 1.0), -1.0, 1.0)
+    angle = np.arccos(c)
+    w = np.stack([rel[:, 2, 1] - rel[:, 1, 2], rel[:, 0, 2] - rel[:, 2, 0],
+                  rel[:, 1, 0] - rel[:, 0, 1]], axis=1)
+    small = angle < 1e-9
+    scale = np.where(small, 0.5, angle / (2.0 * np.sin(np.where(small, 1.0, angle))))
+    out = w * scale[:, None]
+    for k in np.nonzero(np.pi - angle < 1e-6)[0]:  # pragma: no cover - near pi
+        out[k] = rotvec(rel[k])
+    return np.asarray(out, dtype=float)
 
 
 def window(t: Arr, t0: float, t1: float) -> NDArray[np.bool_]:

@@ -113,20 +113,47 @@ def in_frame(rec: dict[str, Arr], profile: FrameWrenchProfile) -> dict[str, Arr]
     ``external_wrench`` the profile's own wrench, ``points`` and ``normals`` (when recorded) in
     the frame's axes. Other keys are passed through.
     """
+    from .analysis import quats_to_mats
+
     rot = profile.matrix
     lever = np.asarray(profile.lever, dtype=float)
     r_obj0 = quat_to_mat(rec["object_quat"][0])
     body_lever = r_obj0.T @ lever  # the point in the object's body frame
-    rots = np.array([quat_to_mat(q) for q in rec["object_quat"]])
+    rots = quats_to_mats(rec["object_quat"])
     point = rec["object_pos"] + rots @ body_lever
+    conj = mat_to_quat(rot) * np.array([1.0, -1.0, -1.0, -1.0])  # R^T
     out = dict(rec)
     out["frame_pos"] = rec["frame_pos"] @ rot
     out["object_pos"] = point @ rot
-    out["frame_quat"] = np.array([mat_to_quat(rot.T @ quat_to_mat(q))
-                                  for q in rec["frame_quat"]])
-    out["object_quat"] = np.array([mat_to_quat(rot.T @ r) for r in rots])
-    out["external_wrench"] = np.array([profile.local(float(t)) for t in rec["t"]])
+    out["frame_quat"] = _quat_mul(conj, rec["frame_quat"])
+    out["object_quat"] = _quat_mul(conj, rec["object_quat"])
+    out["external_wrench"] = _levels(profile, rec["t"])
     for key in ("points", "normals"):  # the contact points and normals the controller used
         if key in rec:
             out[key] = np.asarray(rec[key]) @ rot
+    return out
+
+
+def _quat_mul(a: Arr, b: Arr) -> Arr:
+    """a * b for one quaternion a (4,) and many b (K, 4) (w, x, y, z)."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = np.asarray(b, dtype=float).T
+    return np.stack([aw * bw - ax * bx - ay * by - az * bz,
+                     aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw], axis=1)
+
+
+def _levels(profile: FrameWrenchProfile, t: Arr) -> Arr:
+    """The profile's own wrench at the times ``t`` (its value changes only at the staircase's
+    levels: evaluated once per level)."""
+    out = np.zeros((len(t), 6))
+    last: tuple[int, int] | None = None
+    value = np.zeros(6)
+    for k, tk in enumerate(t):
+        seg = profile.staircase_segment(float(tk)) if profile.kind == "staircase" else None
+        if seg is None or seg != last:
+            value = profile.local(float(tk))
+            last = seg
+        out[k] = value
     return out
