@@ -9,8 +9,7 @@ resultant on the rigid object, so their net power is the force times the penetra
 
 The run starts with the impedance springs stretched (the desired pose offset at t = 0) and
 nothing acts afterwards: no pose change, no external wrench, no object gravity (the hand's
-gravity is cancelled by g(theta)). A passive closed loop then never gains storage. What a
-wrong gain or sign in the law does (the storage grows) is shown in the report of issue 14.
+gravity is cancelled by g(theta)). A passive closed loop then never gains storage.
 """
 
 from __future__ import annotations
@@ -46,10 +45,18 @@ def _contact_energy(sim: Any) -> float:
     return e
 
 
-def _storage(offset: PoseStep, duration: float = 1.5
-             ) -> tuple[np.ndarray, np.ndarray, Any]:
-    runner = InProcessRunner(config_overrides={"mode": "ipc_if", "null_stiffness": 0.0,
-                                               "null_damping": 0.0}, record_energy=True)
+#: object-level damping ratios: the controller's default (0.9), and a light one, so that
+#: dissipation does not mask energy a wrong law injects (the connection coordinates keep
+#: 0.9: without it the fingers' null motion is undamped)
+DAMPING = {"default": None, "light": (0.2, 0.2, 0.9)}
+
+
+def _storage(offset: PoseStep, damping: tuple[float, float, float] | None = None,
+             duration: float = 1.5) -> tuple[np.ndarray, np.ndarray, Any]:
+    overrides: dict[str, Any] = {"mode": "ipc_if", "null_stiffness": 0.0, "null_damping": 0.0}
+    if damping is not None:
+        overrides["damping_ratio"] = damping
+    runner = InProcessRunner(config_overrides=overrides, record_energy=True)
     contact: list[float] = []
 
     def after_step(k: int, steps: int) -> None:  # the state of step k + 1
@@ -65,19 +72,26 @@ def _largest_growth(s: np.ndarray) -> float:
     return float(np.max(s - np.minimum.accumulate(s)))
 
 
+@pytest.mark.parametrize("damping", sorted(DAMPING))
 @pytest.mark.parametrize("name", sorted(OFFSETS))
-def test_ipc_if_storage_with_contacts_and_object_never_grows(name: str) -> None:
-    designed, contact, rec = _storage(OFFSETS[name])
+def test_ipc_if_storage_with_contacts_and_object_never_grows(name: str, damping: str) -> None:
+    """The bound, 1e-6 of the initial storage: the contact term 1/2 f p is exact for a
+    linear spring, and MuJoCo's contact is close to one but not exactly (its impedance
+    varies from 0.95 to 0.99 over the solimp width, and its force has a damping part).
+    Measured: no growth at all at the default damping, at most 5e-8 of the initial storage
+    with the light damping; a law whose translational force is 1.1 times the potential's
+    gradient grows it by 8e-5 of it (translation_z, light damping)."""
+    designed, contact, rec = _storage(OFFSETS[name], DAMPING[damping])
     total = designed + contact
     growth = _largest_growth(total)
-    print(f"{name}: storage {total[0]:.4f} -> {total[-1]:.4f} J (designed {designed[0]:.4f} "
-          f"-> {designed[-1]:.4f}, contacts {contact.min():.4f}..{contact.max():.4f}); "
+    print(f"{name} ({damping} damping): storage {total[0]:.4f} -> {total[-1]:.4f} J "
+          f"(designed {designed[0]:.4f} -> {designed[-1]:.4f}, contacts "
+          f"{contact.min():.4f}..{contact.max():.4f}); "
           f"largest growth: total {growth:.2e}, designed alone {_largest_growth(designed):.2e}")
     assert rec["contact_count"].min() >= 1, "a fingertip lost contact"
     assert designed[0] > 0.5, "the springs did not start stretched"
     assert total[-1] < 0.5 * total[0], "the loop did not dissipate"
-    # passivity: the storage never gains more than the rounding of a sum of J-sized terms
-    assert growth <= 1e-9 * total[0], growth
+    assert growth <= 1e-6 * total[0], growth
 
 
 @pytest.mark.parametrize("name", sorted(OFFSETS))
