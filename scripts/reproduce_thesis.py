@@ -226,6 +226,147 @@ def _setup_job(mode: str, name: str, scenario: Scenario, out: Path,
     return mode, name, rec, paths
 
 
+# -- the workspace map (opt-in: --workspace) -------------------------------------------------
+#: offsets of the map: translations [thesis length] along x, y, z and rotations [rad] about
+#: x, y, z, each a minimum-jerk path over WORKSPACE_PATH_S from 0.1 s, held to WORKSPACE_S
+WORKSPACE_TRANSLATIONS = (-0.4, -0.2, -0.1, 0.1, 0.2, 0.4)
+WORKSPACE_ROTATIONS = (-0.6, -0.4, -0.2, 0.2, 0.4, 0.6)
+WORKSPACE_PATH_S, WORKSPACE_S = 0.6, 2.5
+AXIS_NAMES = ("tx", "ty", "tz", "rx", "ry", "rz")
+
+
+def workspace_scenarios() -> dict[str, Scenario]:
+    from ipc_core.loop.scenario import PoseStep
+
+    out: dict[str, Scenario] = {}
+    for a, axis in enumerate(AXIS_NAMES):
+        for v in (WORKSPACE_TRANSLATIONS if a < 3 else WORKSPACE_ROTATIONS):
+            vec = [0.0, 0.0, 0.0]
+            vec[a % 3] = v
+            kw = {"translation": tuple(vec)} if a < 3 else {"rotation": tuple(vec)}
+            name = f"workspace_{axis}_{v:+.2f}"
+            out[name] = Scenario(name, WORKSPACE_S, (PoseStep(
+                0.1, profile="min_jerk", duration=WORKSPACE_PATH_S, **kw),))
+    return out
+
+
+def workspace_metrics(rec: dict[str, np.ndarray], tail: float = 0.3) -> dict[str, Any]:
+    """Final pose error of the frame, contacts at every tick, the motion at the end; 'held'
+    = within the combined motion's goal (1 mm, 1 mrad), every contact kept, settled (frame
+    motion over the last ``tail`` s < 0.1 mm)."""
+    from ipc_core.model.rotations import quat_to_mat
+
+    t = rec["t"]
+    pos_err = float(np.linalg.norm(rec["frame_pos"][-1] - rec["desired_pos"][-1]))
+    rot_err = float(np.linalg.norm(analysis.rotvec(
+        quat_to_mat(rec["frame_quat"][-1]) @ quat_to_mat(rec["desired_quat"][-1]).T)))
+    kept = bool(np.all(rec["contact_count"] >= 1))
+    motion = float(np.max(np.ptp(rec["frame_pos"][t >= t[-1] - tail], axis=0)))
+    held = (kept and pos_err <= COMBINED_GOALS["position_m"]
+            and rot_err <= COMBINED_GOALS["orientation_rad"] and motion < 1e-4)
+    return {"final_position_error_m": pos_err, "final_orientation_error_rad": rot_err,
+            "contacts_kept": kept, "tail_motion_m": motion, "held": bool(held)}
+
+
+def _workspace_job(args: tuple[str, str, Scenario]) -> tuple[str, str, dict[str, Any]]:
+    mode, name, scenario = args
+    rec = run_scenario_inprocess(scenario, mode)
+    return mode, name, workspace_metrics(rec)
+
+
+def run_workspace(jobs: int) -> dict[str, Any]:
+    """mode -> scenario name -> workspace_metrics, plus 'offsets' (axis -> values)."""
+    scen = workspace_scenarios()
+    payload = [(m, n, s) for m in CONTROLLERS for n, s in scen.items()]
+    res: dict[str, Any] = {m: {} for m in CONTROLLERS}
+    bar = tqdm(total=len(payload), unit="run", desc="workspace map")
+    if jobs > 1:
+        ctx = mp.get_context("fork" if sys.platform.startswith("linux") else "spawn")
+        with ctx.Pool(jobs) as pool:
+            for mode, name, d in pool.imap_unordered(_workspace_job, payload):
+                res[mode][name] = d
+                bar.update(1)
+    else:
+        for p in payload:
+            mode, name, d = _workspace_job(p)
+            res[mode][name] = d
+            bar.update(1)
+    bar.close()
+    res["offsets"] = {a: list(WORKSPACE_TRANSLATIONS if i < 3 else WORKSPACE_ROTATIONS)
+                      for i, a in enumerate(AXIS_NAMES)}
+    return res
+
+
+def _workspace_name(axis: str, v: float) -> str:
+    return f"workspace_{axis}_{v:+.2f}"
+
+
+def workspace_plot(ws: dict[str, Any], out: Path) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+
+    fig, axes = plt.subplots(1, len(CONTROLLERS), figsize=(12, 4))
+    cmap = ListedColormap(["#d62728", "#ff7f0e", "#2ca02c"])
+    for ax, mode in zip(axes, CONTROLLERS, strict=True):
+        grid = np.zeros((6, len(WORKSPACE_TRANSLATIONS)))
+        for i, axis in enumerate(AXIS_NAMES):
+            for j, v in enumerate(ws["offsets"][axis]):
+                d = ws[mode][_workspace_name(axis, v)]
+                grid[i, j] = 2 if d["held"] else (1 if d["contacts_kept"] else 0)
+                err = d["final_position_error_m"] * 1e3
+                ax.text(j, i, f"{err:.1f}", ha="center", va="center", fontsize=7)
+        ax.imshow(grid, cmap=cmap, vmin=0, vmax=2, aspect="auto")
+        ax.set_yticks(range(6), [f"{a} [{'length' if k < 3 else 'rad'}]"
+                                 for k, a in enumerate(AXIS_NAMES)])
+        ax.set_xticks(range(len(WORKSPACE_TRANSLATIONS)),
+                      [f"{t:+.1f} / {r:+.1f}" for t, r in zip(WORKSPACE_TRANSLATIONS,
+                                                              WORKSPACE_ROTATIONS,
+                                                              strict=True)], fontsize=7)
+        ax.set_xlabel("offset (translation / rotation)")
+        ax.set_title(f"{LABEL[mode]}: green held, orange contacts kept only, red lost "
+                     "(text: final error [mm])", fontsize=8)
+    fig.tight_layout()
+    path = out / "workspace_map.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path.name
+
+
+def _workspace_lines(results: dict[str, Any]) -> list[str]:
+    ws = results.get("workspace")
+    if not ws:
+        return []
+    L = ["## 2d. Workspace map (thesis 5.2)\n",
+         f"Each cell: the desired pose offset along one axis from the initial grasp, a "
+         f"minimum-jerk path over {WORKSPACE_PATH_S} s from 0.1 s, held to {WORKSPACE_S} s. "
+         "'held' = the frame within 1 mm and 1 mrad at the end, every fingertip in contact "
+         "at every tick, frame motion over the last 0.3 s < 0.1 mm; otherwise the final "
+         "position error [mm] / orientation error [mrad], and 'lost' if a contact was lost. "
+         "Translations in thesis length units, rotations in rad.\n"]
+    for mode in CONTROLLERS:
+        L.append(f"**{LABEL[mode]}**\n")
+        L.append("| axis | " + " | ".join(f"{v:+.2f}" for v in WORKSPACE_TRANSLATIONS)
+                 + " | rotation offsets |")
+        L.append("|---|" + "---|" * (len(WORKSPACE_TRANSLATIONS) + 1))
+        for i, axis in enumerate(AXIS_NAMES):
+            cells = []
+            for v in ws["offsets"][axis]:
+                d = ws[mode][_workspace_name(axis, v)]
+                cells.append("held" if d["held"] else
+                             f"{d['final_position_error_m'] * 1e3:.1f} / "
+                             f"{d['final_orientation_error_rad'] * 1e3:.1f}"
+                             + ("" if d["contacts_kept"] else " lost"))
+            rot = ", ".join(f"{v:+.1f}" for v in WORKSPACE_ROTATIONS) if i >= 3 else "-"
+            L.append(f"| {axis} | " + " | ".join(cells) + f" | {rot} |")
+        n_held = sum(1 for k, d in ws[mode].items() if d["held"])
+        L.append(f"\n{n_held} of {len(ws[mode])} offsets held.\n")
+    L.append(f"![workspace map]({ws['plot']})\n")
+    return L
+
+
 def _plot_frame_staircase(rec: dict[str, np.ndarray], out: Path, name: str, mode: str
                           ) -> list[Path]:
     """Frame and object pose under the staircase at H_o, in H_o's axes (Figs. 4.16-4.21,
@@ -762,6 +903,7 @@ def write_report(results: dict[str, Any], out: Path, backend: str, wall: float,
       f"![stiffness IPC-IF]({iff['plots']['stiffness_fit']})\n")
     L.extend(_staircase_ho_lines(results))
     L.extend(_combined_lines(results))
+    L.extend(_workspace_lines(results))
     a("## 3. Gravity compensation (4.5)\n")
     a("Sag = displacement from the pose just before gravity is switched on (0.3 s); tilt = "
       "rotation angle vs that pose; for the object and for the virtual frame (what the "
@@ -1230,6 +1372,9 @@ def main(argv: list[str] | None = None) -> int:
                              "min(2, CPUs)); the ros backend runs its graphs one at a time")
     parser.add_argument("--no-render", action="store_true",
                         help="skip the offscreen MuJoCo renderings (no GL needed)")
+    parser.add_argument("--workspace", action="store_true",
+                        help="also map the workspace: offsets along each axis (in-process, "
+                             "72 runs of 2.5 s)")
     parser.add_argument("--no-diagnosis", action="store_true",
                         help="skip the runs with other contact models (in-process): the "
                              "gravity diagnosis and the staircase at H_o with a stiffer "
@@ -1290,6 +1435,11 @@ def main(argv: list[str] | None = None) -> int:
             results[mode].update(keys)
         results["object_goals"] = OBJECT_GOALS
         results["combined_goals"] = COMBINED_GOALS
+    if args.workspace:
+        with log.phase("workspace map"):
+            ws = run_workspace(args.jobs)
+            ws["plot"] = workspace_plot(ws, out)
+            results["workspace"] = ws
     renders: list[str] = []
     if not args.no_render:
         try:  # before the renderings: the video workers fork from a process without GL

@@ -19,9 +19,11 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "reproduce_thesis.py"
 COMMITTED = ROOT / "docs" / "reproduction" / "results.json"
-#: keys of results.json a --no-diagnosis run does not make (the contact-model diagnosis),
-#: or that are the machine's (wall time, the encoder's video sizes)
-NOT_REPRODUCED = ("gravity_diagnosis", "staircase_ho_stiff_contact", "wall_time_s", "videos")
+#: keys of results.json a --no-diagnosis run does not make (the contact-model diagnosis;
+#: the workspace map, opt-in with --workspace), or that are the machine's (wall time, the
+#: encoder's video sizes)
+NOT_REPRODUCED = ("gravity_diagnosis", "staircase_ho_stiff_contact", "step_combined_steps",
+                  "workspace", "wall_time_s", "videos")
 PER_CONTROLLER = (
     "stiffness_translational_commanded", "stiffness_rotational_commanded",
     "stiffness_translational_measured", "stiffness_rotational_measured",
