@@ -345,7 +345,8 @@ def _workspace_lines(results: dict[str, Any]) -> list[str]:
          "'held' = the frame within 1 mm and 1 mrad at the end, every fingertip in contact "
          "at every tick, frame motion over the last 0.3 s < 0.1 mm; otherwise the final "
          "position error [mm] / orientation error [mrad], and 'lost' if a contact was lost. "
-         "Translations in thesis length units, rotations in rad.\n"]
+         "Translations in thesis length units, rotations in rad. Single-axis offsets: "
+         "where the workspace ends is in their combination (section 2c).\n"]
     for mode in CONTROLLERS:
         L.append(f"**{LABEL[mode]}**\n")
         L.append("| axis | " + " | ".join(f"{v:+.2f}" for v in WORKSPACE_TRANSLATIONS)
