@@ -41,7 +41,7 @@ def _njit(func):  # type: ignore[no-untyped-def]
 
 
 __all__ = ["SafetyConfig", "SaturationReport", "TipForceReport", "FrictionMargin",
-           "saturate_torques", "limit_tip_forces", "warm_up", "margin_from_sums",
+           "saturate_torques", "limit_tip_forces", "tick_guard", "warm_up", "margin_from_sums",
            "friction_margin", "hold_torque", "inertia_condition"]
 
 
@@ -250,6 +250,7 @@ def warm_up() -> None:
     first controller tick does not pay it inside hand_sim's command timeout."""
     if _USE_KERNEL:
         _tip_force_norms_kernel(np.ones(3), np.zeros(3), np.eye(3), 1, np.empty(1))
+        _tick_guard_kernel(np.ones(3), np.ones(3), np.eye(3), 1, np.zeros(3))
         _sym_eigvals(np.eye(2))
 
 
@@ -264,6 +265,73 @@ def tip_force_peak(tau: NDArray[np.float64], jac: NDArray[np.float64], n_fingers
     if _kernel_applies(tau, bias, jac, n_fingers):
         return _tip_force_norms_kernel(tau, bias, jac, n_fingers, np.empty(n_fingers))
     return float(limit_tip_forces(tau, jac, n_fingers, math.inf, bias).force.max())
+
+
+# The per-tick guard of the controller loop: the finiteness of the control law's torques
+# and the tip-force peak of its command in one compiled call. _tick_guard_numpy is the
+# specification; the kernel is bit-identical to it (the same _tip_force_norms_kernel for the
+# peak; tests/unit/test_safety_guard.py). The kernel has one explicit signature (float64
+# C-contiguous arrays, the controller's own): any other typing raises TypeError at the
+# call, not a compilation, and tick_guard then runs the specification.
+def _tick_guard(tau_unsaturated: NDArray[np.float64], tau: NDArray[np.float64],
+                jac: NDArray[np.float64], n_fingers: int, bias: NDArray[np.float64]
+                ) -> tuple[int, float]:
+    """(status, peak): status 1 when every component of ``tau_unsaturated`` is finite, 0
+    when one is not (peak NaN), -1 when the shapes are not (4N,), (3N, 4N), (4N,) (the
+    specification decides); peak is :func:`tip_force_peak` of ``tau``."""
+    nv = tau.shape[0]
+    if not (n_fingers >= 1 and nv % n_fingers == 0 and tau_unsaturated.shape[0] == nv
+            and bias.shape[0] == nv and jac.shape[0] == 3 * n_fingers
+            and jac.shape[1] == nv):
+        return -1, math.nan
+    for i in range(nv):
+        if not math.isfinite(tau_unsaturated[i]):
+            return 0, math.nan
+    return 1, _tip_force_norms_kernel(tau, bias, jac, n_fingers, np.empty(n_fingers))
+
+
+if _USE_KERNEL:  # compiled (or loaded from numba's cache) at import
+    _F8_C1 = numba.types.Array(numba.types.float64, 1, "C")
+    _tick_guard_kernel = numba.njit(
+        numba.types.Tuple((numba.types.int64, numba.types.float64))(
+            _F8_C1, _F8_C1, numba.types.Array(numba.types.float64, 2, "C"),
+            numba.types.int64, _F8_C1),
+        cache=True, nogil=True, error_model="numpy")(_tick_guard)
+else:
+    _tick_guard_kernel = None
+
+
+def _tick_guard_numpy(tau_unsaturated: NDArray[np.float64], tau: NDArray[np.float64],
+                      jac: NDArray[np.float64], n_fingers: int, bias: NDArray[np.float64]
+                      ) -> tuple[bool, float]:
+    """:func:`tick_guard` in numpy (the specification)."""
+    if not np.isfinite(np.asarray(tau_unsaturated, dtype=float)).all():
+        return False, math.nan
+    return True, tip_force_peak(tau, jac, n_fingers, bias)
+
+
+def tick_guard(tau_unsaturated: NDArray[np.float64], tau: NDArray[np.float64],
+               jac: NDArray[np.float64], n_fingers: int, bias: NDArray[np.float64]
+               ) -> tuple[bool, float]:
+    """The controller loop's checks of a computed tick, in one call: (every component of
+    the law's torques ``tau_unsaturated`` is finite, :func:`tip_force_peak` of the command
+    ``tau``); the peak is NaN when the torques are not finite (then they are not sent).
+
+    Args:
+        tau_unsaturated: the control law's torques before saturation (4N,).
+        tau: the command (4N,).
+        jac: fingertip position Jacobian (3N, 4N), block-diagonal per finger.
+        n_fingers: N.
+        bias: the hand's gravity torques, excluded from the tip force (4N,).
+    """
+    if _USE_KERNEL:
+        try:
+            status, peak = _tick_guard_kernel(tau_unsaturated, tau, jac, n_fingers, bias)
+        except TypeError:  # another typing than the kernel's one signature
+            status, peak = -1, math.nan
+        if status >= 0:
+            return status == 1, peak
+    return _tick_guard_numpy(tau_unsaturated, tau, jac, n_fingers, bias)
 
 
 def limit_tip_forces(tau: NDArray[np.float64], jac: NDArray[np.float64], n_fingers: int,

@@ -855,6 +855,32 @@ class CompiledTick:
         hand = (self._hand if of and hm.tips is of[2] and hm.jac is of[3]
                 and hm.jac_rot is of[4] and hm.gravity is of[5] and hm.data is of[1]
                 and hm.model is of[0] else self._hand_arrays())
+        use_normals = normals is not None and self._if_mode
+        use_points = use_normals and points is not None
+        desired = self._desired_of
+        if hand and pos_des is desired[0] and rot_des is desired[1]:
+            # the usual tick: the inputs as they come; any other typing than the kernel's
+            # one signature raises TypeError at the call (nothing run), and the checked
+            # conversions below decide
+            out = np.empty(self._size)
+            nrm = normals if use_normals else hand[3]
+            try:
+                status = tick_full(self.params, self.fingers, *hand, q, qd, pos_des,
+                                   rot_des, nrm, points if use_points else nrm, use_normals,
+                                   use_points, out)
+            except TypeError:
+                status = -1
+            if status >= 0:
+                return self._output(status, out, use_normals)
+        return self._run_converted(hand, q, qd, pos_des, rot_des, normals, points,
+                                   use_normals, use_points)
+
+    def _run_converted(self, hand: tuple[object, ...], q: object, qd: object,
+                       pos_des: object, rot_des: object, normals: object, points: object,
+                       use_normals: bool, use_points: bool
+                       ) -> tuple[TickStatus, ControlOutput | None]:
+        """:meth:`run` on the inputs as C-contiguous float64 arrays (copies where needed),
+        NOT_RUN when one cannot be (the specification then runs)."""
         if pos_des is self._desired_of[0] and rot_des is self._desired_of[1]:
             pd_c, rd_c = pos_des, rot_des  # (the set-point mostly stays the same arrays)
         else:
@@ -862,10 +888,8 @@ class CompiledTick:
             # remembered only when no copy was made (the kernel then reads their values)
             self._desired_of = ((pos_des, rot_des) if pd_c is pos_des and rd_c is rot_des
                                 else (None, None))
-        use_normals = normals is not None and self._if_mode
         q_c, qd_c = _c_float64(q, 1), _c_float64(qd, 1)
         nrm = _c_float64(normals, 2) if use_normals else hand[3] if hand else None
-        use_points = use_normals and points is not None
         pts = _c_float64(points, 2) if use_points else nrm
         if (not hand or q_c is None or qd_c is None or pd_c is None or rd_c is None
                 or nrm is None or pts is None):
@@ -873,6 +897,11 @@ class CompiledTick:
         out = np.empty(self._size)
         status = tick_full(self.params, self.fingers, *hand, q_c, qd_c, pd_c, rd_c,
                            nrm, pts, use_normals, use_points, out)
+        return self._output(status, out, use_normals)
+
+    def _output(self, status: int, out: NDArray[np.float64], use_normals: bool
+                ) -> tuple[TickStatus, ControlOutput | None]:
+        """The ControlOutput of a tick's ``out`` (views of it), or (status, None)."""
         if status != _OK:
             return TickStatus(status), None
         tau_sat, tau, pos, rot, force, torque, internal, quat_vector, scalars = self._views

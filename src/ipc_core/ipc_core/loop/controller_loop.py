@@ -55,7 +55,7 @@ from ..control.safety import (
     inertia_condition,
     limit_tip_forces,
     saturate_torques,
-    tip_force_peak,
+    tick_guard,
 )
 from ..errors import IpcError
 from ..io.health import ERROR_FALLBACKS, Health
@@ -445,23 +445,27 @@ class ControllerLoop:
         """Limits and fallbacks on the control law's output (hand order)."""
         ctl = self.controller
         lc = self.loop_config
-        limit = self.config.torque_limit
-        degraded = self.health.any_active
+        health = self.health
+        degraded = health.any_active
+        peak = math.nan
         if out is not None:
             cond = out.conditioning
             self.last_conditioning = cond
+            model = ctl.model
+            # the torques' finiteness and the command's tip-force peak in one call
+            finite, peak = tick_guard(out.tau_unsaturated, out.tau, model.jac,
+                                      self._n_fingers, model.gravity)
             if cond < lc.min_frame_conditioning:
                 why = (f"virtual frame near-singular (conditioning {cond:.3g} < "
                        f"{lc.min_frame_conditioning:g})")
-            # x . 0 is 0 for finite x and NaN for inf or NaN: the test of all
-            # components in one call (np.isfinite(x).all() is two numpy calls)
-            elif not math.isfinite(out.tau_unsaturated.dot(self._zeros)):
+            elif not finite:
                 why = "control law output not finite"
         if not why and degraded:
-            fb = self.health.fallbacks.get("inertia_ill_conditioned")
+            fb = health.fallbacks.get("inertia_ill_conditioned")
             if fb is not None and fb.active:
                 why = "inertia matrix badly conditioned"
         if why or out is None:
+            limit = self.config.torque_limit
             if self._q_hold is None:
                 self._q_hold = q.copy()
             self._fallback("hold", True, why)
@@ -478,9 +482,11 @@ class ControllerLoop:
             self._fallback("hold", False)
         tau = out.tau
         self._peak_of = out.tau_unsaturated
-        if out.saturated:
-            self.health.event("torque_saturated")
+        saturated = out.saturated
+        if saturated:
+            health.event("torque_saturated")
             if self.notify is not None:  # the report only names the joints of the warning
+                limit = self.config.torque_limit
                 rep = saturate_torques(out.tau_unsaturated, limit)
                 self._warn("sat", f"torque saturated at {limit:g} on joints "
                            f"{[self.hand.joint_names[j] for j in rep.joints]} (peak "
@@ -488,21 +494,20 @@ class ControllerLoop:
         limited = False
         tip_limit = lc.tip_force_limit
         if math.isfinite(tip_limit):
-            model = ctl.model
-            peak = tip_force_peak(tau, model.jac, self._n_fingers, model.gravity)
             self.last_tip_force = peak
             if not peak <= tip_limit:
+                model = ctl.model
                 rep_f = limit_tip_forces(tau, model.jac, self._n_fingers, tip_limit,
                                          model.gravity)
                 self.last_tip_force = float(rep_f.force.max())
                 if rep_f.tau is not tau:  # limited (untouched returns the same array)
                     tau = rep_f.tau
                     limited = True
-                    self.health.event("tip_force_limited")
+                    health.event("tip_force_limited")
                     self._warn("tip", f"fingertip force limited to {tip_limit:g} N on "
                                f"fingers {list(rep_f.limited)} (asked "
                                f"{float(rep_f.force.max()):.4g} N)")
-        return TickResult(tau, out, False, bool(out.saturated), limited, nrm)
+        return TickResult(tau, out, False, bool(saturated), limited, nrm)
 
     def after_tick(self, result: TickResult) -> None:
         """The work that may follow the command: cond(M) every ``inertia_check_every``

@@ -22,7 +22,6 @@ in lockstep, command age in real time) is the caller's.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -217,7 +216,7 @@ class SimulationLoop:
         ``why`` names the cause when this trips it). Returns False when the step diverged
         (and the state was restored)."""
         sim = self.sim
-        t_before = sim.time
+        t_before = sim.data.time
         if self._events_at != t_before:
             self.events()
         self._events_at = -1.0
@@ -225,17 +224,14 @@ class SimulationLoop:
             self.trip(why)
             tau = self.hold_torque()
         sim.step(tau)
-        self.steps += 1
+        steps = self.steps = self.steps + 1
         b = self._bad
         bad = b[0].number + b[1].number + b[2].number
-        # sim.is_finite() as one float sum: NaN or inf for a non-finite state, and no
-        # overflow for a finite one (MuJoCo resets a state beyond mjMAXVAL, 1e10)
-        if bad != self._bad_seen or not math.isfinite(
-                sum(self._qpos.tolist()) + sum(self._qvel.tolist())):
+        if bad != self._bad_seen or not sim.is_finite():
             self._bad_seen = bad
             self._diverged(t_before)
             return False
-        if self.steps % self.config.checkpoint_every == 0:
+        if steps % self.config.checkpoint_every == 0:
             self.good_state = sim.get_state()
         return True
 

@@ -14,6 +14,7 @@ loaded and the model's cone is elliptic.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import mujoco
@@ -81,6 +82,9 @@ class HandSimulation:
         self._q, self._qd = self._qpos_all[:self.nu], self._qvel_all[:self.nu]
         self._obj_pos, self._obj_quat = self._qpos_all[o:o + 3], self._qpos_all[o + 3:o + 7]
         self._ctrl = self.data.ctrl
+        self._gravcomp = self.model.body_gravcomp
+        # is_finite: x . 0 is 0 for finite x and NaN for inf or NaN
+        self._zero_qpos, self._zero_qvel = np.zeros(m.nq), np.zeros(m.nv)
         self._xfrc = self.data.xfrc_applied
         self._opt = self.model.opt
         self._prepared = False  # mj_step1 of the next step already done (prepare_step)
@@ -134,11 +138,11 @@ class HandSimulation:
 
     @property
     def object_gravity(self) -> bool:
-        return bool(self.model.body_gravcomp[self.object_body] == 0.0)
+        return self._gravcomp.item(self.object_body) == 0.0
 
     def set_object_gravity(self, on: bool) -> None:
         """Switch gravity on the object (the hand's links always feel gravity)."""
-        self.model.body_gravcomp[self.object_body] = 0.0 if on else 1.0
+        self._gravcomp[self.object_body] = 0.0 if on else 1.0
         self._prepared = False  # gravity compensation is a passive force: mj_step1's part
 
     def set_external_wrench(self, force: NDArray[np.float64], torque: NDArray[np.float64]
@@ -160,7 +164,10 @@ class HandSimulation:
         self._prepared = False
 
     def is_finite(self) -> bool:
-        return bool(np.isfinite(self._qpos_all).all() and np.isfinite(self._qvel_all).all())
+        """Every component of qpos and qvel is finite (two dot products with zeros: one
+        call per array, the simulation loop asks after every step)."""
+        return math.isfinite(self._qpos_all.dot(self._zero_qpos)
+                             + self._qvel_all.dot(self._zero_qvel))
 
     # -- stepping ---------------------------------------------------------------------------
     def prepare_step(self) -> None:

@@ -1,0 +1,84 @@
+"""safety.tick_guard (the controller loop's per-tick checks in one compiled call) against
+its numpy specification, and the typings the kernel does not take."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ipc_core.control import safety
+from ipc_core.control.safety import limit_tip_forces, tick_guard
+
+
+def _block_jacobian(rng: np.random.Generator, n: int, nj: int) -> np.ndarray:
+    jac = np.zeros((3 * n, n * nj))
+    for i in range(n):
+        jac[3 * i:3 * i + 3, nj * i:nj * i + nj] = rng.standard_normal((3, nj))
+    return jac
+
+
+def _cases(rng: np.random.Generator):  # type: ignore[no-untyped-def]
+    for n, nj in ((4, 4), (3, 4), (2, 5), (1, 3)):
+        for _ in range(25):
+            jac = _block_jacobian(rng, n, nj)
+            tau_u = rng.standard_normal(n * nj) * 20.0
+            yield tau_u, np.clip(tau_u, -5.0, 5.0), jac, n, rng.standard_normal(n * nj)
+
+
+def test_kernel_equals_the_specification_bit_for_bit() -> None:
+    """Tolerance: exact. The kernel's peak is _tip_force_norms_kernel's, the one
+    tip_force_peak runs (within 1e-9 relative of the numpy solve: test_input_checks.py)."""
+    rng = np.random.default_rng(11)
+    for tau_u, tau, jac, n, bias in _cases(rng):
+        finite, peak = tick_guard(tau_u, tau, jac, n, bias)
+        ref_finite, ref_peak = safety._tick_guard_numpy(tau_u, tau, jac, n, bias)
+        assert finite is ref_finite is True
+        assert peak == ref_peak
+        np.testing.assert_allclose(peak, limit_tip_forces(tau, jac, n, math.inf, bias)
+                                   .force.max(), rtol=1e-9)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_non_finite_torque_is_reported(bad: float) -> None:
+    rng = np.random.default_rng(12)
+    tau_u, tau, jac, n, bias = next(_cases(rng))
+    for i in (0, tau_u.size - 1):
+        t = tau_u.copy()
+        t[i] = bad
+        finite, peak = tick_guard(t, tau, jac, n, bias)
+        assert (finite, math.isnan(peak)) == (False, True)
+        assert safety._tick_guard_numpy(t, tau, jac, n, bias)[0] is False
+
+
+def test_singular_finger_gives_the_kernels_nan_peak() -> None:
+    rng = np.random.default_rng(13)
+    tau_u, tau, jac, n, bias = next(_cases(rng))
+    jac[0:3, :] = 0.0
+    finite, peak = tick_guard(tau_u, tau, jac, n, bias)
+    assert finite
+    assert math.isnan(peak) == safety._USE_KERNEL  # the numpy path: least squares
+    assert (peak == safety.tip_force_peak(tau, jac, n, bias)) != math.isnan(peak)
+
+
+def test_other_typings_and_shapes_take_the_specification() -> None:
+    """Non-contiguous, float32, list and mis-shaped inputs give the specification's
+    result (the kernel's signature refuses them, or its shape check does)."""
+    rng = np.random.default_rng(14)
+    tau_u, tau, jac, n, bias = next(_cases(rng))
+    ref = safety._tick_guard_numpy(tau_u, tau, jac, n, bias)
+    wide = np.zeros((2 * tau.size,))
+    wide[::2] = tau
+    for args in ((tau_u, wide[::2], jac, n, bias),
+                 (tau_u.astype(np.float32), tau, jac, n, bias),
+                 (list(tau_u), tau, jac, n, bias),
+                 (tau_u, tau, np.asfortranarray(jac), n, bias)):
+        finite, peak = tick_guard(*args)  # type: ignore[arg-type]
+        assert finite == ref[0]
+        np.testing.assert_allclose(peak, ref[1], rtol=1e-9)
+    if safety._USE_KERNEL:  # a wrong finger count: the kernel declines (no out-of-bounds)
+        status, _ = safety._tick_guard_kernel(tau_u, tau, jac, n + 1, bias)
+        assert status == -1
+        status, _ = safety._tick_guard_kernel(tau_u[:-1], tau, jac, n, bias)
+        assert status == -1
