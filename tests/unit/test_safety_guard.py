@@ -82,3 +82,25 @@ def test_other_typings_and_shapes_take_the_specification() -> None:
         assert status == -1
         status, _ = safety._tick_guard_kernel(tau_u[:-1], tau, jac, n, bias)
         assert status == -1
+
+
+@pytest.mark.skipif(not safety._USE_KERNEL, reason="no numba")
+def test_inertia_condition_kernel_equals_its_parts_and_lapack() -> None:
+    """The one-call kernel = _sym_eigvals' max / min exactly, and LAPACK's eigenvalues'
+    ratio within 1e-9 relative; inf for a non-finite or not positive definite matrix."""
+    rng = np.random.default_rng(15)
+    for n in (1, 2, 4, 16):
+        for _ in range(30):
+            a = rng.normal(size=(n, n))
+            m = a @ a.T + rng.uniform(1e-6, 1.0) * np.eye(n)
+            ev = safety._sym_eigvals(m)
+            assert safety.inertia_condition(m) == float(ev.max()) / float(ev.min())
+            lapack = np.linalg.eigvalsh(m)
+            assert safety.inertia_condition(m) == pytest.approx(lapack[-1] / lapack[0],
+                                                                rel=1e-9)
+    m = np.eye(4)
+    for bad in (np.nan, np.inf):
+        m[1, 2] = bad
+        assert safety.inertia_condition(m) == math.inf
+    assert safety.inertia_condition(-np.eye(3)) == math.inf
+    assert safety.inertia_condition(np.asfortranarray(np.diag([1.0, 4.0]))) == 4.0

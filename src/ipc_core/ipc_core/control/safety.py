@@ -252,6 +252,7 @@ def warm_up() -> None:
         _tip_force_norms_kernel(np.ones(3), np.zeros(3), np.eye(3), 1, np.empty(1))
         _tick_guard_kernel(np.ones(3), np.ones(3), np.eye(3), 1, np.zeros(3))
         _sym_eigvals(np.eye(2))
+        _inertia_condition_kernel(np.eye(2))
 
 
 def tip_force_peak(tau: NDArray[np.float64], jac: NDArray[np.float64], n_fingers: int,
@@ -490,10 +491,34 @@ def _sym_eigvals(m: NDArray[np.float64]) -> NDArray[np.float64]:
     return out
 
 
+@_njit
+def _inertia_condition_kernel(m: NDArray[np.float64]) -> float:
+    """:func:`inertia_condition` of a square matrix in one call: the finiteness check,
+    :func:`_sym_eigvals` and the ratio (the numpy calls around the eigenvalues cost more
+    than them when the check runs once in a while between other work)."""
+    n = m.shape[0]
+    for i in range(n):
+        for j in range(n):
+            if not math.isfinite(m[i, j]):
+                return math.inf
+    ev = _sym_eigvals(m)
+    lo = ev[0]
+    hi = ev[0]
+    for i in range(1, n):
+        lo = min(lo, ev[i])
+        hi = max(hi, ev[i])
+    if lo <= 0.0:
+        return math.inf
+    return hi / lo
+
+
 def inertia_condition(mass: NDArray[np.float64]) -> float:
     """cond(M) = lambda_max / lambda_min of a symmetric matrix (inf if not positive definite
     or not finite)."""
     m = np.asarray(mass, dtype=float)
+    if (_USE_KERNEL and m.ndim == 2 and m.shape[0] == m.shape[1] and m.shape[0] > 0
+            and m.flags.c_contiguous):
+        return _inertia_condition_kernel(m)
     if not np.all(np.isfinite(m)):
         return float("inf")
     if _USE_KERNEL and m.ndim == 2 and m.shape[0] == m.shape[1]:

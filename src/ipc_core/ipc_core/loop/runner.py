@@ -183,10 +183,13 @@ class InProcessRunner:
         desired_quat_arr = np.zeros(4)
         # compiled recording (None: the Python lists below); bit-identical rows, tested
         row_kernel = load_kernel("loop.runner_kernel")
+        data = sim.data
+        q, qd = sim.q, sim.qd  # views of the live state (the same arrays every step)
+        record_energy = self.record_energy
         for k in range(steps):
-            t = sim.time
+            t = data.time
             wrench = sim_loop.events()
-            res = loop.step(ns, sim.q, sim.qd)
+            res = loop.step(ns, q, qd)
             out = res.output
             if out is None:  # the law raised: the hold's command, NaN for the law's figures
                 out = _undefined_output(res.tau, n)
@@ -195,9 +198,9 @@ class InProcessRunner:
                 desired_rot = ctl.rot_des
                 desired_quat_arr = mat_to_quat(desired_rot)
                 desired_quat = desired_quat_arr.tolist()
-            kinetic = sim.kinetic_energy() if self.record_energy else 0.0
-            gravity_f = float(sim.object_gravity)
-            compensation = float(loop.compensation_switched)
+            kinetic = sim.kinetic_energy() if record_energy else 0.0
+            gravity_f = 1.0 if sim.object_gravity else 0.0
+            compensation = 1.0 if loop.compensation_switched else 0.0
             row = buf[k, :post]
             if row_kernel is None or row_kernel.record_row(
                     row, t, qpos, obj, nj, out.frame_pos, out.frame_rot, ctl.pos_des,
@@ -221,7 +224,7 @@ class InProcessRunner:
                 flags[k, -1] = float(res.tip_force_limited)
             sim_loop.step(res.tau)
             loop.after_tick(res)
-            ns = stamp_ns_of(sim.time)
+            ns = stamp_ns_of(data.time)
             loop.offer_normals(ns, normals.after_step(ns, buf[k, post:]))
             if progress is not None:
                 progress(k, steps)
