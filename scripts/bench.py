@@ -24,10 +24,17 @@ What is measured (time.perf_counter_ns, warm-up first, median and p99 over many 
   ``kernel_vs_spec_tau_rel``, the largest relative difference of the kernel's torques from
   the specification's on those states;
 * ``sim_step_us``: HandSimulation.step with the grasp in contact (closed loop, IPC-IF);
-* ``loop_breakdown_us``: median per-step cost of the closed-loop parts (sim step, contacts,
-  normals, controller; ``contacts_normals_run``: contacts to the normals and the
-  per-finger sums in one call (NormalExtractor.from_simulation), what run() does instead
-  of contacts + normals; and the rest = scenario + recording, from the measured run);
+* ``loop_breakdown_us``: median per-step cost of the closed-loop parts, with the loops
+  run() drives (ControllerLoop, SimulationLoop): sim step, contacts, normals, controller
+  (the control law), ``controller_loop_policy`` (ControllerLoop.step around the law:
+  pairing, scenario, degradation, the safety checks), ``simulation_loop_policy``
+  (SimulationLoop.step around the physics: events, the divergence check, checkpoints),
+  ``after_tick`` (the cond(M) check every ``inertia_check_every`` ticks: its median is the
+  other ticks'), ``contacts_normals_run`` (contacts to the normals and the per-finger sums
+  in one call, NormalExtractor.from_simulation: what run() does instead of contacts +
+  normals), and the rest, ``recording_and_scenario`` (the recording row, the normals
+  stage around from_simulation: the median step of the measured run minus the parts);
+  ``loop_breakdown_detail_us`` has their p99 and means;
 * ``inprocess_rtf``: simulated seconds per wall second of InProcessRunner.run.
 
 The machine is typically shared and noisy: compare medians, not single runs.
@@ -36,6 +43,7 @@ The machine is typically shared and noisy: compare medians, not single runs.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import gc
 import json
 import os
@@ -54,8 +62,10 @@ from ipc_core.control.controller import IpcController
 from ipc_core.control.controller_config import MODES
 from ipc_core.control.tick_spec import TickParams, control_tick
 from ipc_core.jit import load_kernel
+from ipc_core.loop.controller_loop import ControllerLoop
 from ipc_core.loop.runner import InProcessRunner
 from ipc_core.loop.scenario import PoseStep, Scenario, desired_pose
+from ipc_core.loop.simulation_loop import SimulationLoop, SimulationLoopConfig, stamp_ns_of
 from ipc_core.model.hand_model import HandModel
 from ipc_core.model.rotations import mat_to_quat
 from ipc_core.report.progress import PhaseLog
@@ -233,18 +243,36 @@ def bench_tick_breakdown(runner: InProcessRunner, states: list[tuple], reps: int
 
 
 def bench_loop(steps: int, warmup_steps: int) -> dict[str, Any]:
-    """The runner's loop body, instrumented part by part (IPC-IF, rotz, grasp in contact)."""
+    """The runner's loop body, instrumented part by part (IPC-IF, rotz, grasp in contact):
+    the controller and simulation loops as run() drives them, with the control law
+    (``controller``) and the physics step (``sim_step``) timed inside them, so that their
+    policies (``controller_loop_policy``, ``simulation_loop_policy``: the loop's step
+    minus the part inside it, per step) and ``after_tick`` (the cond(M) check every
+    ``inertia_check_every`` ticks) are figures of their own."""
     runner = InProcessRunner(config_overrides={"mode": "ipc_if"})
     sim, ctl, ext = runner.sim, runner.controller, runner.extractor
+    scenario = rotz((steps + warmup_steps + 1) * runner.hand.timestep)
     sim.reset()
     ext.reset()
-    ctl.reset()
-    pos0, rot0 = ctl.current_frame(sim.q.copy())
-    ctl.set_desired(pos0, mat_to_quat(rot0))
-    res = ext.from_contacts(sim.contacts(), sim.time)
+    loop = ControllerLoop(runner.hand, runner.config,
+                          dataclasses.replace(runner.loop_config, scenario=scenario), ctl)
+    sim_loop = SimulationLoop(sim, SimulationLoopConfig(scenario=scenario))
     clock = time.perf_counter_ns
-    parts: dict[str, list[int]] = {"sim_step": [], "contacts": [], "normals": [],
-                                   "controller": []}
+    inner: dict[str, list[int]] = {"controller": [], "sim_step": []}
+
+    def timed(fn: Callable[..., Any], into: list[int]) -> Callable[..., Any]:
+        def call(*args: Any) -> Any:
+            t0 = clock()
+            result = fn(*args)
+            into.append(clock() - t0)
+            return result
+        return call
+
+    ctl.compute = timed(ctl.compute, inner["controller"])  # type: ignore[method-assign]
+    sim.step = timed(sim.step, inner["sim_step"])  # type: ignore[method-assign]
+    parts: dict[str, list[int]] = {k: [] for k in (
+        "sim_step", "contacts", "normals", "controller", "controller_loop_policy",
+        "simulation_loop_policy", "after_tick")}
     # what run() does instead of contacts() + from_contacts(): the contacts to the normals
     # and the per-finger sums (ext.from_simulation), timed on a second extractor (same
     # inputs, same results)
@@ -252,27 +280,39 @@ def bench_loop(steps: int, warmup_steps: int) -> dict[str, Any]:
     ext2 = type(ext)(ext.config, runner.obj, runner.hand.tip_radius)
     totals = np.zeros((SUM_ROWS, runner.hand.n_fingers))
     ncon = []
-    for k in range(warmup_steps + steps):
-        valid = bool(res.valid.all())
-        t0 = clock()
-        out = ctl.compute(sim.q, sim.qd, res.normals if valid else None,
-                          res.points if valid else None)
-        t1 = clock()
-        sim.step(out.tau)
-        t2 = clock()
-        contacts = sim.contacts()
-        t3 = clock()
-        res = ext.from_contacts(contacts, sim.time)
-        t4 = clock()
-        ext2.from_simulation(sim, totals)
-        t5 = clock()
-        if k >= warmup_steps:
-            parts["controller"].append(t1 - t0)
-            parts["sim_step"].append(t2 - t1)
-            parts["contacts"].append(t3 - t2)
-            parts["normals"].append(t4 - t3)
-            parts["contacts_normals_run"].append(t5 - t4)
-            ncon.append(len(contacts))
+    res = ext.from_contacts(sim.contacts(), sim.time)
+    ns = stamp_ns_of(sim.time)
+    loop.offer_normals(ns, (res.points, res.normals, res.valid))
+    try:
+        for k in range(warmup_steps + steps):
+            t0 = clock()
+            tick = loop.step(ns, sim.q, sim.qd)
+            t1 = clock()
+            sim_loop.step(tick.tau)
+            t2 = clock()
+            loop.after_tick(tick)
+            t3 = clock()
+            contacts = sim.contacts()
+            t4 = clock()
+            res = ext.from_contacts(contacts, sim.time)
+            t5 = clock()
+            ext2.from_simulation(sim, totals)
+            t6 = clock()
+            ns = stamp_ns_of(sim.time)
+            loop.offer_normals(ns, (res.points, res.normals, res.valid))
+            if k >= warmup_steps:
+                ctl_ns, sim_ns = inner["controller"][-1], inner["sim_step"][-1]
+                parts["controller"].append(ctl_ns)
+                parts["controller_loop_policy"].append(t1 - t0 - ctl_ns)
+                parts["sim_step"].append(sim_ns)
+                parts["simulation_loop_policy"].append(t2 - t1 - sim_ns)
+                parts["after_tick"].append(t3 - t2)
+                parts["contacts"].append(t4 - t3)
+                parts["normals"].append(t5 - t4)
+                parts["contacts_normals_run"].append(t6 - t5)
+                ncon.append(len(contacts))
+    finally:
+        del ctl.compute, sim.step
     stats = {k: _stats(v) for k, v in parts.items()}
     return {"stats": stats, "mean_contacts": float(np.mean(ncon)) if ncon else 0.0}
 
@@ -420,9 +460,8 @@ def run(args: argparse.Namespace, log: PhaseLog | None = None) -> dict[str, Any]
     # it takes the one-call contacts_normals_run instead of contacts + normals
     parts = {k: v["median"] for k, v in loop["stats"].items()}
     step = rtf["ipc_if"]["step_us"]["median"]
-    in_run = ["sim_step", "controller"] + (["contacts_normals_run"]
-                                           if "contacts_normals_run" in parts
-                                           else ["contacts", "normals"])
+    in_run = ["sim_step", "controller", "controller_loop_policy", "simulation_loop_policy",
+              "after_tick", "contacts_normals_run"]
     parts["recording_and_scenario"] = round(max(step - sum(parts[k] for k in in_run), 0.0),
                                             3)
     parts["total_step"] = step
