@@ -288,7 +288,9 @@ def _cloud_normals(rows, stamp, hold_time, nrm_state, pts_state, seen):
 def normals_and_sums(rows, stamp, hold_time, nrm_state, pts_state, seen, sums):
     """:func:`finger_normals` and :func:`finger_sums` (into ``sums``) of one contacts cloud
     (``NormalExtractor.from_rows``). Returns finger_normals' result; ``sums`` is written
-    only when it is ok."""
+    only when it is ok. Not ok, nothing changed, when ``sums`` is not (SUM_ROWS, n)."""
+    if sums.shape[0] != SUM_ROWS or sums.shape[1] != seen.shape[0]:
+        return False, pts_state, nrm_state, seen > 0.0
     res = _cloud_normals(rows, stamp, hold_time, nrm_state, pts_state, seen)
     if res[0]:
         finger_sums(rows, sums)

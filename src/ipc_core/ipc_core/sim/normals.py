@@ -146,6 +146,7 @@ class NormalExtractor:
         self._kernel = (load_kernel("sim.contact_kernels") if config.source == "contacts"
                         else None)
         self._sums = np.empty((SUM_ROWS, n))
+        self._sums_checked = self._sums  # the last sums array from_simulation checked
         self._hold_time = float(config.hold_time)
         if self._kernel is not None:
             # load (or compile) it now rather than in the first call; no contacts change
@@ -218,19 +219,23 @@ class NormalExtractor:
         """``from_rows(sim.contact_rows(), sim.time, sums)``: the normals (and sums) of the
         simulation's current contacts, in one compiled call from MuJoCo's contact arrays
         when both kernels apply."""
-        stamp = sim.time
         kern = self._kernel
-        args = (sim.contact_arrays() if kern is not None and self.config.noise_std <= 0.0
-                else None)
         if sums is None:
             sums = self._sums
-        if args is not None and (sums is self._sums
-                                 or _plain(sums, self._sums.shape, np.float64)):
-            ok, pts, nrm, valid = kern.normals_from_contacts(  # type: ignore[union-attr]
-                *args, stamp, self._hold_time, self._normals, self._points, self._seen, sums)
-            if ok:
-                return FingerNormals(pts, nrm, valid, stamp)
-        return self.from_rows(sim.contact_rows(), stamp, sums)
+        # a caller's sums array is checked once (the kernel checks its shape every call)
+        if kern is not None and self.config.noise_std <= 0.0 and (
+                sums is self._sums or sums is self._sums_checked
+                or _plain(sums, self._sums.shape, np.float64)):
+            args = sim.contact_arrays()
+            if args is not None:
+                self._sums_checked = sums
+                stamp = sim.time
+                ok, pts, nrm, valid = kern.normals_from_contacts(
+                    *args, stamp, self._hold_time, self._normals, self._points, self._seen,
+                    sums)
+                if ok:
+                    return FingerNormals(pts, nrm, valid, stamp)
+        return self.from_rows(sim.contact_rows(), sim.time, sums)
 
     def from_contacts_reference(self, contacts: Contacts, stamp: float) -> FingerNormals:
         """:meth:`from_contacts` in numpy: the specification the kernel is tested against
