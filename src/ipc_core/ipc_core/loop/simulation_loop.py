@@ -225,10 +225,11 @@ class SimulationLoop:
             tau = self.hold_torque()
         sim.step(tau)
         steps = self.steps = self.steps + 1
-        b = self._bad
-        bad = b[0].number + b[1].number + b[2].number
-        if bad != self._bad_seen or not sim.is_finite():
-            self._bad_seen = bad
+        # -1: a non-finite state; else MuJoCo's bad-state warning count (a new one: MuJoCo
+        # reset the data itself)
+        bad = sim.bad_state()
+        if bad != self._bad_seen:
+            self._bad_seen = bad if bad >= 0 else self._bad_count()
             self._diverged(t_before)
             return False
         if steps % self.config.checkpoint_every == 0:

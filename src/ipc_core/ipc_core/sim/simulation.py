@@ -90,6 +90,11 @@ class HandSimulation:
         self._prepared = False  # mj_step1 of the next step already done (prepare_step)
         # the compiled contact extraction (None: the reference path); see contact_kernels.py
         self._kernel = load_kernel("sim.contact_kernels")
+        self._state_kernel = load_kernel("sim.state_kernel")
+        w = mujoco.mjtWarning
+        self._bad_warnings = (int(w.mjWARN_BADQPOS), int(w.mjWARN_BADQVEL),
+                              int(w.mjWARN_BADQACC))
+        self._warning_number = self.data.warning.number  # a live view of the counts
         self.reset()
         if self._kernel is not None:
             # load (or compile, ~1.5 s the first time on a checkout) the kernel now, not in
@@ -168,6 +173,25 @@ class HandSimulation:
         call per array, the simulation loop asks after every step)."""
         return math.isfinite(self._qpos_all.dot(self._zero_qpos)
                              + self._qvel_all.dot(self._zero_qvel))
+
+    def bad_state(self) -> int:
+        """The simulation loop's check after a step: -1 when a component of qpos or qvel is
+        not finite, else the number of MuJoCo's bad-state warnings so far (a non-finite or
+        huge qpos, qvel or qacc, after which MuJoCo resets the data itself); one compiled
+        call when ``state_kernel`` is loaded, else :meth:`bad_state_reference`."""
+        kern = self._state_kernel
+        if kern is not None:
+            bad: int = kern.bad_state(self._qpos_all, self._qvel_all, self._warning_number)
+            if bad >= -1:
+                return bad
+        return self.bad_state_reference()
+
+    def bad_state_reference(self) -> int:
+        """:meth:`bad_state` in numpy (the specification of the compiled check)."""
+        if not self.is_finite():
+            return -1
+        warning = self.data.warning
+        return sum(int(warning[k].number) for k in self._bad_warnings)
 
     # -- stepping ---------------------------------------------------------------------------
     def prepare_step(self) -> None:
