@@ -60,7 +60,8 @@ def test_a_callers_sums_equal_the_extractors_own(hand: HandDescription) -> None:
         runner.run(Scenario("s", 0.03, (PoseStep(0.01, rotation=(0.0, 0.0, 0.3)),)))
     finally:
         del sim.step
-    assert seen["steps"] > 20 and mine._sums_checked is sums
+    assert seen["steps"] > 20
+    assert (mine._sums_checked is sums) == (mine._kernel is not None)  # checked once
     sums.shape = (2, 2 * hand.n_fingers)  # in place: the kernel refuses it, no write
     with pytest.raises(ValueError):  # the reference path's broadcast, as for any bad shape
         mine.from_simulation(sim, sums)
