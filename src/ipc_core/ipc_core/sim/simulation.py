@@ -86,6 +86,7 @@ class HandSimulation:
         # is_finite: x . 0 is 0 for finite x and NaN for inf or NaN
         self._zero_qpos, self._zero_qvel = np.zeros(m.nq), np.zeros(m.nv)
         self._xfrc = self.data.xfrc_applied
+        self._xfrc_object = self._xfrc[self.object_body]  # the object's row (a view)
         self._opt = self.model.opt
         self._prepared = False  # mj_step1 of the next step already done (prepare_step)
         # the compiled contact extraction (None: the reference path); see contact_kernels.py
@@ -153,8 +154,9 @@ class HandSimulation:
     def set_external_wrench(self, force: NDArray[np.float64], torque: NDArray[np.float64]
                             ) -> None:
         """External force [N] and torque [N m] on the object's centre of mass, palm frame."""
-        self._xfrc[self.object_body, :3] = force
-        self._xfrc[self.object_body, 3:] = torque
+        row = self._xfrc_object
+        row[:3] = force
+        row[3:] = torque
 
     def get_state(self) -> NDArray[np.float64]:
         """Full physics state (for checkpoints, e.g. a divergence fallback)."""
