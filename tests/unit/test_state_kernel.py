@@ -10,7 +10,7 @@ import pytest
 from ipc_core.jit import jit_disabled
 from ipc_core.model.hand_description import HandDescription
 from ipc_core.model.objects import ObjectSpec
-from ipc_core.sim.simulation import HandSimulation
+from ipc_core.sim.simulation import BAD_STATE_WARNINGS, HandSimulation
 
 state_kernel = pytest.importorskip("ipc_core.sim.state_kernel")
 
@@ -36,7 +36,7 @@ def test_kernel_equals_the_reference(hand: HandDescription) -> None:
                 arr[i] = old
                 checked += 1
     d.qpos[:], d.qvel[:] = saved
-    for k, slot in enumerate(state_kernel.BAD_WARNINGS):
+    for k, slot in enumerate(BAD_STATE_WARNINGS):
         d.warning[slot].number = k + 2
         assert sim.bad_state() == sim.bad_state_reference() == sum(range(2, k + 3))
     d.warning[0].number = 100  # not a bad-state warning: the count stays 2 + 3 + 4

@@ -31,6 +31,11 @@ from ..model.mjcf import OBJECT_BODY, ContactParams, build_mjcf
 from ..model.objects import ObjectSpec
 
 _ELLIPTIC = int(mujoco.mjtCone.mjCONE_ELLIPTIC)
+_W = mujoco.mjtWarning
+#: the warnings MuJoCo counts a non-finite (or huge) qpos, qvel or qacc in, then resetting
+#: the data itself (:meth:`HandSimulation.bad_state`)
+BAD_STATE_WARNINGS = (int(_W.mjWARN_BADQPOS), int(_W.mjWARN_BADQVEL),
+                      int(_W.mjWARN_BADQACC))
 
 
 class HandSimulation:
@@ -92,9 +97,6 @@ class HandSimulation:
         # the compiled contact extraction (None: the reference path); see contact_kernels.py
         self._kernel = load_kernel("sim.contact_kernels")
         self._state_kernel = load_kernel("sim.state_kernel")
-        w = mujoco.mjtWarning
-        self._bad_warnings = (int(w.mjWARN_BADQPOS), int(w.mjWARN_BADQVEL),
-                              int(w.mjWARN_BADQACC))
         self._warning_number = self.data.warning.number  # a live view of the counts
         self.reset()
         if self._kernel is not None:
@@ -172,7 +174,7 @@ class HandSimulation:
 
     def is_finite(self) -> bool:
         """Every component of qpos and qvel is finite (two dot products with zeros: one
-        call per array, the simulation loop asks after every step)."""
+        numpy call per array)."""
         return math.isfinite(self._qpos_all.dot(self._zero_qpos)
                              + self._qvel_all.dot(self._zero_qvel))
 
@@ -193,7 +195,7 @@ class HandSimulation:
         if not self.is_finite():
             return -1
         warning = self.data.warning
-        return sum(int(warning[k].number) for k in self._bad_warnings)
+        return sum(int(warning[k].number) for k in BAD_STATE_WARNINGS)
 
     # -- stepping ---------------------------------------------------------------------------
     def prepare_step(self) -> None:

@@ -2,24 +2,22 @@
 
 The reference is :meth:`ipc_core.sim.simulation.HandSimulation.bad_state_reference`: -1 when
 a component of qpos or qvel is not finite, else the number of MuJoCo's bad-state warnings
-so far (``mjWARN_BADQPOS + mjWARN_BADQVEL + mjWARN_BADQACC``: MuJoCo resets the data
-itself on those). :func:`bad_state` returns exactly the same integer
-(``tests/unit/test_state_kernel.py``). Loaded through ``ipc_core.jit.load_kernel``.
+so far (``simulation.BAD_STATE_WARNINGS``: MuJoCo resets the data itself on those).
+:func:`bad_state` returns exactly the same integer (``tests/unit/test_state_kernel.py``).
+Loaded through ``ipc_core.jit.load_kernel``.
 """
 
 from __future__ import annotations
 
 import math
 
-import mujoco
 import numba
 import numpy as np
 from numpy.typing import NDArray
 
-_W = mujoco.mjtWarning
-# the warning slots MuJoCo counts a non-finite (or huge) qpos, qvel or qacc in
-BAD_WARNINGS = (int(_W.mjWARN_BADQPOS), int(_W.mjWARN_BADQVEL), int(_W.mjWARN_BADQACC))
-_BAD0, _BAD1, _BAD2 = BAD_WARNINGS
+from .simulation import BAD_STATE_WARNINGS
+
+_BAD0, _BAD1, _BAD2 = BAD_STATE_WARNINGS  # compile-time constants of the kernel
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy", boundscheck=False)
