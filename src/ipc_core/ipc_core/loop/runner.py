@@ -24,11 +24,13 @@ from numpy.typing import NDArray
 from ..control.controller import ControlOutput, IpcController
 from ..control.controller_config import ControllerConfig
 from ..control.virtual_frame import virtual_frame
+from ..io.cli_specs import parse_object_spec
 from ..io.cloud_layout import contact_rows
 from ..jit import load_kernel
 from ..model.dh_kinematics import hand_tips_and_jacobian
 from ..model.grasp import GraspSpec, InitialGrasp
 from ..model.hand_description import HandDescription, thesis_hand
+from ..model.hand_model import HandModel
 from ..model.mjcf import ContactParams
 from ..model.objects import ObjectSpec
 from ..model.rotations import mat_to_quat
@@ -42,7 +44,8 @@ from ..sim.normals import (
 )
 from ..sim.simulation import HandSimulation
 from .controller_loop import ControllerLoop, ControllerLoopConfig, Normals
-from .scenario import Scenario, apply_dropout
+from .normals_loop import NormalsLoop, NormalsLoopConfig
+from .scenario import Scenario
 from .simulation_loop import SimulationLoop, SimulationLoopConfig, stamp_ns_of
 
 
@@ -57,7 +60,12 @@ def object_com_in_virtual_frame(hand: HandDescription, initial: InitialGrasp,
             (tip sites minus tip radius along the normals), as IPC-IF with contact-point
             kinematics does, instead of from the tip sites.
     """
-    tips, _ = hand_tips_and_jacobian(hand.fingers, initial.q)
+    if hand.is_dh:
+        tips, _ = hand_tips_and_jacobian(hand.fingers, initial.q)  # type: ignore[arg-type]
+    else:
+        model = HandModel(hand)
+        model.update(initial.q)
+        tips = model.tips.copy()
     if contact_points:
         tips = tips - np.asarray(hand.tip_radius)[:, None] * initial.contact_normals
     vf = virtual_frame(tips, hand.frame_pairs)
@@ -124,7 +132,9 @@ class InProcessRunner:
 
     Args:
         hand: hand description (default: the thesis hand).
-        obj: object (default: the thesis's sphere).
+        obj: object, or its ``sphere:D:M | cylinder:D:H:M | box:X:Y:Z:M`` specification
+            (``ipc_core.io.cli_specs``; default: the hand's default object, else the
+            thesis's sphere).
         config_overrides: ControllerConfig fields to change from the defaults.
         grasp: initial-grasp placement.
         normals: normal extractor settings (default: from contacts).
@@ -134,13 +144,15 @@ class InProcessRunner:
             ``ipc_controller`` node's defaults); its scenario is replaced by the run's.
     """
 
-    def __init__(self, hand: HandDescription | None = None, obj: ObjectSpec | None = None,
+    def __init__(self, hand: HandDescription | None = None,
+                 obj: ObjectSpec | str | None = None,
                  config_overrides: dict[str, Any] | None = None,
                  grasp: GraspSpec | None = None, normals: NormalsConfig | None = None,
                  record_energy: bool = False, contact: ContactParams | None = None,
                  loop_config: ControllerLoopConfig | None = None) -> None:
         self.hand = hand or thesis_hand()
-        self.obj = obj or ObjectSpec()
+        self.obj = parse_object_spec(obj) if isinstance(obj, str) \
+            else (obj or self.hand.default_object or ObjectSpec())
         self.sim = HandSimulation(self.hand, self.obj, grasp, contact)
         self.config = controller_config_for(self.hand, self.obj, self.sim.initial,
                                             **(config_overrides or {}))
@@ -248,16 +260,17 @@ class InProcessRunner:
 
 
 class _NormalsStage:
-    """The normals of each new state, as the ``surface_normals`` node makes them: the
-    extractor on the contacts (or the geometry), then the scenario's normals dropouts.
+    """The normals of each new state, as the ``surface_normals`` node makes them: its
+    :class:`~ipc_core.loop.normals_loop.NormalsLoop` (the extractor on the contacts, or the
+    geometry, then the scenario's normals dropouts), on the simulation's contacts.
 
     Also writes each step's per-finger contact force sums and counts into the recording.
     """
 
     def __init__(self, runner: InProcessRunner, scenario: Scenario) -> None:
         self.sim, self.ext, self.hand = runner.sim, runner.extractor, runner.hand
-        self.scenario = scenario
-        self.dropouts = bool(scenario.normals_dropouts)
+        self.loop = NormalsLoop(self.ext, self.hand.fingers,
+                                NormalsLoopConfig(dropouts=tuple(scenario.normals_dropouts)))
         self.geometry = self.ext.config.source == "geometry"
         self.sums = np.empty((SUM_ROWS, self.hand.n_fingers))
         # from_simulation gives what contacts() and from_contacts() give; it is taken unless
@@ -266,46 +279,34 @@ class _NormalsStage:
                          and _is_method(self.sim.contacts, HandSimulation.contacts)
                          and _is_method(self.ext.from_contacts, NormalExtractor.from_contacts))
 
-    def _extract(self) -> Normals:
+    def _extract(self, ns: int) -> Normals:
         sim = self.sim
         if self.geometry:
             tips = np.array([sim.data.site(s).xpos for s in self.hand.tip_sites])
-            res = self.ext.from_geometry(sim.object_pos, sim.object_quat, tips, sim.time)
-        else:
-            res = self.ext.from_contacts(sim.contacts(), sim.time)
-        return res.points, res.normals, res.valid
-
-    def _dropped(self, ns: int, normals: Normals) -> Normals:
-        if not self.dropouts:
-            return normals
-        fingers = self.scenario.dropped_fingers(ns * 1e-9)
-        return (normals[0], normals[1], apply_dropout(normals[2], fingers))
+            return self.loop.from_geometry(ns, sim.object_pos, sim.object_quat, tips, sim.time)
+        return self.loop.from_contacts(ns, sim.contacts(), sim.time)
 
     def initial(self, ns: int) -> Normals:
         """The normals of the initial state (stamped ``ns``)."""
-        return self._dropped(ns, self._extract())
+        return self._extract(ns)
 
     def after_step(self, ns: int, totals: NDArray[np.float64]) -> Normals:
         """The normals of the state just stepped to (stamped ``ns``); its per-finger
         contact force sums and counts into ``totals`` (2N,)."""
-        sim, ext, sums = self.sim, self.ext, self.sums
+        sim, sums = self.sim, self.sums
         n = self.hand.n_fingers
         if self.one_call:
             # contacts -> normals and per-finger sums (one compiled call when the kernels
             # apply; no Contacts object in between)
-            res = ext.from_simulation(sim, sums)
-            fresh: Normals = (res.points, res.normals, res.valid)
+            fresh = self.loop.from_simulation(ns, sim, sums)
         else:
             contacts = sim.contacts()
             sums[:] = finger_sums(contact_rows(contacts), n)
-            if self.geometry:
-                fresh = self._extract()
-            else:
-                res = ext.from_contacts(contacts, sim.time)
-                fresh = (res.points, res.normals, res.valid)
+            fresh = (self._extract(ns) if self.geometry
+                     else self.loop.from_contacts(ns, contacts, sim.time))
         totals[:n] = sums[SUM_NORMAL]
         totals[n:] = sums[SUM_COUNT]
-        return self._dropped(ns, fresh)
+        return fresh
 
 
 def _undefined_output(tau: NDArray[np.float64], n: int) -> ControlOutput:
