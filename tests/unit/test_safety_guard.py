@@ -36,6 +36,8 @@ def test_kernel_equals_the_specification_bit_for_bit() -> None:
         ref_finite, ref_peak = safety._tick_guard_numpy(tau_u, tau, jac, n, bias)
         assert finite is ref_finite is True
         assert peak == ref_peak
+        if safety._USE_KERNEL:  # these typings are the kernel's: tick_guard ran it
+            assert safety._tick_guard_kernel(tau_u, tau, jac, n, bias) == (1, peak)
         np.testing.assert_allclose(peak, limit_tip_forces(tau, jac, n, math.inf, bias)
                                    .force.max(), rtol=1e-9)
 

@@ -41,6 +41,18 @@ def test_odd_inputs_after_a_usual_tick_equal_their_contiguous_copies(
     status, ref = run(q0, qd0, ctl.pos_des, ctl.rot_des, n0, p0)  # set-point remembered
     assert status == tick_kernel.TickStatus.OK
     assert ctl._kernel._desired_of[0] is ctl.pos_des
+    # the usual tick takes the kernel directly: the checked conversions are not called
+    converted = []
+    orig = ctl._kernel._run_converted
+
+    def spy(*args: object) -> object:
+        converted.append(1)
+        return orig(*args)
+
+    ctl._kernel._run_converted = spy  # type: ignore[method-assign]
+    _same(run(q0, qd0, ctl.pos_des, ctl.rot_des, n0, p0)[1], ref)
+    assert not converted
+    del ctl._kernel._run_converted
     read_only = n0.copy()
     read_only.flags.writeable = False
     odd = {

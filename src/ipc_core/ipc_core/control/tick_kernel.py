@@ -887,9 +887,10 @@ class CompiledTick:
             out = np.empty(self._size)
             nrm = normals if use_normals else hand[3]
             try:
-                status = tick_full(self.params, self.fingers, *hand, q, qd, pos_des,
-                                   rot_des, nrm, points if use_points else nrm, use_normals,
-                                   use_points, out)
+                status = tick_full(self.params, self.fingers, self.joints, self.couplings,
+                                   *hand, q, qd, pos_des, rot_des, nrm,
+                                   points if use_points else nrm, use_normals, use_points,
+                                   out)
             except TypeError:
                 status = -1
             if status >= 0:
@@ -918,8 +919,7 @@ class CompiledTick:
             return TickStatus.NOT_RUN, None
         out = np.empty(self._size)
         status = tick_full(self.params, self.fingers, self.joints, self.couplings, *hand, q_c,
-                           qd_c, pd_c, rd_c,
-                           nrm, pts, use_normals, use_points, out)
+                           qd_c, pd_c, rd_c, nrm, pts, use_normals, use_points, out)
         return self._output(status, out, use_normals)
 
     def _output(self, status: int, out: NDArray[np.float64], use_normals: bool
