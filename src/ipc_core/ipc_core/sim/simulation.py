@@ -14,6 +14,7 @@ loaded and the model's cone is elliptic.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import mujoco
@@ -30,6 +31,11 @@ from ..model.mjcf import OBJECT_BODY, ContactParams, build_mjcf
 from ..model.objects import ObjectSpec
 
 _ELLIPTIC = int(mujoco.mjtCone.mjCONE_ELLIPTIC)
+_W = mujoco.mjtWarning
+#: the warnings MuJoCo counts a non-finite (or huge) qpos, qvel or qacc in, then resetting
+#: the data itself (:meth:`HandSimulation.bad_state`)
+BAD_STATE_WARNINGS = (int(_W.mjWARN_BADQPOS), int(_W.mjWARN_BADQVEL),
+                      int(_W.mjWARN_BADQACC))
 
 
 class HandSimulation:
@@ -80,11 +86,17 @@ class HandSimulation:
         self._q, self._qd = self._qpos_all[:self.nu], self._qvel_all[:self.nu]
         self._obj_pos, self._obj_quat = self._qpos_all[o:o + 3], self._qpos_all[o + 3:o + 7]
         self._ctrl = self.data.ctrl
+        self._gravcomp = self.model.body_gravcomp
+        # is_finite: x . 0 is 0 for finite x and NaN for inf or NaN
+        self._zero_qpos, self._zero_qvel = np.zeros(m.nq), np.zeros(m.nv)
         self._xfrc = self.data.xfrc_applied
+        self._xfrc_object = self._xfrc[self.object_body]  # the object's row (a view)
         self._opt = self.model.opt
         self._prepared = False  # mj_step1 of the next step already done (prepare_step)
         # the compiled contact extraction (None: the reference path); see contact_kernels.py
         self._kernel = load_kernel("sim.contact_kernels")
+        self._state_kernel = load_kernel("sim.state_kernel")
+        self._warning_number = self.data.warning.number  # a live view of the counts
         self.reset()
         if self._kernel is not None:
             # load (or compile, ~1.5 s the first time on a checkout) the kernel now, not in
@@ -133,18 +145,19 @@ class HandSimulation:
 
     @property
     def object_gravity(self) -> bool:
-        return bool(self.model.body_gravcomp[self.object_body] == 0.0)
+        return self._gravcomp.item(self.object_body) == 0.0
 
     def set_object_gravity(self, on: bool) -> None:
         """Switch gravity on the object (the hand's links always feel gravity)."""
-        self.model.body_gravcomp[self.object_body] = 0.0 if on else 1.0
+        self._gravcomp[self.object_body] = 0.0 if on else 1.0
         self._prepared = False  # gravity compensation is a passive force: mj_step1's part
 
     def set_external_wrench(self, force: NDArray[np.float64], torque: NDArray[np.float64]
                             ) -> None:
         """External force [N] and torque [N m] on the object's centre of mass, palm frame."""
-        self._xfrc[self.object_body, :3] = force
-        self._xfrc[self.object_body, 3:] = torque
+        row = self._xfrc_object
+        row[:3] = force
+        row[3:] = torque
 
     def get_state(self) -> NDArray[np.float64]:
         """Full physics state (for checkpoints, e.g. a divergence fallback)."""
@@ -159,7 +172,29 @@ class HandSimulation:
         self._prepared = False
 
     def is_finite(self) -> bool:
-        return bool(np.isfinite(self._qpos_all).all() and np.isfinite(self._qvel_all).all())
+        """Every component of qpos and qvel is finite (two dot products with zeros: one
+        numpy call per array)."""
+        return math.isfinite(self._qpos_all.dot(self._zero_qpos)
+                             + self._qvel_all.dot(self._zero_qvel))
+
+    def bad_state(self) -> int:
+        """The simulation loop's check after a step: -1 when a component of qpos or qvel is
+        not finite, else the number of MuJoCo's bad-state warnings so far (a non-finite or
+        huge qpos, qvel or qacc, after which MuJoCo resets the data itself); one compiled
+        call when ``state_kernel`` is loaded, else :meth:`bad_state_reference`."""
+        kern = self._state_kernel
+        if kern is not None:
+            bad: int = kern.bad_state(self._qpos_all, self._qvel_all, self._warning_number)
+            if bad >= -1:
+                return bad
+        return self.bad_state_reference()
+
+    def bad_state_reference(self) -> int:
+        """:meth:`bad_state` in numpy (the specification of the compiled check)."""
+        if not self.is_finite():
+            return -1
+        warning = self.data.warning
+        return sum(int(warning[k].number) for k in BAD_STATE_WARNINGS)
 
     # -- stepping ---------------------------------------------------------------------------
     def prepare_step(self) -> None:
