@@ -195,7 +195,7 @@ class TeardownWatchdog:
     has hung in this rclpy/rmw build a few times in hundreds of runs (an executor or a DDS
     listener thread holding a lock at exit), until the launcher's SIGKILL turned a finished
     run into a failed one. The watchdog is a daemon thread: it waits for the node to be done,
-    then gives the teardown the bound, and only then says so on stderr and ``os._exit``\ s.
+    then gives the teardown the bound, and only then says so on stderr and calls ``os._exit``.
     """
 
     def __init__(self, name: str, context_ok: Callable[[], bool],

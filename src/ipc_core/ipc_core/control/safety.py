@@ -329,6 +329,10 @@ def tick_guard(tau_unsaturated: NDArray[np.float64], tau: NDArray[np.float64],
         try:
             status, peak = _tick_guard_kernel(tau_unsaturated, tau, jac, n_fingers, bias)
         except TypeError:  # another typing than the kernel's one signature
+            if all(type(a) is np.ndarray and a.dtype == np.float64 and a.flags.c_contiguous
+                   for a in (tau_unsaturated, tau, jac, bias)) and jac.ndim == 2 \
+                    and tau.ndim == tau_unsaturated.ndim == bias.ndim == 1:
+                raise  # the kernel's own typing: the call is wrong, not the inputs
             status, peak = -1, math.nan
         if status >= 0:
             return status == 1, peak

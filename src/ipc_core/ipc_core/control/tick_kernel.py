@@ -787,6 +787,13 @@ def _c_float64(x: object, ndim: int) -> NDArray[np.float64] | None:
     return np.ascontiguousarray(x, dtype=np.float64) if x.dtype.kind in "fiu" else None
 
 
+def _is_c_float64(*pairs: tuple[object, int]) -> bool:
+    """Every (x, ndim) is already a C-contiguous float64 ndarray of ndim: the typing the
+    kernel's one signature takes (so a TypeError at its call is a bug, not an input)."""
+    return all(type(x) is np.ndarray and x.ndim == nd and x.dtype == np.float64
+               and x.flags.c_contiguous for x, nd in pairs)
+
+
 def _writeable_c_float64(x: object, shape: tuple[int, ...]) -> bool:
     """x is a writeable C-contiguous float64 ndarray of this shape (the kernel's outputs)."""
     return (type(x) is np.ndarray and x.shape == shape and x.dtype == np.float64
@@ -892,6 +899,12 @@ class CompiledTick:
                                    points if use_points else nrm, use_normals, use_points,
                                    out)
             except TypeError:
+                # inputs of another typing go to the checked conversions; with the kernel's
+                # own typing the call itself is wrong (its argument list), and that must
+                # not hide behind the slower path
+                if _is_c_float64((q, 1), (qd, 1), (pos_des, 1), (rot_des, 2), (nrm, 2),
+                                 (points if use_points else nrm, 2)):
+                    raise
                 status = -1
             if status >= 0:
                 return self._output(status, out, use_normals)
