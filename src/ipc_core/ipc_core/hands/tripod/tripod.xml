@@ -1,6 +1,7 @@
 <!-- tripod: a three-finger hand with three joints per finger (yaw, pitch, distal
      flexion), fingers 120 degrees apart around a raised palm; thesis-scale lengths and
-     masses (1.0 / 0.8 long links, 2.5 / 1.5 mass) so that the thesis's default gains apply.
+     masses (1.0 / 0.8 long links, 2.5 / 1.5 mass); the gains are the thesis's carried over
+     by the hand's own length and mass scales (docs/units.md).
      The worked example of docs/hands.md, described by tripod.yaml. -->
 <mujoco model="tripod">
   <compiler angle="radian" autolimits="true"/>
