@@ -239,19 +239,21 @@ def test_invalid_fingers_normals_are_not_checked() -> None:
 
 
 def test_tip_force_kernel_equals_numpy_reference() -> None:
-    from ipc_core.control.safety import _tip_forces_kernel, _tip_forces_numpy
+    from ipc_core.control.safety import FingerJoints, _tip_forces_kernel, _tip_forces_numpy
     rng = np.random.default_rng(3)
     for n, nj in ((4, 4), (3, 4), (2, 5)):
+        fingers = FingerJoints.equal(n, n * nj)
         for _ in range(50):
             jac = np.zeros((3 * n, n * nj))
             for i in range(n):
                 jac[3 * i:3 * i + 3, nj * i:nj * i + nj] = rng.standard_normal((3, nj))
-            active = rng.standard_normal((n, nj)) * 10.0
-            np.testing.assert_allclose(_tip_forces_kernel(active, jac),
-                                       _tip_forces_numpy(active, jac), rtol=1e-9, atol=1e-12)
+            active = rng.standard_normal(n * nj) * 10.0
+            np.testing.assert_allclose(_tip_forces_kernel(active, jac, fingers.ranges),
+                                       _tip_forces_numpy(active, jac, fingers),
+                                       rtol=1e-9, atol=1e-12)
     jac = np.zeros((6, 8))
     jac[0:3, 0:4] = rng.standard_normal((3, 4))  # finger 1 has a zero (singular) block
-    forces = _tip_forces_kernel(rng.standard_normal((2, 4)), jac)
+    forces = _tip_forces_kernel(rng.standard_normal(8), jac, FingerJoints.equal(2, 8).ranges)
     assert np.isfinite(forces[0]).all() and np.isnan(forces[1]).all()
     rep = limit_tip_forces(rng.standard_normal(8), jac, 2, 30.0)  # numpy lstsq fallback
     assert np.isfinite(rep.force).all()
@@ -272,7 +274,7 @@ def test_tip_force_limit_biased_kernel_path_equals_reference() -> None:
     for _ in range(30):
         jac = _block_jacobian(rng, n, nj)
         tau, bias = rng.standard_normal((2, n * nj)) * 5.0
-        ref = safety._tip_forces_numpy((tau - bias).reshape(n, nj), jac)
+        ref = safety._tip_forces_numpy(tau - bias, jac, safety.FingerJoints.equal(n, n * nj))
         for limit in (1e6, 0.5):  # untouched (the biased kernel path) and limited
             rep = limit_tip_forces(tau, jac, n, limit, bias)
             np.testing.assert_allclose(rep.force, np.linalg.norm(ref, axis=1), rtol=1e-9)

@@ -10,6 +10,7 @@ import pytest
 
 from ipc_core.control import safety
 from ipc_core.control.safety import limit_tip_forces, tick_guard
+from ipc_core.errors import ConfigError
 
 
 def _block_jacobian(rng: np.random.Generator, n: int, nj: int) -> np.ndarray:
@@ -37,7 +38,12 @@ def test_kernel_equals_the_specification_bit_for_bit() -> None:
         assert finite is ref_finite is True
         assert peak == ref_peak
         if safety._USE_KERNEL:  # these typings are the kernel's: tick_guard ran it
-            assert safety._tick_guard_kernel(tau_u, tau, jac, n, bias) == (1, peak)
+            ranges = safety.FingerJoints.equal(n, tau.size).ranges
+            assert safety._tick_guard_kernel(tau_u, tau, jac, ranges, bias) == (1, peak)
+        # the layout as the hand's ranges or as N equal fingers: the same
+        layout = safety.FingerJoints.equal(n, tau.size)
+        assert tick_guard(tau_u, tau, jac, layout, bias) == (finite, peak)
+        assert tick_guard(tau_u, tau, jac, layout.ranges.tolist(), bias) == (finite, peak)
         np.testing.assert_allclose(peak, limit_tip_forces(tau, jac, n, math.inf, bias)
                                    .force.max(), rtol=1e-9)
 
@@ -79,11 +85,56 @@ def test_other_typings_and_shapes_take_the_specification() -> None:
         finite, peak = tick_guard(*args)  # type: ignore[arg-type]
         assert finite == ref[0]
         np.testing.assert_allclose(peak, ref[1], rtol=1e-9)
-    if safety._USE_KERNEL:  # a wrong finger count: the kernel declines (no out-of-bounds)
-        status, _ = safety._tick_guard_kernel(tau_u, tau, jac, n + 1, bias)
+    if safety._USE_KERNEL:  # a wrong layout: the kernel declines (no out-of-bounds)
+        ranges = safety.FingerJoints.equal(n, tau.size).ranges
+        nj = int(ranges[0, 1])
+        for bad in (safety.FingerJoints.equal(1, tau.size).ranges,  # another finger count
+                    ranges + 1, ranges - 1,  # past the joints / before them
+                    np.array([[0, nj], [nj + 1, 2 * nj]] + ranges[2:].tolist()),  # a gap
+                    np.array([[0, nj], [nj, nj]] + ranges[2:].tolist()),  # an empty finger
+                    np.zeros((n, 3), dtype=np.int64)):
+            status, _ = safety._tick_guard_kernel(tau_u, tau, jac, np.ascontiguousarray(bad),
+                                                  bias)
+            assert status == -1
+        status, _ = safety._tick_guard_kernel(tau_u[:-1], tau, jac, ranges, bias)
         assert status == -1
-        status, _ = safety._tick_guard_kernel(tau_u[:-1], tau, jac, n, bias)
-        assert status == -1
+
+
+@pytest.mark.skipif(not safety._USE_KERNEL, reason="no numba")
+def test_a_type_error_with_the_kernels_typing_is_raised(monkeypatch: pytest.MonkeyPatch
+                                                        ) -> None:
+    """A TypeError at the kernel's call with inputs of its own typing (a wrong argument
+    list) is raised, not hidden behind the specification; with another typing it is not."""
+    rng = np.random.default_rng(17)
+    tau_u, tau, jac, n, bias = next(_cases(rng))
+
+    def wrong_call(*args: object) -> tuple[int, float]:
+        raise TypeError("no matching definition")
+
+    monkeypatch.setattr(safety, "_tick_guard_kernel", wrong_call)
+    with pytest.raises(TypeError, match="no matching definition"):
+        tick_guard(tau_u, tau, jac, safety.FingerJoints.equal(n, tau.size), bias)
+    ref = safety._tick_guard_numpy(tau_u, tau, jac, n, bias)
+    assert tick_guard(tau_u.astype(np.float32), tau, jac, n, bias) == ref
+
+
+def test_a_layout_that_does_not_fit_is_refused_with_its_reason() -> None:
+    """Ranges that do not partition the joints, or N not dividing them, raise a
+    ConfigError naming the reason (in the kernel path and the specification alike)."""
+    rng = np.random.default_rng(16)
+    tau_u, tau, jac, n, bias = next(_cases(rng))
+    for fingers, reason in ((3, "dividing the 16 joints"),
+                            (((0, 4), (4, 8), (8, 12), (12, 15)), "covering the 16 joints"),
+                            (((0, 4), (5, 8), (8, 12), (12, 16)), "covering the 16 joints"),
+                            (((0, 4), (4, 4), (4, 12), (12, 16)), "at least one joint"),
+                            (((0, 4.5), (4.5, 16)), "integers"),
+                            ("four", "pairs")):
+        with pytest.raises(ConfigError, match=reason):
+            tick_guard(tau_u, tau, jac, fingers, bias)  # type: ignore[arg-type]
+        with pytest.raises(ConfigError, match=reason):
+            limit_tip_forces(tau, jac, fingers, 1.0, bias)  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="n_joints"):
+        limit_tip_forces(tau[:-1], jac[:, :-1], safety.FingerJoints.equal(n, tau.size), 1.0)
 
 
 @pytest.mark.skipif(not safety._USE_KERNEL, reason="no numba")

@@ -59,6 +59,7 @@ from numpy.typing import NDArray
 from ..control.controller import ControlOutput, IpcController
 from ..control.controller_config import ControllerConfig
 from ..control.safety import (
+    FingerJoints,
     hold_torque,
     inertia_condition,
     limit_tip_forces,
@@ -252,7 +253,7 @@ class ControllerLoop:
         self._peak_of: NDArray[np.float64] | None = None
         self._mass = np.zeros((hand.n_joints, hand.n_joints))
         self._zeros = np.zeros(hand.n_joints)
-        self._n_fingers = hand.n_fingers
+        self._finger_joints = FingerJoints.of(hand)  # the tip-force checks' layout
         self._normals: SensorBuffer[Normals] = SensorBuffer(8)
         self._set_scenario(self.loop_config.scenario)
         self._need = -1
@@ -550,7 +551,7 @@ class ControllerLoop:
             model = ctl.model
             # the torques' finiteness and the command's tip-force peak in one call
             finite, peak = tick_guard(out.tau_unsaturated, out.tau, model.jac,
-                                      self._n_fingers, model.gravity)
+                                      self._finger_joints, model.gravity)
             if cond < lc.min_frame_conditioning:
                 why = (f"virtual frame near-singular (conditioning {cond:.3g} < "
                        f"{lc.min_frame_conditioning:g})")
@@ -593,7 +594,7 @@ class ControllerLoop:
             self.last_tip_force = peak
             if not peak <= tip_limit:
                 model = ctl.model
-                rep_f = limit_tip_forces(tau, model.jac, self._n_fingers, tip_limit,
+                rep_f = limit_tip_forces(tau, model.jac, self._finger_joints, tip_limit,
                                          model.gravity)
                 self.last_tip_force = float(rep_f.force.max())
                 if rep_f.tau is not tau:  # limited (untouched returns the same array)
