@@ -175,3 +175,21 @@ def test_controller_loop_limits_the_mixed_hands_fingers(mixed: HandDescription) 
     assert res.tip_force_limited
     np.testing.assert_allclose(after, limit, rtol=REL_TOL)
     assert loop.last_tip_force == pytest.approx(float(before.max()), rel=REL_TOL)
+
+
+def test_tick_guard_runs_the_kernel_on_the_hands_layout(mixed: HandDescription,
+                                                        monkeypatch: pytest.MonkeyPatch
+                                                        ) -> None:
+    """The per-tick form (a FingerJoints, read-only ranges) has the kernel's typing: the
+    specification is not run, and the kernel's result is the specification's."""
+    if not safety._USE_KERNEL:
+        pytest.skip("no numba")
+    layout = FingerJoints.of(mixed)
+    tau, bias, jac = next(_states(mixed, 1, 5))
+    want = safety._tick_guard_numpy(tau, tau, jac, layout, bias)
+
+    def not_run(*args: object) -> tuple[bool, float]:
+        raise AssertionError("the specification ran")
+
+    monkeypatch.setattr(safety, "_tick_guard_numpy", not_run)
+    assert tick_guard(tau, tau, jac, layout, bias) == want

@@ -433,7 +433,8 @@ if _USE_KERNEL:  # compiled (or loaded from numba's cache) at import
     _tick_guard_kernel = numba.njit(
         numba.types.Tuple((numba.types.int64, numba.types.float64))(
             _F8_C1, _F8_C1, numba.types.Array(numba.types.float64, 2, "C"),
-            numba.types.Array(numba.types.int64, 2, "C"), _F8_C1),
+            # read-only: FingerJoints' ranges are (a writeable array converts to it)
+            numba.types.Array(numba.types.int64, 2, "C", readonly=True), _F8_C1),
         cache=True, nogil=True, error_model="numpy")(_tick_guard)
 else:
     _tick_guard_kernel = None
