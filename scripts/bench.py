@@ -37,6 +37,10 @@ What is measured (time.perf_counter_ns, warm-up first, median and p99 over many 
   ``loop_breakdown_detail_us`` has their p99 and means;
 * ``inprocess_rtf``: simulated seconds per wall second of InProcessRunner.run.
 
+``--hand NAME|PATH.yaml`` and ``--object SPEC`` set the hand and the object of every figure,
+the graph benchmarks' too (default: the thesis hand and its default object); the JSON
+carries them as ``hand`` and ``object`` (None: the hand's default object).
+
 The machine is typically shared and noisy: compare medians, not single runs.
 """
 
@@ -110,7 +114,8 @@ def time_calls(fn: Callable[[int], Any], reps: int, warmup: int) -> dict[str, fl
 
 
 # -- states -----------------------------------------------------------------------------------
-#: (hand, object) of every in-process figure: --hand, --object (None: the defaults)
+#: (hand, object) of every in-process figure: --hand, --object (None: the defaults); the
+#: graph benchmarks get the same from the arguments
 SETUP: list[Any] = [None, None]
 
 
@@ -367,14 +372,15 @@ def _as_float(value: Any) -> float | None:
         return None
 
 
-def bench_graph(duration: float) -> dict[str, Any]:
+def bench_graph(duration: float, hand: str = "thesis", obj: str | None = None
+                ) -> dict[str, Any]:
     try:
         fn, where = _find_lockstep()
     except Exception as exc:  # noqa: BLE001 - a broken optional module must not kill the bench
         return {"lockstep_rtf": None, "lockstep_rate_hz": None,
                 "graph_error": f"import failed: {type(exc).__name__}: {exc}"}
     try:
-        result = fn(duration)
+        result = fn(duration, hand=hand, obj=obj)
     except Exception as exc:  # noqa: BLE001
         return {"lockstep_rtf": None, "lockstep_rate_hz": None, "graph_source": where,
                 "graph_error": f"{type(exc).__name__}: {exc}"}
@@ -403,7 +409,13 @@ def bench_realtime(args: argparse.Namespace) -> dict[str, Any]:
     from ipc_bringup.realtime_bench import benchmark_realtime
 
     return benchmark_realtime(args.realtime_duration, state_rate=args.state_rate,
-                              busy_core=not args.no_busy_core, rt_priority=args.rt_priority)
+                              busy_core=not args.no_busy_core, rt_priority=args.rt_priority,
+                              hand=args.hand, obj=_object_text(args))
+
+
+def _object_text(args: argparse.Namespace) -> str | None:
+    """``--object`` as the graph's specification text (None: the hand's default object)."""
+    return None if args.object is None else object_spec_text(args.object)
 
 
 # -- environment ------------------------------------------------------------------------------
@@ -481,7 +493,7 @@ def run(args: argparse.Namespace, log: PhaseLog | None = None) -> dict[str, Any]
     result["loop_breakdown_detail_us"] = loop["stats"]
     if args.graph:
         with log.phase(f"ROS graph lockstep ({args.graph_duration:g} s sim)"):
-            result.update(bench_graph(args.graph_duration))
+            result.update(bench_graph(args.graph_duration, args.hand, _object_text(args)))
     return result
 
 
@@ -572,15 +584,15 @@ def main(argv: list[str] | None = None) -> int:
                     help="SCHED_FIFO priority of hand_sim and the controller in the real-time "
                          "runs (0: normal scheduling; default 0)")
     ap.add_argument("--hand", default="thesis", type=hand_arg, metavar="NAME",
-                    help=hand_help() + "; the in-process figures (the graph benchmarks "
-                         "run their own)")
+                    help=hand_help() + "; every figure, the graph benchmarks' (--graph, "
+                         "--realtime) too")
     ap.add_argument("--object", default=None, type=object_arg, metavar="SPEC",
-                    help=OBJECT_SPEC_HELP + "; the in-process figures")
+                    help=OBJECT_SPEC_HELP + "; every figure, the graph benchmarks' too")
     args = ap.parse_args(argv)
     SETUP[:] = [hand_by_name(args.hand), args.object]
     res = run(args)
     res["hand"] = args.hand
-    res["object"] = None if args.object is None else object_spec_text(args.object)
+    res["object"] = _object_text(args)
     if args.json:
         sys.stdout.flush()
         print(json.dumps(res))

@@ -4,11 +4,13 @@
 # /**/hand_sim: this node under any namespace (a plain `hand_sim:` key matches only the root's)
 /**/hand_sim:
   ros__parameters:
-    hand: thesis                # thesis | thesis3 | dlr_hand2 (read-only)
-    object_shape: sphere        # sphere | cylinder | box (read-only)
-    object_size: [0.27]         # sphere (r,), cylinder (r, half_h), box (hx, hy, hz)
-    object_mass: 0.8
-    object_friction: 1.0
+    hand: thesis                # a shipped hand (thesis, thesis3, dlr_hand2, tripod) or a hand file path (read-only)
+    # the object: not set here, so the hand's default object (its hand file's `object:`;
+    # the thesis's sphere r 0.27, 0.8 kg for the thesis hand); to set one, e.g.
+    #   object_shape: box           # sphere | cylinder | box (read-only); "" = the hand's
+    #   object_size: [0.2, 0.25, 0.3]  # half sizes: sphere (r,), cylinder (r, half_h), box (hx, hy, hz)
+    #   object_mass: 0.7            # [kg]; 0 = the hand's default object's
+    #   object_friction: 1.0        # 0 = the hand's default object's
     timestep: 0.0               # [s]; 0 = the hand's default (656.25 us, thesis Table 4.2)
     mode: lockstep              # lockstep | realtime
     speed_factor: 1.0           # realtime: sim seconds per wall second

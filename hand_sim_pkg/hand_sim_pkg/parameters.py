@@ -15,19 +15,28 @@ from ipc_core.loop.scenario import Scenario, scenario_by_name
 from ipc_core.loop.simulation_loop import SimulationLoopConfig
 from ipc_core.model.hand_description import HandDescription, hand_by_name
 from ipc_core.model.objects import ObjectSpec
+from ipc_core.model.scales import object_from_parameters
 from ipc_ros_common.node_runtime import descriptor, rt_priority_descriptor
 
 
 def declare(node: Node) -> None:
     """Declare every parameter of the ``hand_sim`` node."""
     p = node.declare_parameter
-    p("hand", "thesis", descriptor("hand model: thesis, thesis3, dlr_hand2", read_only=True))
-    p("object_shape", "sphere", descriptor("sphere, cylinder or box", read_only=True))
-    p("object_size", [0.27], descriptor(
+    p("hand", "thesis", descriptor("hand model: a shipped hand's name (thesis, thesis3, "
+                                   "dlr_hand2, tripod) or a hand file's path", read_only=True))
+    # the object: a parameter not given (its default: "", [0.0], 0.0) is the hand's default
+    # object's (ipc_core.model.scales.object_from_parameters), as in the in-process runner
+    p("object_shape", "", descriptor("sphere, cylinder or box; empty = the hand's default "
+                                     "object (its size, mass and friction too, unless given)",
+                                     read_only=True))
+    p("object_size", [0.0], descriptor(
         "half sizes in the hand model's length unit: sphere (r,), cylinder (r, half_h), box "
-        "(hx, hy, hz) (the launcher's --object sphere:D:M etc. sets them)", read_only=True))
-    p("object_mass", 0.8, descriptor("object mass [kg]", read_only=True, lo=1e-9, hi=1e9))
-    p("object_friction", 1.0, descriptor("sliding friction", read_only=True, lo=1e-9, hi=1e3))
+        "(hx, hy, hz) (the launcher's --object sphere:D:M etc. sets them); [0.0] = the "
+        "hand's default object's (its shape only)", read_only=True))
+    p("object_mass", 0.0, descriptor("object mass [kg]; 0 = the hand's default object's",
+                                     read_only=True, lo=0.0, hi=1e9))
+    p("object_friction", 0.0, descriptor("sliding friction; 0 = the hand's default object's",
+                                         read_only=True, lo=0.0, hi=1e3))
     p("timestep", 0.0, descriptor("physics step [s]; 0 = the hand's (656.25 us)",
                              read_only=True, lo=0.0, hi=0.1))
     p("mode", "lockstep", descriptor("lockstep or realtime", read_only=True))
@@ -85,8 +94,9 @@ def configs(node: Node) -> tuple[HandDescription, ObjectSpec, SimulationLoopConf
     ts = float(g("timestep").value)
     if ts > 0.0:
         hand = replace(hand, timestep=ts)
-    obj = ObjectSpec(g("object_shape").value, tuple(g("object_size").value),
-                     float(g("object_mass").value), float(g("object_friction").value))
+    obj = object_from_parameters(hand, g("object_shape").value, list(g("object_size").value),
+                                 float(g("object_mass").value),
+                                 float(g("object_friction").value), owner="hand_sim")
     name = g("scenario").value
     scen = scenario_by_name(name, hand.length_unit) if name else Scenario("topic", 1.0)
     if float(g("gravity_on_at").value) >= 0:

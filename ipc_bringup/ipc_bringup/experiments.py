@@ -53,8 +53,8 @@ def run_scenario_ros(scenario: Any, mode: str, out_dir: str | Path,
         env: the node processes' environment (see :func:`ipc_bringup.graph.run_graph`).
         timeout: wall-time bound [s] (default: 120 s plus 100 s per simulated second).
         namespace: the graph's ROS namespace ("" = the root).
-        obj: the object as ``sphere:D:M | cylinder:D:H:M | box:X:Y:Z:M`` (None: the nodes'
-            default).
+        obj: the object as ``sphere:D:M | cylinder:D:H:M | box:X:Y:Z:M`` (None: the hand's
+            default object, the nodes' default, as ``InProcessRunner(hand)``'s).
 
     Returns:
         The arrays of :func:`ipc_bringup.bag_reader.read_bag_arrays` (the keys and sampling

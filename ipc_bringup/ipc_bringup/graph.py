@@ -185,7 +185,9 @@ class GraphOptions:
     # GLOBAL_TOPICS), so that several graphs share one ROS domain
     namespace: str = ""
     # the grasped object as ``sphere:D:M | cylinder:D:H:M | box:X:Y:Z:M``
-    # (ipc_core.io.cli_specs) for every node that places or models it; None = their yaml's
+    # (ipc_core.io.cli_specs) for every node that places or models it; None = the hand's
+    # default object (the nodes' default without object parameters, as the in-process
+    # runner's) unless a parameter file or ``params`` sets one
     object: str | None = None
 
     def __post_init__(self) -> None:
@@ -321,33 +323,45 @@ def node_commands(opts: GraphOptions) -> dict[str, list[str]]:
 def bag_custom_data(opts: GraphOptions) -> dict[str, str]:
     """The bag's ``custom_data``: what was run (scenario, modes, hand, object) and the code.
 
-    The object is hand_sim's: its parameter file, then its ``-p`` parameters of ``opts``.
+    The object is the one hand_sim simulates: its parameter file's and then its ``-p``
+    object parameters of ``opts``, what they leave unset from the hand's default object
+    (:func:`ipc_core.model.scales.object_from_parameters`, as the node resolves them).
     """
     import yaml
 
     from ipc_bringup.recorder import code_revision
+    from ipc_core.errors import IpcError
+    from ipc_core.model.hand_description import hand_by_name
+    from ipc_core.model.scales import object_from_parameters
 
     scen = _scenario(opts)
-    obj: dict[str, Any] = {}
+    given: dict[str, Any] = {}
     with contextlib.suppress(OSError, RuntimeError, yaml.YAMLError, AttributeError):
         text = Path(opts.params_files.get("hand_sim") or node_config("hand_sim")).read_text(
             encoding="utf-8")
         doc = yaml.safe_load(text) or {}
         for key in ("/**", "hand_sim", "/hand_sim", "/**/hand_sim"):
-            obj.update((doc.get(key) or {}).get("ros__parameters") or {})
+            given.update((doc.get(key) or {}).get("ros__parameters") or {})
+    given["hand"] = opts.hand  # the command line's parameters win over the file's
     if opts.object is not None:
-        obj.update(object_parameters(parse_object_spec(opts.object))["hand_sim"])
+        given.update(object_parameters(parse_object_spec(opts.object))["hand_sim"])
     for kv in opts.params.get("hand_sim", []):
         key, _, value = kv.partition(":=")
-        obj[key] = yaml.safe_load(value)
+        given[key] = yaml.safe_load(value)
     duration = scen.duration if opts.duration is None else opts.duration
     data = {"scenario": scen.name, "mode": opts.mode, "sim_mode": opts.sim_mode,
             "hand": opts.hand, "duration": repr(float(duration)),
             "namespace": normalize_namespace(opts.namespace),
             "revision": code_revision()}
-    for key in ("object_shape", "object_size", "object_mass", "object_friction"):
-        if key in obj:
-            data["object" if key == "object_shape" else key] = str(obj[key])
+    # a hand or object the node refuses: the run fails with the node's reason, the bag
+    # just has no object entry
+    with contextlib.suppress(IpcError, OSError, ValueError, TypeError):
+        obj = object_from_parameters(
+            hand_by_name(str(given["hand"])), str(given.get("object_shape", "")),
+            list(given.get("object_size") or []), float(given.get("object_mass", 0.0)),
+            float(given.get("object_friction", 0.0)), owner="hand_sim")
+        data.update({"object": obj.shape, "object_size": str(list(obj.size)),
+                     "object_mass": str(obj.mass), "object_friction": str(obj.friction)})
     return data
 
 

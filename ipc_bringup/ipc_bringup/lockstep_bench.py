@@ -2,7 +2,9 @@
 
 Runs the graph (scenario 'hold') as the launcher runs it by default and again at real-time
 priority, each a few times, and reports the median-RTF run of each; the JSON of
-``scripts/bench.py --graph`` carries the result.
+``scripts/bench.py --graph`` carries the result. The hand and the object are the benchmark's
+arguments (default: the thesis hand and its default object, the figures of
+``docs/performance.md``).
 """
 
 from __future__ import annotations
@@ -49,16 +51,16 @@ def cpu_per_cycle(res: dict[str, Any], stats: dict[str, Any]) -> dict[str, float
 
 
 def _lockstep_runs(sim_seconds: float, mode: str, timestep: float,
-                   env: Mapping[str, str] | None, repeats: int, rt_priority: int
-                   ) -> dict[str, Any]:
+                   env: Mapping[str, str] | None, repeats: int, rt_priority: int,
+                   hand: str, obj: str | None) -> dict[str, Any]:
     runs = []
     for _ in range(max(1, repeats)):
         with tempfile.TemporaryDirectory(prefix="ipc_trace_") as trace:
             run_env = dict(os.environ if env is None else env)
             run_env["IPC_TRACE_DIR"] = trace
             opts = GraphOptions(scenario="hold", mode=mode, duration=sim_seconds,
-                                timestep=timestep, quiet=True, rt_priority=rt_priority,
-                                timeout=60.0 + 200.0 * sim_seconds)
+                                timestep=timestep, hand=hand, object=obj, quiet=True,
+                                rt_priority=rt_priority, timeout=60.0 + 200.0 * sim_seconds)
             res = run_graph(opts, run_env)
             if res["status"] != "done" or not res["stats"]:
                 raise RuntimeError(f"benchmark run failed: {res.get('error') or res['status']}"
@@ -88,7 +90,8 @@ def _lockstep_runs(sim_seconds: float, mode: str, timestep: float,
 
 def benchmark_lockstep(sim_seconds: float = 2.0, mode: str = "ipc_if",
                        timestep: float = 0.0, env: Mapping[str, str] | None = None,
-                       repeats: int = 3) -> dict[str, Any]:
+                       repeats: int = 3, hand: str = "thesis",
+                       obj: str | None = None) -> dict[str, Any]:
     """The lockstep benchmark: normal scheduling, then at real-time priority.
 
     Runs the whole graph in lockstep (scenario 'hold') ``repeats`` times for
@@ -102,9 +105,12 @@ def benchmark_lockstep(sim_seconds: float = 2.0, mode: str = "ipc_if",
         timestep: the simulation timestep [s] (0: the hand's).
         env: the node processes' environment (default: this process's).
         repeats: runs per variant.
+        hand: the hand, a shipped hand's name or a hand file's path (``GraphOptions.hand``).
+        obj: the object as ``sphere:D:M | cylinder:D:H:M | box:X:Y:Z:M``
+            (``GraphOptions.object``; None: the hand's default object).
 
     Returns:
-        ``{"lockstep_rtf", "lockstep_rate_hz", "steps", "timestep",
+        ``{"hand", "object", "lockstep_rtf", "lockstep_rate_hz", "steps", "timestep",
         "controller_tick_us", "scheduling", "runs_rtf", "cycle_budget_us",
         "cpu_us_per_cycle", "rt_priority", "dds_round_trip_us", "loadavg"}``; the RTF
         counts from the first command (start-up excluded). ``scheduling`` is what the
@@ -115,8 +121,11 @@ def benchmark_lockstep(sim_seconds: float = 2.0, mode: str = "ipc_if",
         (:func:`cpu_per_cycle`); ``dds_round_trip_us`` is the same two hops with no work
         (:func:`ipc_bringup.dds_round_trip.round_trip`).
     """
-    out = _lockstep_runs(sim_seconds, mode, timestep, env, repeats, RT_PRIORITY)
-    rt = _lockstep_runs(sim_seconds, mode, timestep, env, repeats, BENCH_RT_PRIORITY)
+    out: dict[str, Any] = {"hand": hand, "object": obj}
+    out.update(_lockstep_runs(sim_seconds, mode, timestep, env, repeats, RT_PRIORITY, hand,
+                              obj))
+    rt = _lockstep_runs(sim_seconds, mode, timestep, env, repeats, BENCH_RT_PRIORITY, hand,
+                        obj)
     out["rt_priority"] = {"priority": BENCH_RT_PRIORITY,
                           **{k: rt[k] for k in ("lockstep_rtf", "lockstep_rate_hz", "runs_rtf",
                                                 "scheduling", "cycle_budget_us",

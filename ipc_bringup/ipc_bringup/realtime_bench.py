@@ -1,6 +1,7 @@
 """The real-time benchmark of the whole graph: states on time, answered, as lockstep would.
 
-Runs a scenario (default IPC-IF ``rotz``, 20 s) once in lockstep (the reference), then in
+Runs a scenario (default IPC-IF ``rotz``, 20 s, the thesis hand and its default object; the
+hand and the object are arguments) once in lockstep (the reference), then in
 real time at speed 1.0 on a quiet machine, then again in real time with one core kept busy
 by a bounded CPU load the benchmark starts and ends itself. The JSON of
 ``scripts/bench.py --realtime`` carries the result under ``realtime``.
@@ -98,7 +99,8 @@ def _figures(res: dict[str, Any], traj: np.ndarray, ref: np.ndarray) -> dict[str
 def benchmark_realtime(sim_seconds: float = 20.0, scenario: str = "rotz",
                        mode: str = "ipc_if", state_rate: float = 0.0,
                        busy_core: bool = True, rt_priority: int = 0,
-                       env: Mapping[str, str] | None = None) -> dict[str, Any]:
+                       env: Mapping[str, str] | None = None, hand: str = "thesis",
+                       obj: str | None = None) -> dict[str, Any]:
     """The real-time benchmark (see the module docstring).
 
     Args:
@@ -110,14 +112,19 @@ def benchmark_realtime(sim_seconds: float = 20.0, scenario: str = "rotz",
         rt_priority: SCHED_FIFO priority of hand_sim and the controller in the real-time
             runs (``GraphOptions.rt_priority``; 0: normal scheduling, the launcher's default).
         env: the node processes' environment (default: this process's).
+        hand: the hand, a shipped hand's name or a hand file's path (``GraphOptions.hand``;
+            the scenario is scaled to it).
+        obj: the object as ``sphere:D:M | cylinder:D:H:M | box:X:Y:Z:M``
+            (``GraphOptions.object``; None: the hand's default object).
 
     Returns:
-        ``{"state_rate_hz", "answered_fraction", "latency_us": {median, p99, max, n},
+        ``{"hand", "object", "state_rate_hz", "answered_fraction",
+        "latency_us": {median, p99, max, n},
         "final_position_error_vs_lockstep_m", "final_orientation_error_vs_lockstep_rad",
         ..., "busy_core": {the same}, "lockstep": {...}, "loadavg_before"}``.
     """
-    out: dict[str, Any] = {"scenario": scenario, "mode": mode, "sim_seconds": sim_seconds,
-                           "rt_priority": rt_priority,
+    out: dict[str, Any] = {"hand": hand, "object": obj, "scenario": scenario, "mode": mode,
+                           "sim_seconds": sim_seconds, "rt_priority": rt_priority,
                            "loadavg_before": [round(v, 2) for v in os.getloadavg()]}
     timeout = 120.0 + 20.0 * sim_seconds
     with tempfile.TemporaryDirectory(prefix="ipc_rtbench_") as tmp:
@@ -125,7 +132,8 @@ def benchmark_realtime(sim_seconds: float = 20.0, scenario: str = "rotz",
             params = {"hand_sim": [f"state_rate:={float(state_rate)!r}"]} \
                 if sim_mode == "realtime" else {}
             return GraphOptions(scenario=scenario, mode=mode, sim_mode=sim_mode,
-                                speed_factor=1.0, duration=sim_seconds, quiet=True,
+                                speed_factor=1.0, duration=sim_seconds, hand=hand,
+                                object=obj, quiet=True,
                                 trajectory_file=str(Path(tmp) / f"{name}.npz"),
                                 params=params, timeout=timeout,
                                 rt_priority=rt_priority if sim_mode == "realtime" else 0)

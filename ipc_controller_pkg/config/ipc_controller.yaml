@@ -10,9 +10,9 @@
   ros__parameters:
     use_sim_time: true
     hand: thesis
-    object_shape: sphere
-    object_size: [0.27]
-    object_model_mass: 0.8
+    # the object of the initial grasp: not set here, so the hand's default object (as
+    # hand_sim's); object_shape, object_size, object_model_mass set it (as hand_sim's
+    # object_shape, object_size, object_mass)
     mode: ipc_if                       # ipc | ipc_if
     gravity_compensation: false
     scenario: ""                       # play a built-in scenario's pose steps (rotz, demo, ...)

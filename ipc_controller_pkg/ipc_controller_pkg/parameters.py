@@ -21,7 +21,7 @@ from ipc_core.loop.runner import controller_config_for
 from ipc_core.loop.scenario import Scenario, parse_pose_steps, scenario_by_name
 from ipc_core.model.grasp import solve_initial_grasp
 from ipc_core.model.hand_description import HandDescription
-from ipc_core.model.objects import ObjectSpec
+from ipc_core.model.scales import object_from_parameters
 
 # ROS parameter -> ControllerConfig field; (kind, description)
 GAINS: dict[str, tuple[str, str]] = {
@@ -146,12 +146,19 @@ def declare(node: Node, hand_param: str = "hand") -> tuple[ControllerConfig,
     p = node.declare_parameter
     g = node.get_parameter
     p(hand_param, "thesis", _d("hand model", True))
-    p("object_shape", "sphere", _d("object shape", True))
-    p("object_size", [0.27], _d("object size", True))
-    p("object_model_mass", 0.8, _d("mass of the object model (defaults object_mass)", True))
+    # the object: a parameter not given (its default: "", [0.0], 0.0) is the hand's default
+    # object's (ipc_core.model.scales.object_from_parameters), as in the in-process runner
+    p("object_shape", "", _d("object shape (sphere, cylinder, box) of the initial grasp; "
+                             "empty = the hand's default object (its size and mass too, "
+                             "unless given)", True))
+    p("object_size", [0.0], _d("object half sizes, as hand_sim's; [0.0] = the hand's "
+                               "default object's (its shape only)", True))
+    p("object_model_mass", 0.0, _d("mass of the object model [kg], the default of the "
+                                   "object_mass gain; 0 = the hand's default object's",
+                                   True, lo=0.0, hi=1e9))
     hand = hand_by_name(g(hand_param).value)
-    obj = ObjectSpec(g("object_shape").value, tuple(g("object_size").value),
-                     float(g("object_model_mass").value))
+    obj = object_from_parameters(hand, g("object_shape").value, list(g("object_size").value),
+                                 float(g("object_model_mass").value), owner="ipc_controller")
     initial = solve_initial_grasp(hand, obj)
     base = controller_config_for(hand, obj, initial)
     p("joints", list(hand.joint_names), _d(

@@ -6,8 +6,8 @@
     use_sim_time: true
     hand: thesis
     source: contacts            # contacts (/hand_sim/contacts) | geometry (object pose + shape)
-    object_shape: sphere        # geometry source only
-    object_size: [0.27]
+    # geometry source: the object's shape; not set here, so the hand's default object (as
+    # hand_sim's); object_shape, object_size set it (as hand_sim's)
     hold_time: 0.05             # keep a vanished finger's last normal for [s]
     noise_std: 0.0              # angular noise [rad]
     seed: 0

@@ -48,7 +48,7 @@ from ipc_core.io.input_checks import CheckResult, InputBounds, check_joint_state
 from ipc_core.loop.normals_loop import NormalsLoop, NormalsLoopConfig
 from ipc_core.loop.scenario import parse_dropouts, scenario_by_name
 from ipc_core.model.hand_description import hand_by_name
-from ipc_core.model.objects import ObjectSpec
+from ipc_core.model.scales import object_from_parameters
 from ipc_core.sim.normals import NormalExtractor, NormalsConfig
 from ipc_ros_common.cdr import CloudCodec, encode_float64_array
 from ipc_ros_common.node_runtime import (
@@ -76,7 +76,8 @@ class SurfaceNormalsNode(Node):
         g = self.get_parameter
         self.rt_priority = int(g("rt_priority").value)
         self.hand = hand_by_name(g("hand").value)
-        obj = ObjectSpec(g("object_shape").value, tuple(g("object_size").value))
+        obj = object_from_parameters(self.hand, g("object_shape").value,
+                                     list(g("object_size").value), owner="surface_normals")
         name = g("scenario").value
         dropouts = scenario_by_name(name, self.hand.length_unit).normals_dropouts \
             if name else ()
@@ -127,8 +128,14 @@ class SurfaceNormalsNode(Node):
         p = self.declare_parameter
         p("hand", "thesis", descriptor("hand model", read_only=True))
         p("source", "contacts", descriptor("contacts or geometry", read_only=True))
-        p("object_shape", "sphere", descriptor("object shape (geometry source)", read_only=True))
-        p("object_size", [0.27], descriptor("object size (geometry source)", read_only=True))
+        # a parameter not given (its default) is the hand's default object's
+        # (ipc_core.model.scales.object_from_parameters), as hand_sim's
+        p("object_shape", "", descriptor("object shape (geometry source): sphere, cylinder or "
+                                         "box; empty = the hand's default object (its size "
+                                         "too, unless given)", read_only=True))
+        p("object_size", [0.0], descriptor("object half sizes (geometry source), as "
+                                           "hand_sim's; [0.0] = the hand's default object's "
+                                           "(its shape only)", read_only=True))
         p("hold_time", 0.05, descriptor("hold a vanished finger's normal for [s]", read_only=True,
                                    lo=0.0, hi=10.0))
         p("noise_std", 0.0, descriptor("angular noise std [rad]", read_only=True, lo=0.0, hi=1.0))

@@ -163,9 +163,13 @@ def test_metadata_has_offered_qos_and_custom_data(recorded: tuple[Path, Any]) ->
     assert custom["scenario"] == "rotz"
     assert custom["mode"] == "ipc_if"
     assert custom["hand"] == "thesis"
-    # hand_sim's object, as its parameter file gives it
-    params = yaml.safe_load((REPO / "hand_sim_pkg/config/hand_sim.yaml").read_text())
-    assert custom["object"] == params["/**/hand_sim"]["ros__parameters"]["object_shape"]
+    # hand_sim's object: no object parameter given, the thesis hand's default object
+    from ipc_core.model.hand_description import hand_by_name
+    from ipc_core.model.scales import default_object
+
+    obj = default_object(hand_by_name("thesis"))
+    assert (custom["object"], custom["object_size"], custom["object_mass"]) == \
+        (obj.shape, str(list(obj.size)), str(obj.mass))
     rev = custom["revision"]
     assert rev
     if shutil.which("git") and (REPO / ".git").exists():

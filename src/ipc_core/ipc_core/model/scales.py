@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ..errors import ConfigError
 from ..validation import positive
 from .hand_description import HandDescription
 from .objects import ObjectSpec
@@ -117,3 +118,43 @@ def default_object(hand: HandDescription) -> ObjectSpec:
     ref = ObjectSpec()
     return ObjectSpec(ref.shape, tuple(scales.length * s for s in ref.size),
                       scales.mass * ref.mass, ref.friction)
+
+
+def object_from_parameters(hand: HandDescription, shape: str = "",
+                           size: tuple[float, ...] | list[float] = (), mass: float = 0.0,
+                           friction: float = 0.0, owner: str = "object") -> ObjectSpec:
+    """The object of a node's ``object_*`` parameters; what is not given is ``hand``'s
+    default object's (:func:`default_object`).
+
+    "Not given" is the parameters' default: ``shape`` empty, ``size`` empty or all zeros,
+    ``mass`` and ``friction`` 0 (sizes, masses and frictions are > 0, so 0 is free for it).
+    A node started with a hand and no object parameters thus grasps that hand's object, as
+    :class:`~ipc_core.loop.runner.InProcessRunner` does.
+
+    Args:
+        hand: the hand whose default object fills in what is not given.
+        shape: 'sphere', 'cylinder', 'box', or '' (the default object's).
+        size: half sizes as :class:`ObjectSpec` takes them, or empty / zeros (the default
+            object's; only with the default object's shape).
+        mass: [kg], or 0 (the default object's).
+        friction: sliding friction, or 0 (the default object's).
+        owner: the name the errors give (the node), as ``<owner>.object_size``.
+
+    Raises:
+        ConfigError: a shape other than the default object's without a size, or a value
+            :class:`ObjectSpec` refuses (the message names the parameter).
+    """
+    ref = default_object(hand)
+    shape = str(shape).strip() or ref.shape
+    sizes = tuple(float(v) for v in size)
+    if not sizes or all(v == 0.0 for v in sizes):
+        if shape != ref.shape:
+            raise ConfigError(f"{owner}.object_size = {list(sizes)}: must be given for "
+                              f"object_shape {shape!r} (the hand's default object, whose "
+                              f"size it would take, is a {ref.shape})")
+        sizes = ref.size
+    try:
+        return ObjectSpec(shape, sizes, float(mass) if float(mass) != 0.0 else ref.mass,
+                          float(friction) if float(friction) != 0.0 else ref.friction)
+    except ConfigError as exc:  # "ObjectSpec.size = ...": name the node's parameter
+        raise ConfigError(str(exc).replace("ObjectSpec.", f"{owner}.object_", 1)) from None
