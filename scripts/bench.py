@@ -498,8 +498,8 @@ def run(args: argparse.Namespace, log: PhaseLog | None = None) -> dict[str, Any]
 
 
 def print_realtime(rt: dict[str, Any]) -> None:
-    print(f"\nreal-time graph ({rt['scenario']} {rt['mode']}, {rt['sim_seconds']} s at speed 1.0; "
-          f"load before {rt['loadavg_before']})")
+    print(f"\nreal-time graph ({rt.get('hand')} hand, {rt['scenario']} {rt['mode']}, "
+          f"{rt['sim_seconds']} s at speed 1.0; load before {rt['loadavg_before']})")
     for name, st in (("quiet", rt), ("busy core", rt.get("busy_core"))):
         if not st:
             continue
