@@ -1094,6 +1094,8 @@ def _pct(values: list[float]) -> str:
 
 def _staircase_ho_lines(results: dict[str, Any]) -> list[str]:
     """Section 2b: the staircase at H_o along H_o's axes, frame and object, per axis."""
+    if "staircase_ho" not in results["ipc"]:  # the thesis hand's set-ups only
+        return []
     turn = {m: results[m]["staircase_ho"]["object_rotation_max_under_force_rad"]
             for m in CONTROLLERS}
     L = ["## 2b. Stiffness at H_o along H_o's axes (the thesis's set-up of 4.2.2, 4.3.2)\n",
@@ -1199,6 +1201,8 @@ lost (stick-slip of the rolling constraint), so that variant is not run here."""
 
 def _combined_lines(results: dict[str, Any]) -> list[str]:
     """Section 2c: the combined motion (orientation workspace, thesis 5.2)."""
+    if "step_combined" not in results["ipc_if"]:
+        return []
     L = ["## 2c. The combined motion: rotz(0.6) then tranx(0.40) (thesis 5.2)\n",
          SETUPS["step_combined"] + "; the desired pose then held until 5 s. The goal "
          f"(IPC-IF): the virtual frame within {COMBINED_GOALS['position_m'] * 1e3:.0f} mm and "
@@ -1272,6 +1276,8 @@ def _combined_text(results: dict[str, Any]) -> str:
 
 def _cylinder_lines(results: dict[str, Any]) -> list[str]:
     """Section 3b: gravity on the cylinder of Figure 4.37, beside the sphere."""
+    if "gravity_cylinder" not in results["ipc"]:
+        return []
     cyl = results["ipc"]["gravity_cylinder"]["object"]
     L = ["### 3b. Gravity on the cylinder of Figure 4.37\n",
          f"Section 4.5 of the thesis runs this experiment on a cylinder (Figure 4.37) and gives "
@@ -1353,6 +1359,8 @@ def object_goal_values(r: dict[str, Any]) -> dict[str, float]:
 
 
 def _object_goal_rows(results: dict[str, Any]) -> list[str]:
+    if "staircase_ho" not in results["ipc_if"]:
+        return []
     v, w = object_goal_values(results["ipc_if"]), object_goal_values(results["ipc"])
     og = OBJECT_GOALS
     items = [
@@ -1461,8 +1469,18 @@ def _hand_text() -> str:
             f"hand's scales; times as the thesis's.\n")
 
 
+def _saturated(rec: dict[str, np.ndarray], hand: Any) -> np.ndarray:
+    """Per tick, some joint at its torque limit: the controller's own flag (in-process), or
+    the command against the hand's limits (the node graph's bag has the command only)."""
+    if "saturated" in rec:
+        return np.asarray(rec["saturated"]) > 0
+    from ipc_core.report.summary import saturated_ticks
+
+    return saturated_ticks(rec["tau"], hand.effort_limits or hand.torque_limit)
+
+
 def hand_goals(recs: dict[tuple[str, str], dict[str, np.ndarray]],
-               results: dict[str, Any], tail: float = 0.3) -> dict[str, Any]:
+               results: dict[str, Any], hand: Any, tail: float = 0.3) -> dict[str, Any]:
     """The goals of a hand other than the thesis's, per controller: the object held for
     the hold run (every fingertip in contact at every tick), the rotz and tranx steps
     settled (a finite 2 % settling time), the frame stiffness within 1 % of commanded,
@@ -1479,8 +1497,9 @@ def hand_goals(recs: dict[tuple[str, str], dict[str, np.ndarray]],
             if m != mode or name.startswith("diag_"):
                 continue
             end = rec["t"] >= rec["t"][-1] - tail
-            steady_sat[name] = float(np.mean(rec["saturated"][end]))
-            sat_any[name] = float(np.mean(rec["saturated"]))
+            sat = _saturated(rec, hand)
+            steady_sat[name] = float(np.mean(sat[end]))
+            sat_any[name] = float(np.mean(sat))
         de_t = max(abs(v) for v in r["diagonal_error_translational"])
         de_r = max(abs(v) for v in r["diagonal_error_rotational"])
         g = r["gravity"]
@@ -1656,7 +1675,9 @@ def main(argv: list[str] | None = None) -> int:
     results["backend"] = args.backend
     if HAND != "thesis":
         results["hand"] = HAND
-        results["hand_goals"] = hand_goals(recs, results)
+        from ipc_core.model.hand_description import hand_by_name
+
+        results["hand_goals"] = hand_goals(recs, results, hand_by_name(args.hand))
     results["wall_time_s"] = wall
     (out / "results.json").write_text(json.dumps(results, indent=2))
     write_report(results, out, args.backend, wall, scen, plots, renders)
