@@ -11,7 +11,12 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 
 from ipc_bringup.graph import topic_name
-from ipc_core.io.cloud_layout import unpack_normals
+from ipc_core.io.cloud_layout import (
+    CONTACT_FINGER,
+    CONTACT_FORCE_NORMAL,
+    CONTACT_WIDTH,
+    unpack_normals,
+)
 from ipc_core.loop.scenario import desired_pose
 from ipc_core.model.rotations import mat_to_quat, quat_to_mat
 
@@ -100,9 +105,11 @@ def read_bag_arrays(bag: str | Path, scenario: Any, timestep: float,
                 f, m = msg.wrench.force, msg.wrench.torque
                 ext[ns_of(msg.header.stamp)] = [f.x, f.y, f.z, m.x, m.y, m.z]
             elif topic == "/hand_sim/contacts":
-                npts = msg.width * msg.height
-                arr = np.frombuffer(bytes(msg.data), dtype="<f8").reshape(npts, -1)
-                contacts.setdefault(ns_of(msg.header.stamp), (arr[:, 9], arr[:, 6]))
+                # by the layout's columns: a tick without any contact is an empty cloud
+                arr = np.frombuffer(bytes(msg.data), dtype="<f8").reshape(
+                    msg.width * msg.height, CONTACT_WIDTH)
+                contacts.setdefault(ns_of(msg.header.stamp),
+                                    (arr[:, CONTACT_FINGER], arr[:, CONTACT_FORCE_NORMAL]))
             elif topic == "/surface_normals":
                 normals_at.setdefault(ns_of(msg.header.stamp), unpack_normals(
                     bytes(msg.data), msg.width * msg.height))
