@@ -424,19 +424,27 @@ def test_controller_killed_mid_grasp_watchdog_holds_and_recovers(ros_env, probe,
         pr.spin_until(lambda: pub.get_subscription_count() > 0, 10)
         pub.publish(_desired_msg(desired))
         t0_ns = pr.frames[-1][0]
-        reached: list[float] = []
+        # settled: the error below 1e-3 and staying there for 0.3 s sim (the frame may pass
+        # through the set-point in the restart's transient before it settles)
+        below_since: list[float] = []
+        worst = [0.0]
 
         def settled() -> bool:
             ns, f = pr.frames[-1]
+            t = (ns - t0_ns) * 1e-9
             err = float(np.linalg.norm(f[:3] - desired[:3]))
-            if err < 1e-3 and not reached:
-                reached.append((ns - t0_ns) * 1e-9)
-            return bool(reached) and (ns - t0_ns) * 1e-9 > reached[0] + 0.3
+            worst[0] = max(worst[0], err)
+            if err >= 1e-3:
+                below_since.clear()
+            elif not below_since:
+                below_since.append(t)
+            return bool(below_since) and t > below_since[0] + 0.3
         pr.spin_until(settled, 2.0 / speed + 20)
         err_end = float(np.linalg.norm(pr.frames[-1][1][:3] - desired[:3]))
-        print(f"after the restart: error below 1e-3 after {reached} s sim; final error "
-              f"{err_end:.2e}")
-        assert reached and reached[0] <= 2.0, f"not back within 2 s sim: error {err_end:.3g}"
+        print(f"after the restart: error below 1e-3 from {below_since} s sim on (largest "
+              f"{worst[0]:.2e} before); final error {err_end:.2e}")
+        assert below_since and below_since[0] <= 2.0, \
+            f"not back within 2 s sim: error {err_end:.3g}"
         assert err_end < 1e-3
         assert pr.diag["hand_sim"]["active_fallbacks"] == "0" or pr.spin_until(
             lambda: pr.diag["hand_sim"]["active_fallbacks"] == "0", 5)
