@@ -309,8 +309,6 @@ class HandSimNode(Node):
         elif n:
             self._publish_state()
             sched.state_out(self.state_ns, self.t_state_out)
-        if sched.backlogged(n):  # cannot keep up; do not accumulate an unbounded backlog
-            sched.restart(time.monotonic(), self.sim.time)
 
     # -- messages out ------------------------------------------------------------------------
     def _publish_state(self) -> None:

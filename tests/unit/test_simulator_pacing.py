@@ -72,7 +72,6 @@ def test_advance_to_steps_to_the_first_step_time_past_the_target_with_the_latest
     assert sim.time >= target and sim.time - DT < target
     assert loop.steps == n and not loop.watchdog_active
     np.testing.assert_array_equal(sim.applied_torque[: loop.nj], tau)  # zero-order hold
-    assert not sched.backlogged(n)
 
 
 def test_advance_to_holds_when_the_command_is_stale_and_stops_at_the_cap_or_the_limit(
@@ -85,7 +84,7 @@ def test_advance_to_holds_when_the_command_is_stale_and_stops_at_the_cap_or_the_
     loop.command(np.zeros(loop.nj))
     far = sim.time + 100 * DT
     n = loop.advance_to(far, False, sched, 0.0, why="test: command too old")
-    assert n == 7 and sched.backlogged(n)  # the cap, then the caller restarts
+    assert n == 7  # the cap
     assert loop.watchdog_active and loop.watchdog_trips == 1
     assert "test: command too old" in loop.health.fallbacks["watchdog_hold"].reason
     n = loop.advance_to(far, True, sched, 0.0, step_limit=9)
@@ -154,3 +153,38 @@ def test_unanswered_states_are_bounded_oldest_first() -> None:
     assert sched.answer_latency.count == 0
     sched.answer(10, n - 1, n * DT)  # the oldest kept
     assert sched.answer_latency.count == 1
+
+
+def test_a_stall_longer_than_a_wake_up_can_catch_up_slips_and_keeps_the_state_grid(
+        runner: InProcessRunner) -> None:
+    """A wake-up 300 state periods late (the CI machine stalled hand_sim for 0.33 s) steps
+    to the furthest state within ``max_steps_per_wake`` and publishes it on the grid; the
+    schedule's wall origin moves by the rest, so the next wake-up a period later is due
+    exactly one state further, and the states skipped and slipped add up."""
+    loop = _sim_loop(runner)
+    sim = runner.sim
+    rate, cap = 1000.0, 50
+    sched = StateSchedule(StateScheduleConfig(DT, rate, 1.0, max_steps_per_wake=cap))
+    sched.restart(0.0, sim.time)
+    t0 = sim.time
+    loop.command(np.zeros(loop.nj))
+    period = 1.0 / rate
+    reach = sched.config.max_states_per_wake
+    assert reach == math.floor(cap * DT / period)  # 32 states of 1 ms in 50 steps of 656 us
+    published = []
+    wall = 300.4 * period
+    for _ in range(3):
+        target = sched.next_state(wall)
+        assert target is not None
+        n = loop.advance_to(target, True, sched, wall)
+        assert n <= cap and sim.time >= target  # the state was reached, within the cap
+        sched.published_at(wall)
+        published.append(sim.time - t0)
+        wall += period
+    k = np.floor(np.array(published) / period + 1e-6)
+    past = np.array(published) - k * period
+    assert np.all(past >= -1e-9) and np.all(past < DT)  # each the first step past its time
+    np.testing.assert_array_equal(k, [reach, reach + 1, reach + 2])
+    assert sched.skipped == reach - 1 and sched.slips == 1
+    assert sched.slipped == pytest.approx((300 - reach) * period)
+    assert sched.late == 1  # the slipped state was late; the two after it are on time

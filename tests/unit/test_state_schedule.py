@@ -91,6 +91,8 @@ def test_schedule_config_names_the_bad_field() -> None:
         StateScheduleConfig(DT, 0.0, math.inf)
     with pytest.raises(ConfigError, match="max_steps_per_wake"):
         StateScheduleConfig(DT, 0.0, 1.0, 0)
+    with pytest.raises(ConfigError, match="max_steps_per_wake"):  # 3.05 steps a state
+        StateScheduleConfig(DT, 500.0, 1.0, 3)
 
 
 def test_timing_stats_summary_is_numpy_percentiles_of_the_kept_window() -> None:

@@ -230,9 +230,9 @@ class SimulationLoop:
 
         Each step holds the latest command (zero-order hold) while ``fresh``, else the
         watchdog's hold (``why`` names the cause when it trips). At most the schedule's
-        ``max_steps_per_wake`` steps (then :meth:`~ipc_core.loop.state_schedule.
-        StateSchedule.backlogged`), and none after ``steps`` reached ``step_limit`` (>= 0;
-        -1: no limit). The steps that run after their due time at ``wall`` are counted in
+        ``max_steps_per_wake`` steps (a target of ``next_state`` is always within them: the
+        schedule slips rather than ask for more), and none after ``steps`` reached
+        ``step_limit`` (>= 0; -1: no limit). The steps that run after their due time at ``wall`` are counted in
         the schedule's ``late_steps``.
 
         Returns:

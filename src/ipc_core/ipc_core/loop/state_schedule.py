@@ -17,6 +17,11 @@ same behaviour:
   are counted (``skipped``); a state published more than one period after its due time
   is counted late.
 
+* **Fallen behind**: a wake-up steps at most ``max_steps_per_wake`` physics steps. When
+  the latest due state is further away in sim time, the schedule steps to the furthest
+  state it can reach and moves ``wall0`` forward by the rest (``slipped``, in sim
+  seconds): the sim falls behind the wall clock, the states stay on their grid
+  ``sim0 + j * period`` and none is published off it.
 * **Late steps**: a physics step is due when the wall clock reaches its end time
   (:meth:`StateSchedule.step_late`); the steps run after that are counted
   (``late_steps``).
@@ -56,8 +61,8 @@ class StateScheduleConfig:
         timestep: physics step [s], > 0.
         state_rate: states per sim second [Hz], >= 0; 0 = a state at every physics step.
         speed: sim seconds per wall second, > 0.
-        max_steps_per_wake: physics steps one wake-up may run before the schedule gives up
-            catching up and restarts from the present (>= 1).
+        max_steps_per_wake: physics steps one wake-up may run (>= 1, and enough for one
+            state period); a state further away is not caught up: the schedule slips.
     """
 
     timestep: float
@@ -76,6 +81,9 @@ class StateScheduleConfig:
                        "(a state needs a step of its own), or 0")
         if not (isinstance(self.max_steps_per_wake, int) and self.max_steps_per_wake >= 1):
             raise fail(o, "max_steps_per_wake", self.max_steps_per_wake, "an int >= 1")
+        if self.max_steps_per_wake * self.timestep < self.period * (1.0 - 1e-9):
+            raise fail(o, "max_steps_per_wake", self.max_steps_per_wake,
+                       f">= one state period in steps ({self.period / self.timestep:.6g})")
 
     @property
     def period(self) -> float:
@@ -86,6 +94,14 @@ class StateScheduleConfig:
     def wall_period(self) -> float:
         """Wall time between two states [s]."""
         return self.period / self.speed
+
+    @property
+    def max_states_per_wake(self) -> int:
+        """The most state periods one wake-up can step over in ``max_steps_per_wake``
+        steps (each state is the first step at or past its time: at most
+        ``ceil(j * period / timestep)`` steps for j periods)."""
+        return max(1, int(math.floor(self.max_steps_per_wake * self.timestep / self.period
+                                     + 1e-9)))
 
 
 class StateSchedule:
@@ -104,6 +120,9 @@ class StateSchedule:
         self.late = 0
         self.published = 0
         self._skipping = 0  # skipped on the way to the state being stepped to
+        self._slipping = False  # the state being stepped to is one the schedule slipped to
+        self.slipped = 0.0  # sim seconds the schedule fell behind the wall clock
+        self.slips = 0  # wake-ups that could not catch up
         self.late_steps = 0  # physics steps run after their due wall time
         self.interval_error = TimingStats()  # |publication interval - period| [s]
         self.answer_latency = TimingStats()  # state published -> its command received [s]
@@ -122,6 +141,7 @@ class StateSchedule:
         self.sim0 = float(sim_time)
         self.index = 0
         self._skipping = 0
+        self._slipping = False
 
     def due_index(self, wall: float) -> int:
         """The latest state due at ``wall`` (a wake-up a little early counts)."""
@@ -144,6 +164,14 @@ class StateSchedule:
         j = self.due_index(wall)
         if j <= self.index:
             return None
+        reach = self.index + self.config.max_states_per_wake
+        self._slipping = j > reach
+        if self._slipping:  # too far behind to catch up: fall behind the wall clock
+            behind = j - reach
+            self.wall0 += behind * self.config.wall_period
+            self.slipped += behind * self.config.period
+            self.slips += 1
+            j = reach
         self._skipping = j - self.index - 1
         self.index = j
         # the first step time at or past the nominal time (slack for the float sum of steps)
@@ -154,8 +182,9 @@ class StateSchedule:
         self.published += 1
         self.skipped += self._skipping
         self._skipping = 0
-        if wall - self.due_wall(self.index) > self.config.wall_period:
+        if self._slipping or wall - self.due_wall(self.index) > self.config.wall_period:
             self.late += 1
+        self._slipping = False
 
     def step_late(self, wall: float, sim_time: float) -> bool:
         """Whether the physics step starting at ``sim_time`` runs late at ``wall``: a step
@@ -164,11 +193,6 @@ class StateSchedule:
         step_wall = c.timestep / c.speed
         due0 = self.wall0 + step_wall - self.sim0 / c.speed
         return wall - (due0 + sim_time / c.speed) > step_wall
-
-    def backlogged(self, steps: int) -> bool:
-        """A wake-up that ran ``steps`` physics steps could not keep up: the caller restarts
-        the schedule from the present (no unbounded backlog)."""
-        return steps >= self.config.max_steps_per_wake
 
     # -- the answers -------------------------------------------------------------------------
     def state_out(self, ns: int, wall: float) -> None:
@@ -206,6 +230,7 @@ class StateSchedule:
         return {"state_rate_set_hz": c.state_rate, "state_period_s": c.period,
                 "states": n, "state_rate_hz": n / elapsed if elapsed > 0 else 0.0,
                 "late_states": self.late, "skipped_states": self.skipped,
+                "slipped_s": self.slipped, "slips": self.slips,
                 "interval_error_us": self.interval_error.summary_us(window),
                 "answered": self.answered,
                 "answered_fraction": self.answered / n if n else 0.0,
@@ -218,6 +243,7 @@ class StateSchedule:
         ie, lat = st["interval_error_us"], st["latency_us"]
         return {"state_rate_hz": f"{st['state_rate_hz']:.1f}",
                 "late_states": st["late_states"], "skipped_states": st["skipped_states"],
+                "slipped_s": f"{st['slipped_s']:.4f}",
                 "jitter_median_us": ie["median"], "jitter_p99_us": ie["p99"],
                 "jitter_max_us": ie["max"],
                 "answered_fraction": f"{st['answered_fraction']:.4f}",
