@@ -273,7 +273,7 @@ def bench_loop(steps: int, warmup_steps: int) -> dict[str, Any]:
     ext.reset()
     loop = ControllerLoop(runner.hand, runner.config,
                           dataclasses.replace(runner.loop_config, scenario=scenario), ctl)
-    sim_loop = SimulationLoop(sim, SimulationLoopConfig(scenario=scenario))
+    sim_loop = SimulationLoop(sim, SimulationLoopConfig.for_hand(runner.hand, scenario=scenario))
     clock = time.perf_counter_ns
     inner: dict[str, list[int]] = {"controller": [], "sim_step": []}
 

@@ -20,7 +20,8 @@ interval error and the answer latency are in the stats file and on ``/diagnostic
 (:mod:`ipc_core.loop.state_schedule`).
 
 Command watchdog: when no (matching) command arrived for ``command_timeout`` seconds of wall
-time (lockstep) or the last command is older than ``command_timeout`` (real time), the hand is
+time (lockstep) or the last command is older than ``command_timeout`` wall or
+``command_max_age`` sim seconds (real time), the hand is
 NOT left limp: the loop holds the joints where they were when the watchdog tripped with the
 core's hold law (``safety.hold_torque``: MuJoCo's bias forces, the last command's grasp
 forces as a feed-forward (``watchdog_hold_command``) and a PD term ``watchdog_kp``,
@@ -163,7 +164,7 @@ class HandSimNode(Node):
                     self._arm_realtime_timer()
             elif prm.name == "command_timeout":
                 self.timeout = float(prm.value)
-            elif prm.name in ("watchdog_kp", "watchdog_kd"):
+            elif prm.name in ("watchdog_kp", "watchdog_kd", "command_max_age"):
                 self.loop.set_config(replace(self.loop.config,
                                              **{prm.name: float(prm.value)}))
         return SetParametersResult(successful=True)
@@ -301,9 +302,10 @@ class HandSimNode(Node):
         target = sched.next_state(now)
         if target is None:
             return
-        fresh = (now - self.t_last_cmd) <= self.timeout
-        n = self.loop.advance_to(target, fresh, sched, now, self.max_steps,
-                                 "" if fresh else f"last command older than {self.timeout}s")
+        fresh = self.loop.command_fresh(now - self.t_last_cmd, self.timeout, self.speed)
+        n = self.loop.advance_to(target, fresh, sched, now, self.max_steps, "" if fresh else
+                                 f"last command older than {self.timeout}s wall or "
+                                 f"{self.loop.config.command_max_age:.3g}s sim")
         if 0 <= self.max_steps <= self.steps:
             self._finish()
         elif n:

@@ -20,10 +20,13 @@ from ipc_ros_common.node_runtime import descriptor, rt_priority_descriptor
 
 
 def declare(node: Node) -> None:
-    """Declare every parameter of the ``hand_sim`` node."""
+    """Declare every parameter of the ``hand_sim`` node; the watchdog's defaults are the
+    hand's (:meth:`SimulationLoopConfig.for_hand`, as the in-process runner's), so ``hand``
+    is declared and read first (raises IpcError for an unknown hand)."""
     p = node.declare_parameter
     p("hand", "thesis", descriptor("hand model: a shipped hand's name (thesis, thesis3, "
                                    "dlr_hand2, tripod) or a hand file's path", read_only=True))
+    loop = SimulationLoopConfig.for_hand(hand_by_name(node.get_parameter("hand").value))
     # the object: a parameter not given (its default: "", [0.0], 0.0) is the hand's default
     # object's (ipc_core.model.scales.object_from_parameters), as in the in-process runner
     p("object_shape", "", descriptor("sphere, cylinder or box; empty = the hand's default "
@@ -45,12 +48,20 @@ def declare(node: Node) -> None:
                                  read_only=True, lo=0.0, hi=1e6))
     p("speed_factor", 1.0, descriptor("real-time mode: sim seconds per wall second",
                                  lo=1e-3, hi=1e3))
-    p("command_timeout", 0.5, descriptor("watchdog timeout [s] (wall in lockstep)",
+    p("command_timeout", 0.5, descriptor("watchdog timeout [wall s]: lockstep, the wait "
+                                         "for the state's command; real time, the oldest "
+                                         "command applied (with command_max_age)",
                                     lo=1e-4, hi=1e3))
+    p("command_max_age", loop.command_max_age, descriptor(
+        "real time: the oldest command applied [sim s] (the hand's default: the held "
+        "command is open-loop torque, a grasp under gravity slips after about four times "
+        "this)", lo=1e-6, hi=1e3))
     p("handshake_period", 0.2, descriptor("lockstep: re-publish state 0 until a command [s]",
                                      lo=1e-3, hi=1e3))
-    p("watchdog_kp", 1000.0, descriptor("watchdog hold stiffness [N m/rad]", lo=0.0, hi=1e6))
-    p("watchdog_kd", 20.0, descriptor("watchdog hold damping [N m s/rad]", lo=0.0, hi=1e6))
+    p("watchdog_kp", loop.watchdog_kp, descriptor("watchdog hold stiffness [N m/rad] (the "
+                                                  "hand's default)", lo=0.0, hi=1e6))
+    p("watchdog_kd", loop.watchdog_kd, descriptor("watchdog hold damping [N m s/rad] (the "
+                                                  "hand's default)", lo=0.0, hi=1e6))
     p("object_gravity", False, descriptor("gravity on the object (switchable at run time)"))
     p("scenario", "", descriptor("scenario whose gravity_on_at event this node applies",
                             read_only=True))
@@ -102,9 +113,10 @@ def configs(node: Node) -> tuple[HandDescription, ObjectSpec, SimulationLoopConf
     if float(g("gravity_on_at").value) >= 0:
         scen = replace(scen, gravity_on_at=float(g("gravity_on_at").value))
     # the wrench comes from /hand_sim/external_wrench (the disturbance node plays it)
-    return hand, obj, SimulationLoopConfig(
-        scenario=scen, scenario_wrench=False, watchdog_kp=float(g("watchdog_kp").value),
-        watchdog_kd=float(g("watchdog_kd").value),
+    return hand, obj, SimulationLoopConfig.for_hand(
+        hand, scenario=scen, scenario_wrench=False,
+        watchdog_kp=float(g("watchdog_kp").value), watchdog_kd=float(g("watchdog_kd").value),
+        command_max_age=float(g("command_max_age").value),
         watchdog_hold_command=bool(g("watchdog_hold_command").value),
         checkpoint_every=max(1, int(g("checkpoint_every").value)))
 

@@ -6,9 +6,11 @@ conftest.py), bounds every wait in wall time and ends its processes by their own
 
 from __future__ import annotations
 
+import json
 import math
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -20,18 +22,13 @@ from helpers.graph_probe import node_cmds, start, stop
 
 pytestmark = pytest.mark.graph
 REPO = Path(__file__).resolve().parents[2]
+HELPERS = Path(__file__).resolve().parent / "helpers"
 N_FUZZ = 1000
 # the real-time tests run slowed down (room for the Python nodes on a shared 2-core machine)
 # and at speed 1.0 as a ros2_control hand runs: states at 1 kHz, the critical path at
 # SCHED_FIFO (where permitted; docs/performance.md, "Real-time benchmark")
 
 
-def _speeds_known_failing(reason: str) -> pytest.MarkDecorator:
-    """Speeds 0.1 and 1.0, the speed-1.0 variant expected to fail for the measured ``reason``
-    (issue 12 report); it still runs, and an unexpected pass is reported as XPASS."""
-    return pytest.mark.parametrize("speed", [0.1, pytest.param(
-        1.0, marks=pytest.mark.xfail(reason=reason, strict=False))], ids=["speed0.1",
-                                                                           "speed1.0"])
 RT_STATE_RATE = 1000.0  # [Hz] hand_sim state_rate at speed 1.0
 RT_FIFO = 10  # rt_priority of hand_sim and the controller at speed 1.0
 
@@ -66,9 +63,11 @@ def _unpause(pr: Probe) -> None:
 def _wait_connected(pr: Probe, timeout: float = 60.0) -> None:
     """Controller, normals and simulator matched (the probe's own endpoints counted too)."""
     n = pr.node
-    ok = pr.spin_until(lambda: n.count_subscribers("/joint_states") >= 2
+    js = 1 + ("states" in pr.topics)
+    cmd = 1 + ("commands" in pr.topics)
+    ok = pr.spin_until(lambda: n.count_subscribers("/joint_states") >= js
                        and n.count_publishers("/effort_controller/commands") >= 1
-                       and n.count_subscribers("/effort_controller/commands") >= 2
+                       and n.count_subscribers("/effort_controller/commands") >= cmd
                        and n.count_publishers("/surface_normals") >= 1, timeout)
     assert ok, "graph did not connect"
     pr.spin_for(0.3)
@@ -111,14 +110,12 @@ def _deep_queues(topics: tuple[str, ...]) -> list[str]:
     return out
 
 
-@_speeds_known_failing(
-    "the probe (normal priority, Python) reads /diagnostics behind the SCHED_FIFO nodes at "
-    "1 kHz: its baseline was probably one message stale (1001 counted); at normal scheduling the "
-    "controller's 100-deep joint-state queue dropped fuzz messages uncounted (960)")
-def test_fuzz_malformed_inputs_rejected_counted_no_nan(ros_env, probe, tmp_path,
+@pytest.mark.parametrize("speed", [0.1, 1.0], ids=["speed0.1", "speed1.0"])
+def test_fuzz_malformed_inputs_rejected_counted_no_nan(ros_env, tmp_path,
                                                        speed) -> None:  # noqa: ANN001
     from geometry_msgs.msg import PoseStamped, WrenchStamped
     from hypothesis import strategies as st
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState, PointCloud2, PointField
     from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
@@ -128,8 +125,13 @@ def test_fuzz_malformed_inputs_rejected_counted_no_nan(ros_env, probe, tmp_path,
     hand = thesis_hand()
     names = list(hand.joint_names)
     nj, nf = hand.n_joints, hand.n_fingers
-    pr = probe
-    rel = pr.qos
+    # at speed 1.0 the probe keeps the newest states, commands and poses only (its one
+    # Python executor lags 1 kHz streams by seconds, and a stale /diagnostics baseline
+    # then counts a warm-up rejection as a fuzz one); its publishers stay deep, so no fuzz
+    # message is overwritten before it is delivered
+    pr = Probe(depth=5 if speed >= 1.0 else 2000)
+    rel = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
+                     reliability=ReliabilityPolicy.RELIABLE)
     pubs = {
         "/joint_states": pr.node.create_publisher(JointState, "/joint_states", rel),
         "/surface_normals": pr.node.create_publisher(PointCloud2, "/surface_normals", rel),
@@ -360,6 +362,7 @@ def test_fuzz_malformed_inputs_rejected_counted_no_nan(ros_env, probe, tmp_path,
     finally:
         for p in procs.values():
             stop(p)
+        pr.close()
 
 
 # -- 2. controller killed mid-grasp -------------------------------------------------------------
@@ -374,13 +377,12 @@ def _desired_msg(pose: np.ndarray) -> Any:
     return msg
 
 
-@_speeds_known_failing(
-    "passed on a working tree, failed once on a fresh clone: after the restart at speed 1.0 "
-    "the frame stayed 0.258 from the held set-point for the 2 s sim the test allows (the "
-    "watchdog held the object: moved 1.8e-6); the real-time restart is issue 12's open work")
-def test_controller_killed_mid_grasp_watchdog_holds_and_recovers(ros_env, probe, tmp_path,
+@pytest.mark.parametrize("speed", [0.1, 1.0], ids=["speed0.1", "speed1.0"])
+def test_controller_killed_mid_grasp_watchdog_holds_and_recovers(ros_env, tmp_path,
                                                                  speed) -> None:  # noqa: ANN001
-    pr = probe
+    # the newest poses and frames only: the restart is detected by the first frame after
+    # the kill, which a backlog of the old controller's frames would fake
+    pr = Probe(topics=("poses", "frames"), depth=5)
     cmds = _realtime_cmds(speed, scenario="hold",
                           nodes=("hand_sim", "surface_normals", "ipc_controller"))
     cmds["ipc_controller"] += ["-p", "gravity_compensation:=true", "-p", "normals_timeout:=0.01"]
@@ -392,7 +394,6 @@ def test_controller_killed_mid_grasp_watchdog_holds_and_recovers(ros_env, probe,
         _wait_connected(pr)
         _unpause(pr)
         assert pr.spin_until(lambda: len(pr.frames) > 50, 60)
-        desired = pr.frames[0][1].copy()  # the initial virtual frame: the held set-point
         # object gravity on once the controller is in charge (in real time the sim runs
         # before the first command arrives; switchable at run time)
         setc = pr.node.create_client(SetParameters, "/hand_sim/set_parameters")
@@ -404,6 +405,10 @@ def test_controller_killed_mid_grasp_watchdog_holds_and_recovers(ros_env, probe,
         pr.spin_for(3.0)  # grasp under gravity (sim ~0.3 s)
         pose_before = pr.poses[-1][1].copy()
         t_sim_kill = pr.poses[-1][0] * 1e-9
+        # the set-point to come back to: the frame the first controller holds (its first
+        # published frame may be the provisional one from the fingertip centres, taken
+        # before the first normals: 8e-3 off the contact-point frame)
+        desired = pr.frames[-1][1].copy()
         stop(procs["ipc_controller"], signal.SIGKILL)
         t_kill = time.monotonic()
         pr.spin_for(1.0)
@@ -421,15 +426,23 @@ def test_controller_killed_mid_grasp_watchdog_holds_and_recovers(ros_env, probe,
         assert held < 0.02, "the watchdog did not hold the object"
         pub = pr.node.create_publisher(type(_desired_msg(desired)),
                                        "/ipc_controller/desired_pose", pr.qos)
-        pr.spin_until(lambda: pub.get_subscription_count() > 0, 10)
-        pub.publish(_desired_msg(desired))
+        assert pr.spin_until(lambda: pub.get_subscription_count() > 0, 10)
+        # a set-point stream, as a planner sends it: one message right after the writer
+        # matched can be lost while the controller's reader has not matched it yet
+        target = _desired_msg(desired)
+        pub.publish(target)
         t0_ns = pr.frames[-1][0]
         # settled: the error below 1e-3 and staying there for 0.3 s sim (the frame may pass
         # through the set-point in the restart's transient before it settles)
         below_since: list[float] = []
         worst = [0.0]
 
+        last_pub = [time.monotonic()]
+
         def settled() -> bool:
+            if time.monotonic() - last_pub[0] > 0.02:
+                pub.publish(target)
+                last_pub[0] = time.monotonic()
             ns, f = pr.frames[-1]
             t = (ns - t0_ns) * 1e-9
             err = float(np.linalg.norm(f[:3] - desired[:3]))
@@ -447,12 +460,13 @@ def test_controller_killed_mid_grasp_watchdog_holds_and_recovers(ros_env, probe,
             f"not back within 2 s sim: error {err_end:.3g}"
         assert err_end < 1e-3
         assert pr.diag["hand_sim"]["active_fallbacks"] == "0" or pr.spin_until(
-            lambda: pr.diag["hand_sim"]["active_fallbacks"] == "0", 5)
+            lambda: pr.diag["hand_sim"]["active_fallbacks"] == "0", 5), pr.diag["hand_sim"]
         for name, proc in procs.items():
             assert proc.poll() is None, f"{name} died"
     finally:
         for p in procs.values():
             stop(p)
+        pr.close()
 
 
 # -- 3. simulator restarted under a running controller ------------------------------------------
@@ -496,14 +510,9 @@ def test_simulator_restart_controller_regrasps_without_spike(ros_env, probe,
 
 
 # -- 4. 20 % of the joint states dropped, real time ----------------------------------------------
-@_speeds_known_failing(
-    "the probe's Python relay (normal priority) is on the critical path: on the loaded "
-    "machine states reach the controller in bursts, hand_sim's 0.5 s watchdog trips and "
-    "the grasp is lost")
+@pytest.mark.parametrize("speed", [0.1, 1.0], ids=["speed0.1", "speed1.0"])
 def test_grasp_holds_with_20_percent_joint_states_dropped(ros_env, probe, tmp_path,
                                                          speed) -> None:  # noqa: ANN001
-    from sensor_msgs.msg import JointState
-
     pr = probe
     sim_seconds = 10.0
     cmds = _realtime_cmds(speed, scenario="hold",
@@ -511,21 +520,19 @@ def test_grasp_holds_with_20_percent_joint_states_dropped(ros_env, probe, tmp_pa
     cmds["hand_sim"] += ["-p", f"speed_factor:={speed}",
                          "-r", "/joint_states:=/hand_sim/joint_states_raw"]
     cmds["ipc_controller"] += ["-p", "normals_timeout:=0.01"]
-    rng = np.random.default_rng(20)
-    relay = pr.node.create_publisher(JointState, "/joint_states", pr.qos)
-    stats = {"in": 0, "out": 0}
-
-    def on_raw(msg: JointState) -> None:
-        stats["in"] += 1
-        if rng.random() >= 0.2:  # drop 20 %, seeded
-            stats["out"] += 1
-            relay.publish(msg)
-    pr.node.create_subscription(JointState, "/hand_sim/joint_states_raw", on_raw, pr.qos)
+    # the lossy link in a process of its own, at the nodes' priority (helpers/drop_relay.py)
+    counts = tmp_path / "relay.json"
+    relay = [sys.executable, str(HELPERS / "drop_relay.py"), "--in-topic",
+             "/hand_sim/joint_states_raw", "--out-topic", "/joint_states", "--drop", "0.2",
+             "--seed", "20", "--rt-priority", str(RT_FIFO if speed >= 1.0 else 0),
+             "--out", str(counts)]
     procs = {n: start(c, ros_env, tmp_path / f"{n}.log") for n, c in cmds.items()}
+    procs["relay"] = start(relay, ros_env, tmp_path / "relay.log")
     try:
         _wait_connected(pr)
-        assert pr.spin_until(lambda: pr.node.count_publishers(
-            "/hand_sim/joint_states_raw") >= 1, 30)
+        assert pr.spin_until(lambda: pr.node.count_publishers("/joint_states") >= 1
+                             and pr.node.count_subscribers("/hand_sim/joint_states_raw") >= 1,
+                             30)
         _unpause(pr)
         assert pr.spin_until(lambda: len(pr.poses) > 0, 30)
         pose0 = pr.poses[0][1]
@@ -533,6 +540,8 @@ def test_grasp_holds_with_20_percent_joint_states_dropped(ros_env, probe, tmp_pa
                            sim_seconds / speed + 40)
         assert ok, "the run did not reach 10 s sim"
         moved = max(float(np.linalg.norm(p[:3] - pose0[:3])) for _, p in pr.poses)
+        assert stop(procs.pop("relay")) == 0
+        stats = json.loads(counts.read_text())
         dropped = 1 - stats["out"] / max(stats["in"], 1)
         print(f"{stats['in']} states, {100 * dropped:.1f}% dropped; object moved at most "
               f"{moved:.2e} in {pr.poses[-1][0] * 1e-9:.2f}s sim; watchdog trips "

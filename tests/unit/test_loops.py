@@ -233,3 +233,49 @@ def test_desired_pose_beyond_the_max_offset_from_the_initial_frame_is_refused(
     assert make_loop(runner).check_desired(far).ok  # the default: any
     with pytest.raises(IpcError, match="max_desired_offset"):
         ControllerLoopConfig(max_desired_offset=0.0)
+
+
+def test_watchdog_hold_gains_and_command_age_follow_the_hand() -> None:
+    """The watchdog's defaults carry over by the hand's scales (docs/units.md): the thesis
+    hand keeps them; on the DLR Hand II in SI the hold of a grasp under gravity keeps the
+    object within 0.1 mm for 1 s, where the thesis hand's kp = 1000 N m/rad (on 0.1 kg
+    links, sampled at 1 kHz) throws it away: the test fails without the scaling."""
+    from ipc_core.model.hand_description import hand_by_name
+
+    assert SimulationLoopConfig.for_hand(hand_by_name("thesis")) == SimulationLoopConfig()
+    hand = hand_by_name("dlr_hand2")
+    runner = InProcessRunner(hand)
+    runner.run(Scenario("g", 0.5, gravity_on_at=0.0, compensation_on_at=0.0))
+    sim = runner.sim
+    state = sim.get_state()
+    moved = {}
+    for name, cfg in (("hand", SimulationLoopConfig.for_hand(hand)),
+                      ("thesis", SimulationLoopConfig())):
+        sim.set_state(state)
+        loop = SimulationLoop(sim, cfg)
+        loop.command(sim.applied_torque[: loop.nj].copy())  # the controller's last command
+        p0 = sim.object_pos.copy()
+        worst = 0.0
+        for _ in range(round(1.0 / hand.timestep)):
+            assert loop.step(None, "test: controller gone")
+            worst = max(worst, float(np.linalg.norm(sim.object_pos - p0)))
+        assert loop.watchdog_trips == 1
+        moved[name] = worst
+    print("object moved under the hold [m]:", moved)
+    assert moved["hand"] < 1e-4
+    assert moved["thesis"] > 1e-2
+    cfg = SimulationLoopConfig.for_hand(hand)
+    assert cfg.command_max_age < SimulationLoopConfig().command_max_age  # T < 1 s per s
+
+
+def test_command_fresh_is_the_younger_of_the_wall_timeout_and_the_sim_age(
+        runner: InProcessRunner) -> None:
+    loop = SimulationLoop(runner.sim, SimulationLoopConfig(command_max_age=0.05))
+    # speed 0.1: 0.5 s wall is 0.05 s sim, both limits meet
+    assert loop.command_fresh(0.5, 0.5, 0.1) and not loop.command_fresh(0.51, 0.5, 0.1)
+    # speed 1.0: the sim age decides (a held command is open-loop torque for that long)
+    assert loop.command_fresh(0.05, 0.5, 1.0) and not loop.command_fresh(0.06, 0.5, 1.0)
+    # slowed far down: the wall timeout decides
+    assert loop.command_fresh(0.4, 0.5, 0.01) and not loop.command_fresh(0.6, 0.5, 0.01)
+    with pytest.raises(IpcError, match="command_max_age"):
+        SimulationLoopConfig(command_max_age=0.0)

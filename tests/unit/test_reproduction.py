@@ -22,6 +22,19 @@ COMMITTED = ROOT / "docs" / "reproduction" / "results.json"
 #: keys of results.json a --no-diagnosis run does not make (the contact-model diagnosis;
 #: the workspace map, opt-in with --workspace), or that are the machine's (wall time, the
 #: encoder's video sizes)
+#: noise-floor figures: the frame's residual motion in a window where it should rest (about
+#: 3e-6 rad on the cylinder) and the sag ratios built from them. They amplify rounding
+#: about 1e11-fold: the compiled tick against the numpy specification (torques 4e-15
+#: apart) moves the cylinder's residual rotation by 2e-4 relative, and an AMD EPYC
+#: (AVX-512) against the machine that committed the report by 3.1e-3 (MuJoCo's and
+#: numpy's code paths are the CPU's). Every other figure agrees to 1e-9 on both.
+NOISE_FLOOR_RTOL = 1e-2
+
+
+def _noise_floor(key: str) -> bool:
+    return "residual_" in key or key.endswith("reduction_factor")
+
+
 NOT_REPRODUCED = ("gravity_diagnosis", "staircase_ho_stiff_contact", "step_combined_steps",
                   "workspace", "wall_time_s", "videos")
 PER_CONTROLLER = (
@@ -180,7 +193,8 @@ def test_ipc_if_combined_motion_goal(reproduction: tuple[Path, dict[str, Any]]) 
 def test_fresh_run_reproduces_committed_results(reproduction: tuple[Path, dict[str, Any]]
                                                 ) -> None:
     """Every number of docs/reproduction/results.json but the NOT_REPRODUCED keys equals the
-    fresh run's within 1e-9 (relative, absolute below 1): the committed report is the code's."""
+    fresh run's within 1e-9 (relative, absolute below 1), the noise-floor figures within
+    NOISE_FLOOR_RTOL: the committed report is the code's."""
     _, res = reproduction
     committed = json.loads(COMMITTED.read_text())
     diffs: list[str] = []
@@ -204,7 +218,9 @@ def test_fresh_run_reproduces_committed_results(reproduction: tuple[Path, dict[s
             for i, (u, v) in enumerate(zip(a, b, strict=True)):
                 walk(u, v, f"{path}[{i}]")
         elif isinstance(a, float) and isinstance(b, (int, float)):
-            same = (np.isnan(a) and np.isnan(b)) or abs(a - b) <= 1e-9 * max(1.0, abs(a))
+            tol = (NOISE_FLOOR_RTOL * abs(a) if _noise_floor(path.rsplit("/", 1)[-1])
+                   else 1e-9 * max(1.0, abs(a)))
+            same = (np.isnan(a) and np.isnan(b)) or abs(a - b) <= tol
             if not same:
                 diffs.append(f"{path}: committed {a!r}, fresh {b!r}")
         elif a != b:

@@ -85,7 +85,9 @@ class RecordingProbe(Probe):
     """The reliability tests' node: recorders of the controller's (tagged) commands, the
     states, the object poses, the virtual frames and the latest /diagnostics by name."""
 
-    def __init__(self, name: str = "reliability_probe") -> None:
+    def __init__(self, name: str = "reliability_probe",
+                 topics: tuple[str, ...] = ("commands", "states", "poses", "frames"),
+                 depth: int = 2000) -> None:
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PoseStamped
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -93,7 +95,10 @@ class RecordingProbe(Probe):
         from std_msgs.msg import Float64MultiArray
 
         super().__init__(name)
-        self.qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
+        self.topics = topics
+        # depth: 2000 records every message of a slowed-down run; a small depth keeps
+        # only the newest, so the probe's view of a run at speed 1.0 does not lag
+        self.qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                               reliability=ReliabilityPolicy.RELIABLE)
         self.diag: dict[str, dict[str, str]] = {}
         self.commands: list[tuple[float, np.ndarray]] = []  # the controller's (tagged)
@@ -102,13 +107,20 @@ class RecordingProbe(Probe):
         self.poses: list[tuple[int, np.ndarray]] = []
         self.frames: list[tuple[int, np.ndarray]] = []
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 100)
-        self.node.create_subscription(Float64MultiArray, "/effort_controller/commands",
-                                      self._on_cmd, self.qos)
-        self.node.create_subscription(JointState, "/joint_states", self._on_js, self.qos)
-        self.node.create_subscription(PoseStamped, "/hand_sim/object_pose",
-                                      lambda m: self.poses.append(self._pose(m)), self.qos)
-        self.node.create_subscription(PoseStamped, "/ipc_controller/virtual_frame",
-                                      lambda m: self.frames.append(self._pose(m)), self.qos)
+        # only the topics a test reads: each is a 1 kHz stream at speed 1.0, and this one
+        # Python executor falls behind on all four (its view of the graph then lags by
+        # seconds)
+        if "commands" in topics:
+            self.node.create_subscription(Float64MultiArray, "/effort_controller/commands",
+                                          self._on_cmd, self.qos)
+        if "states" in topics:
+            self.node.create_subscription(JointState, "/joint_states", self._on_js, self.qos)
+        if "poses" in topics:
+            self.node.create_subscription(PoseStamped, "/hand_sim/object_pose",
+                                          lambda m: self.poses.append(self._pose(m)), self.qos)
+        if "frames" in topics:
+            self.node.create_subscription(PoseStamped, "/ipc_controller/virtual_frame",
+                                          lambda m: self.frames.append(self._pose(m)), self.qos)
 
     @staticmethod
     def _pose(m: Any) -> tuple[int, np.ndarray]:

@@ -171,7 +171,7 @@ class InProcessRunner:
         self.extractor.reset()
         loop = ControllerLoop(self.hand, self.config, replace(self.loop_config,
                                                               scenario=scenario), ctl)
-        sim_loop = SimulationLoop(sim, SimulationLoopConfig(scenario=scenario))
+        sim_loop = SimulationLoop(sim, SimulationLoopConfig.for_hand(self.hand, scenario=scenario))
         self.controller_loop, self.simulation_loop = loop, sim_loop
         health = loop.health
         n, nj = self.hand.n_fingers, self.hand.n_joints

@@ -38,6 +38,8 @@ from numpy.typing import NDArray
 
 from ..control.safety import hold_torque
 from ..io.health import Health
+from ..model.hand_description import HandDescription
+from ..model.scales import hand_scales
 from ..sim.disturbance import WrenchProfile
 from ..sim.simulation import HandSimulation
 from ..validation import fail, positive
@@ -85,6 +87,11 @@ class SimulationLoopConfig:
         watchdog_hold_command: keep the last command's grasp forces (tau - bias) while
             holding.
         checkpoint_every: steps between two checkpoints of the divergence recovery, >= 1.
+        command_max_age: real time: the oldest command still applied [sim s], > 0; an older
+            one trips the watchdog's hold (:meth:`SimulationLoop.command_fresh`). A command
+            held without feedback is open-loop torque on a free hand: with the thesis
+            hand's object under gravity, the grasp slips about 0.2 s (sim) after the
+            controller stops, so the default keeps a margin of four.
     """
 
     scenario: Scenario = field(default_factory=lambda: Scenario("topic", 1.0))
@@ -93,15 +100,32 @@ class SimulationLoopConfig:
     watchdog_kd: float = 20.0
     watchdog_hold_command: bool = True
     checkpoint_every: int = 200
+    command_max_age: float = 0.05
 
     def __post_init__(self) -> None:
         o = "SimulationLoopConfig"
+        positive(o, "command_max_age", self.command_max_age)
         if not isinstance(self.scenario, Scenario):
             raise fail(o, "scenario", self.scenario, "a Scenario")
         positive(o, "watchdog_kp", self.watchdog_kp, allow_zero=True)
         positive(o, "watchdog_kd", self.watchdog_kd, allow_zero=True)
         if not (isinstance(self.checkpoint_every, int) and self.checkpoint_every >= 1):
             raise fail(o, "checkpoint_every", self.checkpoint_every, "an int >= 1")
+
+    @classmethod
+    def for_hand(cls, hand: HandDescription, **changes: object) -> SimulationLoopConfig:
+        """The defaults for ``hand``, with ``changes``: the hold gains and the command's
+        age carried over by the hand's scales (``docs/units.md``), as the controller's
+        hold (:meth:`~ipc_core.loop.controller_loop.ControllerLoopConfig.for_hand`); a
+        thesis-hand kp on a hand of 0.1 kg links would make the sampled hold unstable."""
+        scales = hand_scales(hand)
+        base: dict[str, object] = {
+            "watchdog_kp": scales.torque * cls.watchdog_kp,
+            "watchdog_kd": scales.damping_rotational * cls.watchdog_kd,
+            "command_max_age": scales.time * cls.command_max_age,
+        }
+        base.update(changes)
+        return cls(**base)  # type: ignore[arg-type]
 
 
 class SimulationLoop:
@@ -214,6 +238,12 @@ class SimulationLoop:
                            c.watchdog_kp, c.watchdog_kd, sim.hand.torque_limit, self.hold_ff)
 
     # -- pacing ------------------------------------------------------------------------------
+    def command_fresh(self, age: float, timeout: float, speed: float) -> bool:
+        """Real time: whether the latest command, received ``age`` wall seconds ago, is
+        still applied: younger than ``timeout`` [wall s] and than ``command_max_age`` [sim
+        s] at ``speed`` (sim s per wall s). Else the caller steps with the hold."""
+        return age <= timeout and age * speed <= self.config.command_max_age
+
     def command_wait(self, waited: float, handshake: float, timeout: float) -> str:
         """What a wait of ``waited`` wall seconds for the command of the latest state has
         come to: :data:`REPUBLISH` it every ``handshake`` s until a command ever came (a
