@@ -34,6 +34,13 @@ from ipc_core.sim.normals import NormalsConfig
     ({"null_stiffness": -1.0}, "null_stiffness"),
     ({"torque_limit": 0.0}, "torque_limit"),
     ({"n_fingers": 2}, "n_fingers"),
+    ({"internal_force_mode": "optimal"}, "internal_force_mode"),
+    ({"friction_coefficient": 0.0}, "friction_coefficient"),
+    ({"friction_coefficient": np.inf}, "friction_coefficient"),
+    ({"friction_cone_margin": 0.0}, "friction_cone_margin"),
+    ({"friction_cone_margin": 1.2}, "friction_cone_margin"),
+    ({"internal_force_max_scale": 0.9}, "internal_force_max_scale"),
+    ({"internal_force_max_scale": np.nan}, "internal_force_max_scale"),
 ])
 def test_bad_controller_config_names_the_field(changes, field) -> None:
     with pytest.raises(ConfigError, match=field):

@@ -186,3 +186,36 @@ def test_assembled_torque_is_minus_potential_gradient(hand, sim, rng, mode) -> N
             return ctl.compute(qq, zeros, np.einsum("nij,nj->ni", turn, normals)).potential
 
         assert _rel_err(analytic, _central_difference(potential, q)) < REL_TOL
+
+
+def test_coordinate_map_matches_finite_differences(hand, rng) -> None:
+    """coordinate_map: the rates of x_o, the frame rotation and the connection lengths per
+    fingertip displacement, against central differences in the fingertip positions."""
+    from ipc_core.control.virtual_frame import coordinate_map
+
+    pairs, n = hand.frame_pairs, hand.n_fingers
+    base = np.array([[0.3, 0.0, 0.1], [0.0, 0.3, 0.0], [-0.3, 0.05, 0.0], [0.0, -0.3, 0.1]])
+
+    def coordinates(tips: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        vf = virtual_frame(tips, pairs)
+        return vf.pos, vf.rot, np.linalg.norm(tips - vf.pos, axis=1)
+
+    for _ in range(5):
+        tips = base[:n] + rng.normal(scale=0.03, size=(n, 3))
+        vf = virtual_frame(tips, pairs)
+        units = tips - vf.pos
+        units /= np.linalg.norm(units, axis=1)[:, None]
+        cmap = coordinate_map(vf, units, pairs)
+        numeric = np.zeros_like(cmap)
+        for k in range(3 * n):
+            dx = np.zeros(3 * n)
+            dx[k] = STEP
+            (p_plus, r_plus, l_plus) = coordinates(tips + dx.reshape(n, 3))
+            (p_minus, r_minus, l_minus) = coordinates(tips - dx.reshape(n, 3))
+            numeric[0:3, k] = (p_plus - p_minus) / (2 * STEP)
+            delta = r_plus @ r_minus.T
+            numeric[3:6, k] = 0.5 * np.array([delta[2, 1] - delta[1, 2],
+                                              delta[0, 2] - delta[2, 0],
+                                              delta[1, 0] - delta[0, 1]]) / (2 * STEP)
+            numeric[6:, k] = (l_plus - l_minus) / (2 * STEP)
+        assert _rel_err(cmap, numeric) < REL_TOL

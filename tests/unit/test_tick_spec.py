@@ -93,10 +93,12 @@ def _random_config(hand: HandDescription, sim: HandSimulation, rng: np.random.Ge
 
 def _compare_on_random_states(hand: HandDescription, sim: HandSimulation,
                               rng: np.random.Generator, configs: int, ticks: int,
+                              scales: list[float] | None = None,
                               **fixed: object) -> tuple[float, int]:
     """Kernel against specification for ``configs`` random gain sets, ``ticks`` random
     states each (IPC-IF: with normals and points, normals only, none); returns the worst
-    relative difference and the number of saturated ticks."""
+    relative difference and the number of saturated ticks (and appends each tick's
+    internal_scale and cone_held to ``scales``)."""
     q0, n0 = sim.initial.q, sim.initial.contact_normals
     spec_model = HandModel(hand)
     worst, saturated = 0.0, 0
@@ -125,6 +127,8 @@ def _compare_on_random_states(hand: HandDescription, sim: HandSimulation,
             ref = control_tick(spec_model, params, q, qd, ctl.pos_des, ctl.rot_des,
                                normals if use else None, points if use else None)
             worst = max(worst, _assert_close(out, ref, float(np.max(cfg.f_internal))))
+            if scales is not None:
+                scales.append((out.internal_scale, out.cone_held))
             # the hand model is left at the state of the tick, as by the specification
             for name in ("tips", "jac", "gravity"):
                 np.testing.assert_allclose(getattr(ctl.model, name),
@@ -152,6 +156,42 @@ def test_kernel_equals_specification(hand: HandDescription, sim: HandSimulation,
           f"difference {worst:.2e} over {configs * ticks} ticks ({saturated} saturated)")
     assert 0 < saturated < configs * ticks  # both branches of the clamp
     assert worst <= REL_TOL
+
+
+@requires_kernel
+@pytest.mark.parametrize("contact_point_kinematics", [False, True])
+def test_kernel_equals_specification_friction_cone(hand: HandDescription, sim: HandSimulation,
+                                                   contact_point_kinematics: bool) -> None:
+    """The 'friction_cone' internal-force mode: random friction, margin and scale cap on
+    top of the random gains; ticks of lambda = 1, lambda > 1 and a capped lambda occur."""
+    rng = np.random.default_rng(41 + contact_point_kinematics)
+    scales: list[float] = []
+    worst = 0.0
+    for _ in range(4):
+        w, _ = _compare_on_random_states(
+            hand, sim, rng, 2, 30, scales, mode="ipc_if", internal_force_mode="friction_cone",
+            friction_coefficient=rng.uniform(0.2, 1.5), friction_cone_margin=rng.uniform(0.5, 1.0),
+            internal_force_max_scale=rng.uniform(1.5, 10.0),
+            contact_point_kinematics=contact_point_kinematics, gravity_compensation=True)
+        worst = max(worst, w)
+    lam = np.array([x for x, _ in scales])
+    held = np.array([h for _, h in scales])
+    print(f"friction cone cpk={contact_point_kinematics}: worst {worst:.2e}; lambda = 1 in "
+          f"{np.sum(lam == 1.0)}, > 1 in {np.sum(lam > 1.0)}, cones held in {held.sum()} of "
+          f"{lam.size}")
+    assert np.sum(lam == 1.0) > 0 and np.sum(lam > 1.0) > 10
+    assert 0 < held.sum() < held.size
+    assert worst <= REL_TOL
+
+
+def test_kernel_cone_tolerance_is_the_specifications() -> None:
+    """The kernel writes internal_forces.CONE_TOLERANCE out (numba's cache sees its own
+    file only): the two must agree."""
+    from ipc_core.control.internal_forces import CONE_TOLERANCE
+
+    if tick_kernel is None:
+        pytest.skip("no compiled tick")
+    assert tick_kernel._CONE_TOLERANCE == CONE_TOLERANCE
 
 
 @requires_kernel

@@ -25,11 +25,15 @@ from ..validation import fail, finite_vector, in_range, positive, spd_matrix
 if TYPE_CHECKING:
     from ..model.hand_description import HandDescription
 
-__all__ = ["MODES", "THESIS_GAINS", "SAMPLED_LOOP_MARGIN", "ControllerConfig", "HandScales",
-           "LoopCheck", "check_coupling", "finger_loop_inertia", "hand_scales",
-           "mechanical_alpha", "sampled_loop_report", "scaled_gains", "stability_limit"]
+__all__ = ["INTERNAL_FORCE_MODES", "MODES", "THESIS_GAINS", "SAMPLED_LOOP_MARGIN",
+           "ControllerConfig", "HandScales", "LoopCheck", "check_coupling",
+           "finger_loop_inertia", "hand_scales", "mechanical_alpha", "sampled_loop_report",
+           "scaled_gains", "stability_limit"]
 
 MODES = ("ipc", "ipc_if")
+
+#: how IPC-IF chooses the magnitude of its internal forces (``internal_force_mode``)
+INTERNAL_FORCE_MODES = ("fixed", "friction_cone")
 
 # -- gains by units ----------------------------------------------------------------------------
 #: the gains of section 4.2 on the thesis hand (the ControllerConfig defaults); each is
@@ -180,6 +184,22 @@ class ControllerConfig:
             link-fixed Jacobian) instead of the tip sites, so a tangential fingertip force acts
             with the lever arm the object really sees. IPC has no normals and always uses
             the tip sites, as in the thesis.
+        internal_force_mode: IPC-IF only: 'fixed' (the thesis, 3.104: the projected f_s) or
+            'friction_cone': the projected f_s scaled by the smallest lambda >= 1 such that
+            every contact's commanded fingertip force (the impedance share plus the squeeze)
+            lies in its friction cone of coefficient friction_cone_margin *
+            friction_coefficient (the first step of Buss and Schlegl's grasping-force
+            optimisation, thesis 2.3.6; ``internal_forces.friction_cone_scale``), lambda at
+            most internal_force_max_scale and lambda f at most tip_force_limit. Where the
+            nominal squeeze already satisfies every cone, lambda = 1 and the tick is the
+            'fixed' one bit for bit. Both the specification and the compiled kernel run it.
+        friction_coefficient: the Coulomb coefficient mu of the fingertip/object contacts,
+            > 0; the in-process runner takes the simulation's
+            (``HandSimulation.contact_friction``).
+        friction_cone_margin: the cone the 'friction_cone' mode keeps every commanded
+            fingertip force in is margin * mu, in (0, 1]; also the cone
+            ``ControlOutput.cone_held`` reports on in either mode.
+        internal_force_max_scale: the largest lambda of the 'friction_cone' mode, >= 1.
         grasp_rank_tol: IPC-IF grasp-matrix directions weaker than this times the strongest
             are kept as internal-force modes, above 10x it they are removed; (0, 0.1].
         control_period: the period the law is sampled at [s] (the hand's control rate);
@@ -210,6 +230,10 @@ class ControllerConfig:
     torque_limit: float = 500.0
     tip_force_limit: float = 1.0e6
     grasp_rank_tol: float = 0.01
+    internal_force_mode: str = "fixed"
+    friction_coefficient: float = 1.0
+    friction_cone_margin: float = 0.8
+    internal_force_max_scale: float = 4.0
     contact_point_kinematics: bool = True
     control_period: float | None = None
     loop_inertia: tuple[float, float, float, float] | None = None
@@ -257,6 +281,16 @@ class ControllerConfig:
                        "a bool")
         if not 0.0 < float(self.grasp_rank_tol) <= 0.1:
             raise fail(owner, "grasp_rank_tol", self.grasp_rank_tol, "in (0, 0.1]")
+        if self.internal_force_mode not in INTERNAL_FORCE_MODES:
+            raise fail(owner, "internal_force_mode", self.internal_force_mode,
+                       f"one of {INTERNAL_FORCE_MODES}")
+        positive(owner, "friction_coefficient", self.friction_coefficient)
+        if not 0.0 < float(self.friction_cone_margin) <= 1.0:
+            raise fail(owner, "friction_cone_margin", self.friction_cone_margin, "in (0, 1]")
+        if not (math.isfinite(float(self.internal_force_max_scale))
+                and float(self.internal_force_max_scale) >= 1.0):
+            raise fail(owner, "internal_force_max_scale", self.internal_force_max_scale,
+                       "finite and >= 1")
         if self.control_period is not None:
             positive(owner, "control_period", self.control_period)
         if self.loop_inertia is not None:

@@ -114,3 +114,74 @@ def internal_forces(normals_in: NDArray[np.float64], points: NDArray[np.float64]
     grasp = grasp_matrix(normals_in, points, origin)
     magnitudes = null_projector(grasp, rank_tol) @ desired
     return magnitudes, normals_in * magnitudes[:, None]
+
+
+# -- internal forces inside the friction cones ('friction_cone' mode of IPC-IF) -------------
+#: relative slack of :func:`cone_held`: the scale is a root of the cone's boundary, where the
+#: two sides agree to rounding only
+CONE_TOLERANCE = 1e-9
+
+
+def _cone_parts(force: NDArray[np.float64], normal_in: NDArray[np.float64]
+                ) -> tuple[float, NDArray[np.float64]]:
+    """(normal component, tangential part) of ``force`` about the unit of ``normal_in``."""
+    unit = normal_in / math.sqrt(float(normal_in @ normal_in))
+    c = float(unit @ force)
+    return c, force - c * unit
+
+
+def cone_entry(base: NDArray[np.float64], direction: NDArray[np.float64],
+               normal_in: NDArray[np.float64], mu: float) -> float:
+    """The smallest s >= 0 with base + s direction inside the friction cone |f_t| <= mu f_n
+    about ``normal_in`` (inward, any length); inf when no s >= 0 gives one.
+
+    phi(s) = mu f_n(s) - |f_t(s)| is concave in s (affine minus a norm of an affine map), so
+    the cone holds on one interval of s. Where it fails at s = 0, that interval begins at the
+    smallest root s >= 0 of the quadratic Q(s) = mu^2 f_n(s)^2 - |f_t(s)|^2 on the branch
+    f_n(s) >= 0 (Q's other roots lie on the mirrored cone f_n < 0).
+    """
+    c0, t0 = _cone_parts(base, normal_in)
+    c1, t1 = _cone_parts(direction, normal_in)
+    if mu * c0 >= math.sqrt(float(t0 @ t0)):
+        return 0.0
+    mu2 = mu * mu
+    qa = mu2 * c1 * c1 - float(t1 @ t1)
+    qb = 2.0 * (mu2 * c0 * c1 - float(t0 @ t1))
+    qc = mu2 * c0 * c0 - float(t0 @ t0)
+    disc = qb * qb - 4.0 * qa * qc
+    if disc < 0.0:
+        return math.inf
+    q = -0.5 * (qb + math.copysign(math.sqrt(disc), qb))  # the roots q / qa and qc / q
+    roots = ([q / qa] if qa != 0.0 else []) + ([qc / q] if q != 0.0 else [])
+    entry = math.inf
+    for r in roots:
+        if 0.0 <= r < entry and c0 + r * c1 >= 0.0:
+            entry = r
+    return entry
+
+
+def friction_cone_scale(base: NDArray[np.float64], direction: NDArray[np.float64],
+                        normals_in: NDArray[np.float64], mu: float, s_max: float) -> float:
+    """The smallest s in [0, s_max] with every contact force base_i + s direction_i (N, 3)
+    inside its friction cone of coefficient ``mu`` about ``normals_in`` (N, 3, inward).
+
+    The max over the contacts of :func:`cone_entry`, capped at ``s_max``. A contact no s
+    helps (its direction outside its cone) asks for s_max: the cap is then the answer, as it
+    is the limit of that contact's entry as its direction leaves the cone, so s stays
+    continuous in the forces. Whether the cones hold at the result: :func:`cone_held`.
+    """
+    s = 0.0
+    for i in range(base.shape[0]):
+        s = max(s, cone_entry(base[i], direction[i], normals_in[i], mu))
+    return min(s, s_max)
+
+
+def cone_held(forces: NDArray[np.float64], normals_in: NDArray[np.float64], mu: float) -> bool:
+    """Every force (N, 3) satisfies |f_t| <= mu f_n about its inward normal (N, 3), within
+    CONE_TOLERANCE of its magnitude."""
+    for i in range(forces.shape[0]):
+        c, t = _cone_parts(forces[i], normals_in[i])
+        tn = math.sqrt(float(t @ t))
+        if mu * c - tn < -CONE_TOLERANCE * (mu * abs(c) + tn):
+            return False
+    return True

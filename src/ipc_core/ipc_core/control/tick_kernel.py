@@ -55,6 +55,10 @@ from numpy.typing import NDArray
 from ..model.hand_model import HandModel
 from .tick_spec import ControlOutput, TickParams
 
+#: internal_forces.CONE_TOLERANCE, written out here: numba's cache of the kernel is
+#: invalidated by changes of this file only (test_tick_spec checks the two agree)
+_CONE_TOLERANCE = 1e-9
+
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy", "boundscheck": False}
 
 
@@ -92,6 +96,7 @@ PARAMS = np.dtype([
     ("k_trans", "f8", (3, 3)), ("k_rot", "f8", (3, 3)),
     ("k_trans_diagonal", "?"), ("k_rot_diagonal", "?"),
     ("rank_tol", "f8"), ("tip_force_limit", "f8"), ("torque_limit", "f8"),
+    ("friction_cone", "?"), ("cone_mu", "f8"), ("max_scale", "f8"),
     ("weight", "f8", (3,)), ("com", "f8", (3,)),
     ("damping_ratio", "f8", (3,)), ("object_mass", "f8"), ("object_inertia", "f8"),
     ("null_stiffness", "f8"), ("null_damping", "f8"), ("coupling", "f8"),
@@ -109,12 +114,13 @@ JOINT = np.dtype([("torque_limit", "f8")], align=True)
 #: one coupling ``joint`` = ratio * ``follows`` (joint indices; hand_description.Coupling)
 COUPLING = np.dtype([("joint", "i8"), ("follows", "i8"), ("ratio", "f8")], align=True)
 
-#: the tick's output buffer (float64): these fields, then internal (N), tau (4N) and
-#: tau_sat (4N); ControlOutput's arrays are views of it (and its scalars one read of the
-#: consecutive conditioning, potential, saturated)
+#: the tick's output buffer (float64): these fields, then internal (N), tau (4N), tau_sat
+#: (4N) and tip_force (3N); ControlOutput's arrays are views of it (and its scalars one read
+#: of the consecutive conditioning, potential, saturated, internal_scale, cone_held)
 OUTPUT_FIELDS = (("pos", 3), ("rot", 9), ("force", 3), ("torque", 3), ("quat", 4),
                  ("wrench", 6), ("v_obj", 1), ("v_conn", 1), ("conditioning", 1),
-                 ("potential", 1), ("saturated", 1))
+                 ("potential", 1), ("saturated", 1), ("internal_scale", 1),
+                 ("cone_held", 1))
 _OUTPUT_AT = {name: sum(size for _, size in OUTPUT_FIELDS[:k])
               for k, (name, _) in enumerate(OUTPUT_FIELDS)}
 # the start of each field (compile-time constants of the kernel)
@@ -123,6 +129,7 @@ _O_TORQUE, _O_QUAT, _O_WRENCH = _OUTPUT_AT["torque"], _OUTPUT_AT["quat"], _OUTPU
 _O_V_OBJ, _O_V_CONN = _OUTPUT_AT["v_obj"], _OUTPUT_AT["v_conn"]
 _O_CONDITIONING, _O_POTENTIAL = _OUTPUT_AT["conditioning"], _OUTPUT_AT["potential"]
 _O_SATURATED = _OUTPUT_AT["saturated"]
+_O_SCALE, _O_CONE_HELD = _OUTPUT_AT["internal_scale"], _OUTPUT_AT["cone_held"]
 _O_END = sum(size for _, size in OUTPUT_FIELDS)  # internal, tau, tau_sat follow
 
 
@@ -133,7 +140,8 @@ def output_slices(n: int, nv: int) -> dict[str, slice]:
     at["internal"] = slice(_O_END, _O_END + n)
     at["tau"] = slice(_O_END + n, _O_END + n + nv)
     at["tau_sat"] = slice(_O_END + n + nv, _O_END + n + 2 * nv)
-    at["all"] = slice(0, _O_END + n + 2 * nv)
+    at["tip_force"] = slice(_O_END + n + 2 * nv, _O_END + 4 * n + 2 * nv)
+    at["all"] = slice(0, _O_END + 4 * n + 2 * nv)
     return at
 
 
@@ -264,6 +272,109 @@ def _diag_rkrt(r, k, diagonal, out, oo):
 
 
 @numba.njit(**_JIT)
+def _tip_force(coef, z, tip_forces, n_top, tipf):
+    """tick_spec's tip_force: coordinate_map^T z + the internal forces, (3N,)."""
+    for kk in range(tipf.shape[0]):
+        acc = 0.0
+        for r in range(n_top):
+            acc += coef[r, kk] * z[r]
+        tipf[kk] = acc + tip_forces[kk]
+
+
+@numba.njit(**_JIT)
+def _cone_parts(v, k, normals, i):
+    """internal_forces._cone_parts of v[3k:3k+3] about the inward normal -normals[i]:
+    (normal component, tangential x, y, z)."""
+    ux, uy, uz = -normals[i, 0], -normals[i, 1], -normals[i, 2]
+    un = math.sqrt(ux * ux + uy * uy + uz * uz)
+    ux, uy, uz = ux / un, uy / un, uz / un
+    fx, fy, fz = v[3 * k], v[3 * k + 1], v[3 * k + 2]
+    c = ux * fx + uy * fy + uz * fz
+    return c, fx - c * ux, fy - c * uy, fz - c * uz
+
+
+@numba.njit(**_JIT)
+def _cone_entry(base, direction, normals, i, mu):
+    """internal_forces.cone_entry of contact i."""
+    c0, t0x, t0y, t0z = _cone_parts(base, i, normals, i)
+    c1, t1x, t1y, t1z = _cone_parts(direction, i, normals, i)
+    t00 = t0x * t0x + t0y * t0y + t0z * t0z
+    if mu * c0 >= math.sqrt(t00):
+        return 0.0
+    mu2 = mu * mu
+    qa = mu2 * c1 * c1 - (t1x * t1x + t1y * t1y + t1z * t1z)
+    qb = 2.0 * (mu2 * c0 * c1 - (t0x * t1x + t0y * t1y + t0z * t1z))
+    qc = mu2 * c0 * c0 - t00
+    disc = qb * qb - 4.0 * qa * qc
+    if disc < 0.0:
+        return math.inf
+    q = -0.5 * (qb + math.copysign(math.sqrt(disc), qb))
+    entry = math.inf
+    if qa != 0.0:
+        r = q / qa
+        if 0.0 <= r < entry and c0 + r * c1 >= 0.0:
+            entry = r
+    if q != 0.0:
+        r = qc / q
+        if 0.0 <= r < entry and c0 + r * c1 >= 0.0:
+            entry = r
+    return entry
+
+
+@numba.njit(**_JIT)
+def _cone_held(tipf, normals, mu):
+    """internal_forces.cone_held."""
+    for i in range(normals.shape[0]):
+        c, tx, ty, tz = _cone_parts(tipf, i, normals, i)
+        tn = math.sqrt(tx * tx + ty * ty + tz * tz)
+        if mu * c - tn < -_CONE_TOLERANCE * (mu * abs(c) + tn):
+            return False
+    return True
+
+
+@numba.njit(**_JIT)
+def _cone_scale(p, coef, grasp, normals, projected, tipf):
+    """tick_spec._cone_scale (friction_cone_scale on the affine fingertip forces)."""
+    n = normals.shape[0]
+    positive = np.empty(n)
+    top = 0.0
+    for i in range(n):
+        x = projected[i]
+        positive[i] = x if x > 0.0 else 0.0
+        if positive[i] > top:
+            top = positive[i]
+    if not top > 0.0:
+        return 1.0
+    lam_max = p.tip_force_limit / top
+    if p.max_scale < lam_max:
+        lam_max = p.max_scale
+    if not lam_max > 1.0:
+        return 1.0
+    res = np.zeros(6)  # G p+
+    for k in range(6):
+        acc = 0.0
+        for i in range(n):
+            acc += grasp[k, i] * positive[i]
+        res[k] = acc
+    direction = np.empty(3 * n)
+    for i in range(n):
+        for j in range(3):
+            acc = 0.0
+            for k in range(6):
+                acc += coef[k, 3 * i + j] * res[k]
+            direction[3 * i + j] = -normals[i, j] * positive[i] - acc
+    s = 0.0
+    for i in range(n):
+        e = _cone_entry(tipf, direction, normals, i, p.cone_mu)
+        if e > s:
+            s = e
+    s_max = lam_max - 1.0
+    if s_max < s:
+        s = s_max
+    return 1.0 + s
+
+
+@numba.njit(**_JIT)
 def _control_law(p, fingers, joints, couplings, tips, jac, gravity, q, qd, pos_des, rot_des,
                  normals, points,
                  use_normals, m, d, out):
@@ -274,6 +385,7 @@ def _control_law(p, fingers, joints, couplings, tips, jac, gravity, q, qd, pos_d
     quat, wrench = out[_O_QUAT:_O_QUAT + 4], out[_O_WRENCH:_O_WRENCH + 6]
     internal = out[_O_END:_O_END + n]
     tau, tau_sat = out[_O_END + n:_O_END + n + nv], out[_O_END + n + nv:_O_END + n + 2 * nv]
+    tipf = out[_O_END + n + 2 * nv:_O_END + 4 * n + 2 * nv]
     a, b, c, dd_ = p.pairs[0], p.pairs[1], p.pairs[2], p.pairs[3]
     # -- virtual frame (virtual_frame.virtual_frame) ---------------------------------------
     ux, uy, uz = tips[a, 0] - tips[b, 0], tips[a, 1] - tips[b, 1], tips[a, 2] - tips[b, 2]
@@ -448,6 +560,8 @@ def _control_law(p, fingers, joints, couplings, tips, jac, gravity, q, qd, pos_d
     out[_O_V_OBJ] = v_t + v_r
     # -- internal forces: the fingertip forces (tau = J_H^T f_tip) -------------------------
     tip_forces = np.empty(nn)
+    projected = np.empty(n)  # IPC-IF: P f_s before the clamp
+    grasp = np.empty((6, n))
     if not use_normals:  # IPC: the connection springs
         for i in range(n):
             for j in range(3):
@@ -456,7 +570,6 @@ def _control_law(p, fingers, joints, couplings, tips, jac, gravity, q, qd, pos_d
     else:  # IPC-IF (internal_forces.grasp_matrix, null_projector)
         if n > 6:
             return _TOO_MANY_FINGERS
-        grasp = np.empty((6, n))
         for i in range(n):
             nx, ny, nz = -normals[i, 0], -normals[i, 1], -normals[i, 2]
             lx, ly, lz = points[i, 0] - px, points[i, 1] - py, points[i, 2] - pz
@@ -495,6 +608,8 @@ def _control_law(p, fingers, joints, couplings, tips, jac, gravity, q, qd, pos_d
                 proj *= w
                 for j in range(n):
                     f[j] -= vt[r, j] * proj
+        for i in range(n):
+            projected[i] = f[i]
         tip_limit = p.tip_force_limit
         for i in range(n):
             x = f[i]
@@ -542,6 +657,36 @@ def _control_law(p, fingers, joints, couplings, tips, jac, gravity, q, qd, pos_d
             return _NEGATIVE_RADICAND
         w = wrench[r] if r < 6 else 0.0
         z[r] = w - (two_zeta * math.sqrt(rad)) * vel
+    # -- the commanded fingertip forces, and the squeeze that keeps them in the cones -------
+    _tip_force(coef, z, tip_forces, n_top, tipf)
+    scale = 1.0
+    held = 1.0
+    if use_normals:
+        if p.friction_cone:
+            scale = _cone_scale(p, coef, grasp, normals, projected, tipf)
+        if scale != 1.0:
+            tip_limit = p.tip_force_limit
+            for i in range(n):
+                x = scale * projected[i]
+                if 0.0 > x:
+                    x = 0.0
+                if tip_limit < x:
+                    x = tip_limit
+                projected[i] = x - internal[i]  # (now the change of the squeeze)
+                internal[i] = x
+            for k in range(6):
+                acc = 0.0
+                for i in range(n):
+                    acc += grasp[k, i] * projected[i]
+                z[k] -= acc
+            for i in range(n):
+                for j in range(3):
+                    tip_forces[3 * i + j] = -(normals[i, j] * internal[i])
+            _tip_force(coef, z, tip_forces, n_top, tipf)
+        if not _cone_held(tipf, normals, p.cone_mu):
+            held = 0.0
+    out[_O_SCALE] = scale
+    out[_O_CONE_HELD] = held
     # -- null-space coupling, dynamically consistent projection ----------------------------
     null_k, null_d, alpha = p.null_stiffness, p.null_damping, p.coupling
     grad_null = np.zeros(nv)  # potentials.coupling_potential
@@ -725,7 +870,7 @@ def _tick_full(params, fingers, joints, couplings, qpos, qvel, site_xpos, tips, 
             and gravity.shape[0] == nv and q.shape[0] == nv and qd.shape[0] == nv
             and qpos.shape[0] >= nv and qvel.shape[0] >= nv and site_xpos.shape[1] == 3
             and pos_des.shape[0] == 3 and rot_des.shape[0] == 3 and rot_des.shape[1] == 3
-            and out.shape[0] == _O_END + n + 2 * nv and n >= 1 and joints.shape[0] == nv):
+            and out.shape[0] == _O_END + 4 * n + 2 * nv and n >= 1 and joints.shape[0] == nv):
         return _SHAPE_MISMATCH
     for c in range(couplings.shape[0]):
         if not (0 <= couplings[c].joint < nv and 0 <= couplings[c].follows < nv):
@@ -825,10 +970,10 @@ class CompiledTick:
         self._size = at["all"].stop
         # the ControlOutput fields: quat_error is the vector part, the scalars in one read
         at["quat_vector"] = slice(at["quat"].start + 1, at["quat"].stop)
-        at["scalars"] = slice(at["conditioning"].start, at["saturated"].stop)
+        at["scalars"] = slice(at["conditioning"].start, at["cone_held"].stop)
         self._views = tuple(at[name] for name in (
             "tau_sat", "tau", "pos", "rot", "force", "torque", "internal", "quat_vector",
-            "scalars"))
+            "scalars", "tip_force"))
         self.set_params(params)
 
     def set_params(self, params: TickParams) -> None:
@@ -840,7 +985,8 @@ class CompiledTick:
         p["k_trans"], p["k_rot"] = params.k_trans, params.k_rot
         p["k_trans_diagonal"] = _is_diagonal(params.k_trans)
         p["k_rot_diagonal"] = _is_diagonal(params.k_rot)
-        for name in ("rank_tol", "tip_force_limit", "torque_limit", "weight", "com",
+        for name in ("rank_tol", "friction_cone", "cone_mu", "max_scale",
+                     "tip_force_limit", "torque_limit", "weight", "com",
                      "damping_ratio", "object_mass", "object_inertia", "null_stiffness",
                      "null_damping", "coupling"):
             p[name] = getattr(params, name)
@@ -940,12 +1086,14 @@ class CompiledTick:
         """The ControlOutput of a tick's ``out`` (views of it), or (status, None)."""
         if status != _OK:
             return TickStatus(status), None
-        tau_sat, tau, pos, rot, force, torque, internal, quat_vector, scalars = self._views
-        conditioning, potential, saturated = out[scalars].tolist()
+        (tau_sat, tau, pos, rot, force, torque, internal, quat_vector, scalars,
+         tip_force) = self._views
+        conditioning, potential, saturated, scale, held = out[scalars].tolist()
         return TickStatus.OK, ControlOutput(
             out[tau_sat], out[tau], saturated != 0.0, out[pos], out[rot].reshape(3, 3),
             out[force], out[torque], out[internal], out[quat_vector], potential,
-            "ipc" if self._if_mode and not use_normals else "", conditioning)
+            "ipc" if self._if_mode and not use_normals else "", conditioning,
+            out[tip_force].reshape(-1, 3), scale, held != 0.0)
 
 
 def _is_diagonal(k: NDArray[np.float64]) -> bool:

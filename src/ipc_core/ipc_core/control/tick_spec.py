@@ -11,7 +11,11 @@ finite differences in ``tests/unit/test_gradients.py``, MuJoCo in ``test_kinemat
   :func:`~ipc_core.control.potentials.coupling_potential` (the subtask of 3.83, on the
   hand's couplings);
 * :func:`~ipc_core.control.internal_forces.grasp_matrix` and
-  :func:`~ipc_core.control.internal_forces.null_projector` (3.4.1);
+  :func:`~ipc_core.control.internal_forces.null_projector` (3.4.1), and for the
+  'friction_cone' internal-force mode
+  :func:`~ipc_core.control.internal_forces.friction_cone_scale`;
+* :func:`~ipc_core.control.virtual_frame.coordinate_map` (the fingertip forces the frame
+  coordinates command);
 
 then adds the damping designed from the diagonal generalized inertia (3.87-3.99), the
 dynamically consistent null-space projection (3.81-3.83) and the torque assembly with
@@ -32,9 +36,9 @@ from numpy.typing import NDArray
 
 from ..model.hand_model import HandModel
 from .controller_config import ControllerConfig
-from .internal_forces import grasp_matrix, null_projector
+from .internal_forces import cone_held, friction_cone_scale, grasp_matrix, null_projector
 from .potentials import connection, coupling_potential, rotational, translational
-from .virtual_frame import skew, virtual_frame, virtual_frame_jacobians
+from .virtual_frame import coordinate_map, skew, virtual_frame, virtual_frame_jacobians
 
 
 @dataclass
@@ -55,6 +59,15 @@ class ControlOutput:
         potential: designed potential V_o,t + V_o,r + V_conn + V_N.
         fallback: '' normally; 'ipc' when IPC-IF had no normals and used the springs.
         conditioning: virtual-frame conditioning in (0, 1].
+        tip_force: the Cartesian force each controlled point commands (N, 3) [N]: the
+            impedance share (the frame wrench and the damping of the frame coordinates,
+            distributed by :func:`~ipc_core.control.virtual_frame.coordinate_map`) plus
+            the internal forces, so that tau_unsaturated = J_H^T tip_force + N tau_N + g.
+        internal_scale: lambda, the factor of the 'friction_cone' mode on the projected
+            internal forces (1 otherwise).
+        cone_held: IPC-IF with normals: every tip_force lies in its friction cone of
+            coefficient friction_cone_margin * friction_coefficient (either internal-force
+            mode); True without normals (nothing is checked).
     """
 
     tau: NDArray[np.float64]
@@ -69,6 +82,9 @@ class ControlOutput:
     potential: float
     fallback: str
     conditioning: float
+    tip_force: NDArray[np.float64]
+    internal_scale: float
+    cone_held: bool
 
 
 @dataclass(frozen=True)
@@ -85,6 +101,10 @@ class TickParams:
         k_conn, l_rest: connection stiffness and rest length per finger (N,).
         f_internal: desired normal force magnitudes f_s (N,).
         rank_tol: soft rank tolerance of the grasp matrix.
+        friction_cone: the 'friction_cone' internal-force mode.
+        cone_mu: friction_cone_margin * friction_coefficient, the cone the tip forces are
+            kept in (and checked against).
+        max_scale: the largest factor lambda of the 'friction_cone' mode.
         tip_force_limit: clamp of the projected normal forces [N].
         torque_limit: saturation of every joint [N m]; a joint saturates at the lower of
             this and its effort limit in the hand description (:meth:`joint_torque_limits`).
@@ -111,6 +131,9 @@ class TickParams:
     l_rest: NDArray[np.float64]
     f_internal: NDArray[np.float64]
     rank_tol: float
+    friction_cone: bool
+    cone_mu: float
+    max_scale: float
     tip_force_limit: float
     torque_limit: float
     gravity_compensation: bool
@@ -140,7 +163,11 @@ class TickParams:
             contact_points=bool(cfg.contact_point_kinematics),
             neg_tip_radius=-vec(tip_radius), k_trans=vec(cfg.k_trans), k_rot=vec(cfg.k_rot),
             k_conn=vec(cfg.k_conn), l_rest=vec(cfg.l_rest), f_internal=vec(cfg.f_internal),
-            rank_tol=float(cfg.grasp_rank_tol), tip_force_limit=float(cfg.tip_force_limit),
+            rank_tol=float(cfg.grasp_rank_tol),
+            friction_cone=cfg.internal_force_mode == "friction_cone",
+            cone_mu=float(cfg.friction_cone_margin) * float(cfg.friction_coefficient),
+            max_scale=float(cfg.internal_force_max_scale),
+            tip_force_limit=float(cfg.tip_force_limit),
             torque_limit=float(cfg.torque_limit),
             gravity_compensation=bool(cfg.gravity_compensation),
             weight=-float(cfg.object_mass) * vec(cfg.gravity), com=vec(cfg.object_com_virtual),
@@ -221,8 +248,8 @@ def control_tick(model: HandModel, params: TickParams, q: NDArray[np.float64],
     if use_normals:  # IPC-IF (3.4.1): normal forces in the null space of G
         pts = tips if points is None else np.asarray(points, dtype=float)
         grasp = grasp_matrix(-normals, pts, frame.pos)  # inward normals
-        internal = null_projector(grasp, params.rank_tol) @ params.f_internal
-        internal = np.clip(internal, 0.0, params.tip_force_limit)
+        projected = null_projector(grasp, params.rank_tol) @ params.f_internal
+        internal = np.clip(projected, 0.0, params.tip_force_limit)
         # what the soft rank decision and the clamp leave as a resultant on the object is
         # taken back through the frame wrench, so that the squeeze has no resultant at all
         wrench -= grasp @ internal
@@ -254,6 +281,21 @@ def control_tick(model: HandModel, params: TickParams, q: NDArray[np.float64],
     velocity = rows @ qd
     coord_forces = np.concatenate([wrench, np.zeros(n)]) - damping * velocity
 
+    # -- the commanded fingertip forces, and the squeeze that keeps them in the cones -------
+    cmap = coordinate_map(frame, units, params.pairs)
+    tip_force = (cmap.T @ coord_forces).reshape(n, 3) + tip_forces
+    scale, held = 1.0, True
+    if use_normals:
+        if params.friction_cone:
+            scale = _cone_scale(params, cmap, grasp, normals, projected, tip_force)
+        if scale != 1.0:  # (scale 1: the 'fixed' tick, bit for bit)
+            squeeze = np.clip(scale * projected, 0.0, params.tip_force_limit)
+            coord_forces[:6] -= grasp @ (squeeze - internal)  # its resultant, as above
+            internal = squeeze
+            tip_forces = -normals * internal[:, None]
+            tip_force = (cmap.T @ coord_forces).reshape(n, 3) + tip_forces
+        held = cone_held(tip_force, -normals, params.cone_mu)
+
     # -- null-space coupling, dynamically consistent projection (3.81-3.83) ----------------
     joint, follows, ratio = model.couplings
     v_null, grad_null = coupling_potential(q, params.null_stiffness, joint, follows,
@@ -274,4 +316,31 @@ def control_tick(model: HandModel, params: TickParams, q: NDArray[np.float64],
         frame_pos=frame.pos, frame_rot=frame.rot, force=force, torque=torque,
         internal=internal, quat_error=np.asarray(quat_error), potential=float(potential + v_null),
         fallback="ipc" if params.if_mode and normals is None else "",
-        conditioning=float(frame.conditioning))
+        conditioning=float(frame.conditioning), tip_force=tip_force,
+        internal_scale=float(scale), cone_held=held)
+
+
+def _cone_scale(params: TickParams, cmap: NDArray[np.float64], grasp: NDArray[np.float64],
+                normals: NDArray[np.float64], projected: NDArray[np.float64],
+                tip_force: NDArray[np.float64]) -> float:
+    """lambda of the 'friction_cone' mode: the smallest >= 1 whose squeeze lambda P f_s keeps
+    every commanded fingertip force in its cone (``friction_cone_scale``), at most
+    ``max_scale`` and with lambda P f_s at most ``tip_force_limit``.
+
+    Below that bound the squeeze is lambda p+ (p+ = max(P f_s, 0), the clamp at 0 fixed), so
+    each fingertip force is affine in lambda: f_i = tip_force_i + (lambda - 1) d_i with d_i
+    the squeeze p+_i along the inward normal minus the share of its resultant G p+ (the soft
+    rank decision, the clamp) that the frame wrench takes back.
+    """
+    positive = np.maximum(projected, 0.0)
+    top = float(positive.max())
+    if not top > 0.0:
+        return 1.0
+    lam_max = min(params.max_scale, params.tip_force_limit / top)
+    if not lam_max > 1.0:
+        return 1.0
+    n = positive.shape[0]
+    direction = (-normals * positive[:, None]
+                 - (cmap[:6].T @ (grasp @ positive)).reshape(n, 3))
+    return 1.0 + friction_cone_scale(tip_force, direction, -normals, params.cone_mu,
+                                     lam_max - 1.0)

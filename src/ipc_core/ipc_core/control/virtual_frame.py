@@ -166,3 +166,33 @@ def virtual_frame_jacobians(frame: VirtualFrame, jac: NDArray[np.float64], n_fin
     j_pos = blocks.mean(axis=0)
     j_rot = frame.d_omega_du @ (blocks[a] - blocks[b]) + frame.d_omega_dv @ (blocks[c] - blocks[d])
     return j_pos, j_rot
+
+
+def coordinate_map(frame: VirtualFrame, units: NDArray[np.float64],
+                   pairs: tuple[tuple[int, int], tuple[int, int]]) -> NDArray[np.float64]:
+    """C (6 + N, 3N) with [J_xo; J_o,r; J_conn] = C J_H.
+
+    The rates of the frame position, the frame rotation and the connection lengths
+    |x_i - x_o| are combinations of the fingertip velocities; C holds them. Its transpose
+    distributes generalized forces z along those coordinates onto the fingertips:
+    rows^T z = J_H^T (C^T z), so C^T z (3N) is the Cartesian fingertip force they command.
+
+    Args:
+        frame: the virtual frame.
+        units: unit vectors from x_o to the fingertips (N, 3) (``potentials.connection``).
+        pairs: the frame pairs.
+    """
+    units = np.asarray(units, dtype=float)
+    n = units.shape[0]
+    (a, b), (c, d) = pairs
+    cmap = np.zeros((6 + n, 3 * n))
+    for i in range(n):  # x_o is the mean of the fingertips
+        cmap[0:3, 3 * i:3 * i + 3] = np.eye(3) / n
+    for k, sign, dw in ((a, 1.0, frame.d_omega_du), (b, -1.0, frame.d_omega_du),
+                        (c, 1.0, frame.d_omega_dv), (d, -1.0, frame.d_omega_dv)):
+        cmap[3:6, 3 * k:3 * k + 3] += sign * dw
+    # d|x_i - x_o| = u_i^T (dx_i - dx_o)
+    cmap[6:] = -np.tile(units, (1, n)) / n
+    for i in range(n):
+        cmap[6 + i, 3 * i:3 * i + 3] += units[i]
+    return cmap

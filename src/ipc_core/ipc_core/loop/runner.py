@@ -153,8 +153,9 @@ class InProcessRunner:
         self.obj = parse_object_spec(obj) if isinstance(obj, str) \
             else (obj or default_object(self.hand))
         self.sim = HandSimulation(self.hand, self.obj, grasp, contact)
-        self.config = controller_config_for(self.hand, self.obj, self.sim.initial,
-                                            **(config_overrides or {}))
+        # the friction-cone terms of the law assume the friction the simulation has
+        self.config = controller_config_for(self.hand, self.obj, self.sim.initial, **{
+            "friction_coefficient": self.sim.contact_friction, **(config_overrides or {})})
         self.controller = IpcController(self.hand, self.config)
         ncfg = normals or NormalsConfig(n_fingers=self.hand.n_fingers)
         self.extractor = NormalExtractor(ncfg, self.obj, self.hand.tip_radius)
@@ -312,7 +313,8 @@ def _undefined_output(tau: NDArray[np.float64], n: int) -> ControlOutput:
     """A ControlOutput of NaN figures around the hold's command (the law raised)."""
     nan3 = np.full(3, np.nan)
     return ControlOutput(tau, tau, False, nan3, np.full((3, 3), np.nan), nan3, nan3,
-                         np.full(n, np.nan), nan3, math.nan, "hold", math.nan)
+                         np.full(n, np.nan), nan3, math.nan, "hold", math.nan,
+                         np.full((n, 3), np.nan), math.nan, False)
 
 
 #: the two ways to run a scenario, as the scripts' ``--backend`` names them

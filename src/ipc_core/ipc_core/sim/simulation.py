@@ -222,6 +222,19 @@ class HandSimulation:
         else:
             mujoco.mj_step(self.model, self.data)
 
+    @property
+    def contact_friction(self) -> float:
+        """The sliding friction coefficient MuJoCo gives the fingertip/object contacts: per
+        finger geom and the object's, the higher-priority geom's, at equal priority the
+        larger of the two (MuJoCo's rule); the smallest over the fingertips' geoms."""
+        m, obj = self.model, self.object_geom
+        mus = []
+        for g in np.flatnonzero(self._geom_finger >= 0):
+            pg, po = int(m.geom_priority[g]), int(m.geom_priority[obj])
+            fg, fo = float(m.geom_friction[g, 0]), float(m.geom_friction[obj, 0])
+            mus.append(fg if pg > po else fo if po > pg else max(fg, fo))
+        return min(mus) if mus else float(m.geom_friction[obj, 0])
+
     def kinetic_energy(self) -> float:
         """Kinetic energy of hand and object."""
         mv = np.empty(self.model.nv)
