@@ -88,3 +88,87 @@ def test_storage_function_does_not_grow_without_input(null_space) -> None:
         injected = np.clip(np.diff(storage), 0.0, None).sum()
         print(f"  energy injected by the projected subtask: {injected:.2e}")
         assert injected <= 1e-3 * storage[0]
+
+
+def _tangential_push(internal_force_mode: str, mu: float, force: float
+                     ) -> tuple[dict[str, np.ndarray], InProcessRunner]:
+    """Hold the sphere with contacts of friction ``mu`` while a step force ``force`` along
+    the palm's z (tangential at every fingertip) pushes it from 0.2 s, for 1 s. Per tick
+    with normals: the commanded cone ratio |f_t| / (mu f_n) of each tip_force, lambda and
+    cone_held; per step: the largest measured ratio of the simulation's contact forces."""
+    from ipc_core.control.safety import friction_margin
+    from ipc_core.sim.disturbance import WrenchProfile
+
+    runner = InProcessRunner(config_overrides={
+        "mode": "ipc_if", "internal_force_mode": internal_force_mode,
+        "friction_coefficient": mu})
+    runner.sim.model.geom_friction[:, 0] = mu  # (MuJoCo takes the larger of a pair's two)
+    assert runner.sim.contact_friction == mu
+    ctl, n = runner.controller, runner.hand.n_fingers
+    commanded: list[np.ndarray] = []
+    scale: list[float] = []
+    held: list[bool] = []
+    compute = ctl.compute
+
+    def observed(*args: object) -> object:
+        out = compute(*args)
+        if out.fallback == "" and ctl._last_normals is not None:
+            inward = -ctl._last_normals
+            fn = np.einsum("ij,ij->i", out.tip_force, inward)
+            ft = np.linalg.norm(out.tip_force - fn[:, None] * inward, axis=1)
+            commanded.append(np.where(fn > 0.0, ft / (mu * np.abs(fn) + 1e-300), np.inf))
+            scale.append(out.internal_scale)
+            held.append(out.cone_held)
+        return out
+
+    ctl.compute = observed  # type: ignore[method-assign]
+    measured: list[float] = []
+
+    def progress(k: int, steps: int) -> None:
+        c = runner.sim.contacts()
+        fm = friction_margin(c.force_normal, c.force_t1, c.force_t2, c.finger, n, mu)
+        measured.append(float(fm.ratio.max()))
+
+    push = Scenario("push", 1.0, wrench=WrenchProfile(kind="step", start=0.2,
+                                                       wrench=(0.0, 0.0, force, 0.0, 0.0, 0.0)))
+    rec = runner.run(push, progress)
+    drift = rec["object_pos"] - rec["frame_pos"]
+    return {"commanded": np.array(commanded), "scale": np.array(scale),
+            "held": np.array(held), "measured": np.array(measured),
+            "drift": np.linalg.norm(drift - drift[0], axis=1),
+            "contacts": rec["contact_count"]}, runner
+
+
+def test_friction_cone_mode_keeps_the_commanded_forces_in_the_cones() -> None:
+    """A tangential push the plain IPC-IF's squeeze cannot hold at mu = 0.3: its commanded
+    fingertip forces leave their cones, the contacts slide (measured ratio 1) and the
+    object is lost. The 'friction_cone' mode squeezes harder exactly where needed: every
+    commanded force stays within margin * mu, no contact slides, the object is held, and
+    lambda moves smoothly (no chatter)."""
+    mu, force = 0.3, 100.0
+    plain, _ = _tangential_push("fixed", mu, force)
+    cone, runner = _tangential_push("friction_cone", mu, force)
+    margin = runner.config.friction_cone_margin
+    lam = cone["scale"]
+    steps = np.abs(np.diff(lam))
+    reversals = int(np.sum(np.diff(np.sign(np.diff(lam))[steps > 1e-9]) != 0))
+    for name, res in (("fixed", plain), ("friction_cone", cone)):
+        ratio = res["commanded"]
+        print(f"{name}: commanded ratio max {np.max(ratio):.3g}, ticks over {margin} "
+              f"{int(np.sum(np.any(ratio > margin * (1 + 1e-9), axis=1)))}, over 1 "
+              f"{int(np.sum(np.any(ratio > 1.0, axis=1)))} of {len(ratio)}; measured max "
+              f"{res['measured'].max():.3f}, sliding steps {int(np.sum(res['measured'] > 0.999))}"
+              f"; object-to-frame drift {res['drift'].max() * 1e3:.1f} mm; fewest contacts "
+              f"{int(res['contacts'].min())}")
+    print(f"friction_cone: lambda max {lam.max():.3f}, largest change per tick "
+          f"{steps.max():.4f}, reversals {reversals}")
+    # the plain squeeze: out of the cones, sliding, the object lost
+    assert np.any(plain["commanded"] > 1.0)
+    assert np.sum(plain["measured"] > 0.999) > 10
+    assert plain["contacts"].min() == 0 and plain["drift"].max() > 0.5
+    # the option: every tick within margin * mu, nothing slides, the object stays
+    assert cone["held"].all()
+    assert np.all(cone["commanded"] <= margin * (1 + 1e-9))
+    assert np.all(cone["measured"] < 0.999)
+    assert cone["contacts"].min() >= 1 and cone["drift"].max() < 0.02
+    assert lam.max() > 1.2 and steps.max() < 0.05 and reversals < 20
