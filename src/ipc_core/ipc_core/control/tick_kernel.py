@@ -7,7 +7,9 @@ compiled call: the hand model (MuJoCo's C API called from numba: the same routin
 the virtual frame and its Jacobians, the potentials and the commanded wrench, the
 connection springs or the IPC-IF projected normal forces (a one-sided Jacobi SVD of the
 6 x N grasp matrix here, LAPACK there), ``mj_solveM`` for M^-1, the damping design, the
-null-space projection (LU with partial pivoting) and the torques with saturation.
+null-space projection (LU with partial pivoting) and the torques with saturation; also the
+commanded fingertip forces and, in the 'friction_cone' internal-force mode, the squeeze
+factor of ``internal_forces.friction_cone_scale``.
 ``tests/unit/test_tick_spec.py`` holds it to the specification within 1e-9 relative on the
 torques, on random configurations and gains.
 
@@ -130,7 +132,7 @@ _O_V_OBJ, _O_V_CONN = _OUTPUT_AT["v_obj"], _OUTPUT_AT["v_conn"]
 _O_CONDITIONING, _O_POTENTIAL = _OUTPUT_AT["conditioning"], _OUTPUT_AT["potential"]
 _O_SATURATED = _OUTPUT_AT["saturated"]
 _O_SCALE, _O_CONE_HELD = _OUTPUT_AT["internal_scale"], _OUTPUT_AT["cone_held"]
-_O_END = sum(size for _, size in OUTPUT_FIELDS)  # internal, tau, tau_sat follow
+_O_END = sum(size for _, size in OUTPUT_FIELDS)  # internal, tau, tau_sat, tip_force follow
 
 
 def output_slices(n: int, nv: int) -> dict[str, slice]:
