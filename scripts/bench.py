@@ -580,9 +580,11 @@ def main(argv: list[str] | None = None) -> int:
                          "physics step; default 0)")
     ap.add_argument("--no-busy-core", action="store_true",
                     help="skip the real-time run with one core kept busy")
-    ap.add_argument("--rt-priority", type=int, default=0, metavar="N",
+    ap.add_argument("--rt-priority", type=int, default=10, metavar="N",
                     help="SCHED_FIFO priority of hand_sim and the controller in the real-time "
-                         "runs (0: normal scheduling; default 0)")
+                         "runs, as a ros2_control hand runs its loop (0: normal scheduling; "
+                         "default 10; refused without the privilege, which the JSON's "
+                         "graph_details.scheduling says)")
     ap.add_argument("--hand", default="thesis", type=hand_arg, metavar="NAME",
                     help=hand_help() + "; every figure, the graph benchmarks' (--graph, "
                          "--realtime) too")
