@@ -3,7 +3,7 @@
 Subpackages, by idea:
 
 * :mod:`ipc_core.model`: hand descriptions, objects, MJCF, kinematics, the dynamics model,
-  the initial grasp;
+  the initial grasp and its reachability on a moved object;
 * :mod:`ipc_core.control`: the IPC / IPC-IF control law, its configuration, safety limits;
 * :mod:`ipc_core.sim`: the MuJoCo simulation, surface normals, external wrenches;
 * :mod:`ipc_core.io`: message-free layouts, input checks, health counters;
@@ -30,6 +30,7 @@ _EXPORTS: dict[str, str] = {
     "ObjectSpec": "model.objects",
     "HandModel": "model.hand_model", "GraspSpec": "model.grasp",
     "InitialGrasp": "model.grasp", "solve_initial_grasp": "model.grasp",
+    "FingerReach": "model.grasp", "grasp_reachability": "model.grasp",
     "ContactParams": "model.mjcf", "build_mjcf": "model.mjcf",
     # control
     "ControllerConfig": "control.controller_config", "IpcController": "control.controller",

@@ -13,21 +13,29 @@ hand's grasp was always solved from, so that its initial grasp stays the same to
 The object goes where the hand description says (``object_pos``), 1.3 first-link lengths
 above the palm for the DH hands, else at the first height above the fingers' bases (a
 fraction of their reach) at which every fingertip reaches its contact.
+
+:func:`grasp_reachability` asks the same IK whether the grasp can follow the object moved
+rigidly (the workspace of a desired pose): each fingertip at the moved material contact, or
+rolled to another point of the surface, with MuJoCo's geom distances telling whether the
+fingertip sphere is what touches or a link would be inside the object.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
+import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ModelError
-from ..validation import finite_vector, in_range
+from ..validation import finite_vector, in_range, positive
 from .dh_kinematics import finger_tip_and_jacobian
 from .hand_description import FingerSpec, HandDescription
 from .hand_model import HandModel
+from .mjcf import OBJECT_BODY, build_mjcf
 from .objects import ObjectSpec
+from .rotations import mat_to_quat, quat_to_mat
 
 #: heights of the object's centre above the fingers' mean base, as fractions of their mean
 #: reach, tried in this order when the hand gives no object position
@@ -114,14 +122,21 @@ class _FingerIK:
 
     def tip(self, z: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Fingertip position (3,) and its Jacobian in the free coordinates (3, free)."""
+        tip, jp = self.tip_of_joints(self.select @ z)
+        return tip, jp @ self.select
+
+    def tip_of_joints(self, qf: NDArray[np.float64]
+                      ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Fingertip position (3,) and its positional Jacobian (3, finger joints) at the
+        finger's joint angles ``qf``."""
         if isinstance(self.finger, FingerSpec):
-            tip, jp, _ = finger_tip_and_jacobian(self.finger, self.select @ z)
-            return tip, jp @ self.select
+            tip, jp, _ = finger_tip_and_jacobian(self.finger, qf)
+            return tip, jp
         q = self.q
-        q[self.cols] = self.select @ z
+        q[self.cols] = qf
         self.model.update(q)
         i = self.i
-        return self.model.tips[i].copy(), self.model.jac[3 * i:3 * i + 3, self.cols] @ self.select
+        return self.model.tips[i].copy(), self.model.jac[3 * i:3 * i + 3, self.cols].copy()
 
     def guesses(self) -> list[NDArray[np.float64]]:
         lo, hi = self.limits[self.free, 0], self.limits[self.free, 1]
@@ -135,12 +150,14 @@ class _FingerIK:
             out.append(np.where(finite, lo + frac * (hi - lo), 0.0))
         return out
 
-    def solve(self, target: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
-        """(joint angles of the finger, residual) of the best attempt."""
+    def solve(self, target: NDArray[np.float64],
+              starts: tuple[NDArray[np.float64], ...] = ()) -> tuple[NDArray[np.float64], float]:
+        """(joint angles of the finger, residual) of the best attempt; ``starts`` (finger
+        joint angles) are tried before the generic guesses."""
         reach = max(1.0, self.finger.reach)
         lo, hi = self.limits[self.free, 0], self.limits[self.free, 1]
         best: tuple[NDArray[np.float64], float] = (np.zeros(len(self.cols)), np.inf)
-        for z in self.guesses():
+        for z in [np.asarray(s, dtype=float)[self.free] for s in starts] + self.guesses():
             for _ in range(100):
                 tip, jac = self.tip(z)
                 err = target - tip
@@ -224,3 +241,197 @@ def solve_initial_grasp(hand: HandDescription, obj: ObjectSpec,
                      f"heights {list(SEARCH_HEIGHTS)} x their reach {reach:.4g}; set the "
                      f"hand file's object.position or a smaller object ("
                      + "; ".join(failures[:3]) + ")")
+
+
+# -- reachability of a moved object --------------------------------------------------------
+#: the two kinds of contact :func:`grasp_reachability` asks for
+REACH_KINDS = ("material", "surface")
+
+
+@dataclass(frozen=True)
+class FingerReach:
+    """Whether one fingertip sphere can touch the moved object (:func:`grasp_reachability`).
+
+    Attributes:
+        finger: the finger's name.
+        kind: 'material': at the same material point of the object as in the initial grasp,
+            moved with it (no slip, no roll); 'surface': anywhere on the object's surface
+            (rolling allowed), the contact nearest to the material one that is reachable.
+        residual: distance of the fingertip site from its target at the best attempt
+            [length].
+        q: the finger's joint angles there (within the limits, every coupling exact).
+        limit_margin: the smallest distance of a joint angle from its limits [rad].
+        sigma_min: smallest singular value of the fingertip's positional Jacobian (3 x the
+            finger's joints) at ``q``.
+        penetration: how much deeper any link of the finger reaches into the object than the
+            fingertip sphere itself [length]; 0 when the fingertip sphere is what touches,
+            > 0 when the side of the distal link or another link would be inside the object.
+        rolling: angle between the contact's normal and the moved material point's normal
+            [rad] (0 for 'material').
+        reachable: ``residual`` and ``penetration`` both within the tolerance.
+    """
+
+    finger: str
+    kind: str
+    residual: float
+    q: NDArray[np.float64]
+    limit_margin: float
+    sigma_min: float
+    penetration: float
+    rolling: float
+    reachable: bool
+
+
+class _Clearance:
+    """Signed distances of each finger's links to the object (MuJoCo's geometry on the
+    simulation model), less the fingertip sphere's own."""
+
+    def __init__(self, hand: HandDescription, obj: ObjectSpec, initial: InitialGrasp) -> None:
+        m = mujoco.MjModel.from_xml_string(build_mjcf(hand, obj, initial.object_pos,
+                                                      initial.object_quat, initial.q))
+        self.m, self.d = m, mujoco.MjData(m)
+        body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, OBJECT_BODY)
+        self.obj_geom = int(np.nonzero(m.geom_bodyid == body)[0][0])
+        self.obj_qpos = int(m.jnt_qposadr[m.body_jntadr[body]])
+        self.qpos = [np.array([m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)]
+                               for j in f.joint_names]) for f in hand.fingers]
+        joint_finger = {int(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)): i
+                        for i, f in enumerate(hand.fingers) for j in f.joint_names}
+        og = self.obj_geom
+        self.geoms: list[list[int]] = [[] for _ in hand.fingers]
+        for g in range(m.ngeom):
+            if not (m.geom_contype[g] & m.geom_conaffinity[og]
+                    or m.geom_conaffinity[g] & m.geom_contype[og]):
+                continue
+            b, owner = int(m.geom_bodyid[g]), None
+            while b > 0 and owner is None:
+                for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b]):
+                    owner = joint_finger.get(j, owner)
+                b = int(m.body_parentid[b])
+            if owner is not None:
+                self.geoms[owner].append(g)
+        self.distmax = 10.0 * (max(f.reach for f in hand.fingers) + max(obj.size))
+        self._fromto = np.zeros(6)
+
+    def penetration(self, i: int, qf: NDArray[np.float64], centre: NDArray[np.float64],
+                    quat: NDArray[np.float64], tip_gap: float) -> float:
+        """Deepest reach of finger i's links into the object beyond ``tip_gap`` (the
+        fingertip sphere's signed distance to the surface), at joint angles ``qf``."""
+        d = self.d
+        d.qpos[self.qpos[i]] = qf
+        d.qpos[self.obj_qpos:self.obj_qpos + 3] = centre
+        d.qpos[self.obj_qpos + 3:self.obj_qpos + 7] = quat
+        mujoco.mj_kinematics(self.m, d)
+        lowest = min(mujoco.mj_geomDistance(self.m, d, g, self.obj_geom, self.distmax,
+                                            self._fromto) for g in self.geoms[i])
+        return max(0.0, tip_gap - float(lowest))
+
+
+def _rolled_directions(normal: NDArray[np.float64], step: float
+                       ) -> list[tuple[float, list[NDArray[np.float64]]]]:
+    """Unit vectors on rings at angles step, 2 step, ... <= pi about ``normal``, each ring
+    spaced by about ``step`` along its circle: (angle, directions) per ring."""
+    e1 = np.cross(normal, [1.0, 0.0, 0.0])
+    if np.linalg.norm(e1) < 0.5:
+        e1 = np.cross(normal, [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(normal, e1)
+    rings = []
+    for k in range(1, int(np.floor(np.pi / step + 1e-9)) + 1):
+        theta = k * step
+        count = max(1, int(np.ceil(2.0 * np.pi * np.sin(theta) / step)))
+        phis = 2.0 * np.pi * np.arange(count) / count
+        rings.append((theta, [np.cos(theta) * normal + np.sin(theta)
+                              * (np.cos(p) * e1 + np.sin(p) * e2) for p in phis]))
+    return rings
+
+
+def grasp_reachability(hand: HandDescription, obj: ObjectSpec, initial: InitialGrasp,
+                       rot: NDArray[np.float64], trans: NDArray[np.float64], *,
+                       coupling: float = 1.0, surface: bool = True,
+                       rolling_step: float = np.radians(2.5), tol: float = 1e-6
+                       ) -> list[FingerReach]:
+    """Can each fingertip sphere still touch the object moved rigidly by x -> rot x + trans?
+
+    Per finger, with the fingertip IK of the initial grasp (joint limits, every coupled joint
+    ``coupling`` times its ratio), 'material': the fingertip site at the moved initial
+    target (the same material contact point, the same preload); 'surface' (with
+    ``surface``): the site anywhere at the initial target's distance from the moved centre
+    (rolling allowed), searched over contact normals on rings of ``rolling_step`` about the
+    moved material normal, from the material solution outwards; it is the material result
+    when that is reachable, else the reachable contact of least rolling (on its ring, the
+    best-conditioned one), else the attempt of least residual plus penetration. A contact
+    counts as reachable when the site's residual and the links' penetration beyond the
+    fingertip sphere (MuJoCo's geom distances on the simulation model) are both within
+    ``tol`` times max(1, the finger's reach). Sphere objects only (the surface search needs
+    the offset surface of the fingertip's centre).
+
+    Returns:
+        the 'material' entry of every finger, then (with ``surface``) the 'surface' ones.
+
+    Raises:
+        ModelError: the object is not a sphere.
+    """
+    if obj.shape != "sphere":
+        raise ModelError(f"grasp_reachability: object shape {obj.shape!r} is not supported "
+                         "(a sphere only: the fingertip centre's offset surface)")
+    in_range("grasp_reachability", "coupling", coupling, 0.0, 1.0)
+    positive("grasp_reachability", "rolling_step", rolling_step)
+    positive("grasp_reachability", "tol", tol)
+    rot = np.asarray(rot, dtype=float)
+    trans = finite_vector("grasp_reachability", "trans", trans, 3)
+    if rot.shape != (3, 3) or not np.allclose(rot.T @ rot, np.eye(3), atol=1e-9):
+        raise ModelError(f"grasp_reachability: rot must be a 3 x 3 rotation matrix, got "
+                         f"{rot.tolist()}")
+    model = HandModel(hand)
+    clearance = _Clearance(hand, obj, initial)
+    centre = rot @ initial.object_pos + trans
+    quat = mat_to_quat(rot @ quat_to_mat(initial.object_quat))
+    r_obj = obj.size[0]
+
+    def entry(i: int, ik: _FingerIK, kind: str, qf: NDArray[np.float64], res: float,
+              rolling: float
+              ) -> tuple[FingerReach, float]:
+        tip, jp = ik.tip_of_joints(qf)
+        f = hand.fingers[i]
+        pen = clearance.penetration(i, qf, centre, quat,
+                                    float(np.linalg.norm(tip - centre)) - r_obj - f.tip_radius)
+        lim = ik.limits
+        margin = float(np.min(np.minimum(qf - lim[:, 0], lim[:, 1] - qf)))
+        scale = tol * max(1.0, f.reach)
+        ok = res <= scale and pen <= scale
+        return FingerReach(f.name, kind, float(res), qf.copy(), margin,
+                           float(np.linalg.svd(jp, compute_uv=False)[-1]), pen, rolling,
+                           bool(ok)), res + pen
+
+    material: list[FingerReach] = []
+    surfaces: list[FingerReach] = []
+    for i in range(hand.n_fingers):
+        ik = _FingerIK(model, hand, i, coupling)
+        start = initial.q[ik.cols]
+        target = rot @ initial.tip_targets[i] + trans
+        qf, res = ik.solve(target, (start,))
+        mat, _ = entry(i, ik, "material", qf, res, 0.0)
+        material.append(mat)
+        if not surface:
+            continue
+        if mat.reachable:
+            surfaces.append(replace(mat, kind="surface"))
+            continue
+        radius = float(np.linalg.norm(initial.tip_targets[i] - initial.object_pos))
+        normal = rot @ initial.contact_normals[i]
+        best, best_cost = mat, np.inf
+        found: FingerReach | None = None
+        for theta, directions in _rolled_directions(normal, rolling_step):
+            for u in directions:
+                tgt = centre + radius * u
+                qd, rd = ik.solve(tgt, (qf,) if found is None else (qf, found.q))
+                cand, cost = entry(i, ik, "surface", qd, rd, theta)
+                if cand.reachable and (found is None or cand.sigma_min > found.sigma_min):
+                    found = cand
+                if cost < best_cost:
+                    best, best_cost = cand, cost
+            if found is not None:
+                break
+        surfaces.append(found if found is not None else replace(best, kind="surface"))
+    return material + surfaces
