@@ -22,14 +22,16 @@ fingertip sphere is what touches or a link would be inside the object.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
+from itertools import product
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ModelError
-from ..validation import finite_vector, in_range, positive
+from ..validation import fail, finite_vector, in_range, positive
 from .dh_kinematics import finger_tip_and_jacobian
 from .hand_description import FingerSpec, HandDescription
 from .hand_model import HandModel
@@ -244,10 +246,6 @@ def solve_initial_grasp(hand: HandDescription, obj: ObjectSpec,
 
 
 # -- reachability of a moved object --------------------------------------------------------
-#: the two kinds of contact :func:`grasp_reachability` asks for
-REACH_KINDS = ("material", "surface")
-
-
 @dataclass(frozen=True)
 class FingerReach:
     """Whether one fingertip sphere can touch the moved object (:func:`grasp_reachability`).
@@ -269,6 +267,8 @@ class FingerReach:
         rolling: angle between the contact's normal and the moved material point's normal
             [rad] (0 for 'material').
         reachable: ``residual`` and ``penetration`` both within the tolerance.
+        branches: distinct IK solutions within the limits found for a material contact
+            whose first solution had a link inside the object (1 otherwise).
     """
 
     finger: str
@@ -280,6 +280,7 @@ class FingerReach:
     penetration: float
     rolling: float
     reachable: bool
+    branches: int = 1
 
 
 class _Clearance:
@@ -346,11 +347,33 @@ def _rolled_directions(normal: NDArray[np.float64], step: float
     return rings
 
 
+def _other_branch(ik: _FingerIK, target: NDArray[np.float64], first: FingerReach,
+                  evaluate: Callable[[NDArray[np.float64], float], FingerReach],
+                  per_axis: int) -> FingerReach:
+    """The IK from a grid of ``per_axis`` starts per free coordinate within the limits: the
+    best-conditioned reachable solution, else ``first``; ``branches`` counts the distinct
+    solutions within the limits."""
+    lo, hi = ik.limits[ik.free, 0], ik.limits[ik.free, 1]
+    axes = [np.linspace(a, b, per_axis) for a, b in zip(lo, hi, strict=True)]
+    solutions = [first.q]
+    best: FingerReach | None = None
+    reach = max(1.0, ik.finger.reach)
+    for z in product(*axes):
+        qb, rb = ik.solve(target, (ik.select @ np.array(z),))
+        if rb > 1e-9 * reach or any(np.allclose(qb, s, atol=1e-6) for s in solutions):
+            continue
+        solutions.append(qb)
+        cand = evaluate(qb, rb)
+        if cand.reachable and (best is None or cand.sigma_min > best.sigma_min):
+            best = cand
+    return replace(best if best is not None else first, branches=len(solutions))
+
+
 def grasp_reachability(hand: HandDescription, obj: ObjectSpec, initial: InitialGrasp,
                        rot: NDArray[np.float64], trans: NDArray[np.float64], *,
                        coupling: float = 1.0, surface: bool = True,
-                       rolling_step: float = np.radians(2.5), tol: float = 1e-6
-                       ) -> list[FingerReach]:
+                       rolling_step: float = np.radians(2.5), tol: float = 1e-6,
+                       branch_starts: int = 5) -> list[FingerReach]:
     """Can each fingertip sphere still touch the object moved rigidly by x -> rot x + trans?
 
     Per finger, with the fingertip IK of the initial grasp (joint limits, every coupled joint
@@ -363,8 +386,10 @@ def grasp_reachability(hand: HandDescription, obj: ObjectSpec, initial: InitialG
     best-conditioned one), else the attempt of least residual plus penetration. A contact
     counts as reachable when the site's residual and the links' penetration beyond the
     fingertip sphere (MuJoCo's geom distances on the simulation model) are both within
-    ``tol`` times max(1, the finger's reach). Sphere objects only (the surface search needs
-    the offset surface of the fingertip's centre).
+    ``tol`` times max(1, the finger's reach). A material contact whose site is reached but
+    whose links are inside the object is searched again from ``branch_starts`` starts per
+    free joint coordinate (another IK branch may touch with the fingertip). Sphere objects
+    only (the surface search needs the offset surface of the fingertip's centre).
 
     Returns:
         the 'material' entry of every finger, then (with ``surface``) the 'surface' ones.
@@ -378,6 +403,8 @@ def grasp_reachability(hand: HandDescription, obj: ObjectSpec, initial: InitialG
     in_range("grasp_reachability", "coupling", coupling, 0.0, 1.0)
     positive("grasp_reachability", "rolling_step", rolling_step)
     positive("grasp_reachability", "tol", tol)
+    if not (isinstance(branch_starts, int) and branch_starts >= 2):
+        raise fail("grasp_reachability", "branch_starts", branch_starts, "an int >= 2")
     rot = np.asarray(rot, dtype=float)
     trans = finite_vector("grasp_reachability", "trans", trans, 3)
     if rot.shape != (3, 3) or not np.allclose(rot.T @ rot, np.eye(3), atol=1e-9):
@@ -412,6 +439,11 @@ def grasp_reachability(hand: HandDescription, obj: ObjectSpec, initial: InitialG
         target = rot @ initial.tip_targets[i] + trans
         qf, res = ik.solve(target, (start,))
         mat, _ = entry(i, ik, "material", qf, res, 0.0)
+        if not mat.reachable and res <= tol * max(1.0, hand.fingers[i].reach):
+            # the site reached but a link inside the object: another IK branch may touch
+            # with the fingertip sphere
+            mat = _other_branch(ik, target, mat, lambda qb, rb, i=i, ik=ik: entry(
+                i, ik, "material", qb, rb, 0.0)[0], branch_starts)
         material.append(mat)
         if not surface:
             continue
