@@ -243,8 +243,41 @@ def combined_scenario(smooth: bool = True) -> Scenario:
     return Scenario("step_combined" if smooth else "step_combined_steps", 5.0, (
         PoseStep(0.2, rotation=(0.0, 0.0, 0.6), **kw),
         PoseStep(1.6, translation=(0.40, 0.0, 0.0), rotation=(0.0, 0.0, 0.6), **kw)))
+def combined_variants() -> dict[str, tuple[str, dict[str, Any], Scenario]]:
+    """IPC-IF variants of the combined motion within the controller's options, the same
+    final desired pose (diagnosis runs): name -> (what it changes, overrides, scenario)."""
+    from ipc_core.loop.scenario import PoseStep
+
+    rot, tr = (0.0, 0.0, 0.6), (0.40, 0.0, 0.0)
+    mj: dict[str, Any] = {"profile": "min_jerk", "duration": 1.0}
+    return {
+        "step_combined_fint75": ("internal force 75 N (default 150 N)",
+                                 {"internal_force": 75.0}, combined_scenario()),
+        "step_combined_stiff": ("translational stiffness 1400 N/m (default 700 N/m)",
+                                {"stiffness_translational": (1400.0,) * 3},
+                                combined_scenario()),
+        "step_combined_slow": ("each minimum-jerk path over 3 s, held to 9 s", {}, Scenario(
+            "step_combined_slow", 9.0, (
+                PoseStep(0.2, rotation=rot, profile="min_jerk", duration=3.0),
+                PoseStep(3.6, translation=tr, rotation=rot, profile="min_jerk",
+                         duration=3.0)))),
+        "step_combined_together": ("rotation and translation on one 2 s path", {}, Scenario(
+            "step_combined_together", 5.0, (
+                PoseStep(0.2, translation=tr, rotation=rot, profile="min_jerk",
+                         duration=2.0),))),
+        "step_combined_quarters": ("the translation in four 0.10 paths of 1 s, 0.4 s "
+                                   "apart, held to 8 s", {}, Scenario(
+            "step_combined_quarters", 8.0, (PoseStep(0.2, rotation=rot, **mj),) + tuple(
+                PoseStep(1.6 + 1.4 * k, translation=(0.1 * (k + 1), 0.0, 0.0), rotation=rot,
+                         **mj) for k in range(4)))),
+    }
+
+
+SETUPS.update({name: f"the combined motion (IPC-IF), {label}"
+               for name, (label, _, _) in combined_variants().items()})
 #: the set-ups that diagnose (skipped with --no-diagnosis)
-DIAGNOSTIC_SETUPS = ("staircase_ho_stiff_contact", "step_combined_steps")
+DIAGNOSTIC_SETUPS = ("staircase_ho_stiff_contact", "step_combined_steps",
+                     *combined_variants())
 STIFF_CONTACT = {"solref": (0.002, 1.0), "solimp": (0.99, 0.999, 0.001)}
 
 
@@ -262,6 +295,8 @@ def setup_scenarios(scen: dict[str, Scenario]) -> dict[tuple[str, str], Scenario
         out[(mode, "staircase_ho_stiff_contact")] = replace(ho, name="staircase_ho_stiff_contact")
         out[(mode, "step_combined")] = combined_scenario()
         out[(mode, "step_combined_steps")] = combined_scenario(smooth=False)
+    for name, (_, _, scenario) in combined_variants().items():
+        out[("ipc_if", name)] = scenario
     return out
 
 
@@ -275,7 +310,9 @@ def _setup_job(mode: str, name: str, scenario: Scenario, out: Path,
                                      obj=THESIS_CYLINDER)
         return mode, name, rec, _plots(rec, out, name, mode)
     if name.startswith("step_combined"):
-        rec = run_scenario_inprocess(scenario, mode, config_overrides=overrides)
+        variant = combined_variants().get(name)
+        rec = run_scenario_inprocess(scenario, mode, config_overrides={
+            **overrides, **(variant[1] if variant else {})})
         return mode, name, rec, (_plots(rec, out, name, mode) if name == "step_combined"
                                  else [])
     contact = ContactParams(**STIFF_CONTACT) if name.endswith("stiff_contact") else None
@@ -713,6 +750,15 @@ def analyse_setups(recs: dict[tuple[str, str], dict[str, np.ndarray]],
         for name in ("step_combined", "step_combined_steps"):
             if (mode, name) in setups:
                 r[name] = combined_metrics(recs[(mode, name)])
+        if mode == "ipc_if" and (mode, "step_combined") in setups:
+            rec = recs[(mode, "step_combined")]
+            r["step_combined"]["reachability"] = combined_reachability(rec)
+            r["step_combined"]["end_contacts"] = combined_end_contacts(rec)
+            variants = {name: {"label": label, **combined_metrics(recs[(mode, name)])}
+                        for name, (label, _, _) in combined_variants().items()
+                        if (mode, name) in setups}
+            if variants:
+                r["step_combined_variants"] = variants
         res[mode] = r
     return res
 
@@ -756,6 +802,147 @@ def combined_metrics(rec: dict[str, np.ndarray], tail: float = 0.5) -> dict[str,
         "initial_jacobian_singular_value": sigma0,
         "saturated_ticks": int(np.sum(rec["saturated"] > 0)),
     }
+
+
+#: path points of the combined motion's reachability table: (label, fraction of the rotation,
+#: fraction of the translation); the translation comes after the whole rotation
+COMBINED_PATH = (("rotz 0.3", 0.5, 0.0), ("rotz 0.6", 1.0, 0.0),
+                 ("rotz 0.6, tranx 0.10", 1.0, 0.25), ("rotz 0.6, tranx 0.20", 1.0, 0.5),
+                 ("rotz 0.6, tranx 0.30", 1.0, 0.75), ("rotz 0.6, tranx 0.40 (goal)", 1.0, 1.0))
+#: step of the translation fractions scanned for the last one whose material contacts are
+#: all fingertip contacts
+COMBINED_SCAN_STEP = 0.05
+#: couplings alpha (theta_3 = alpha theta_4) of the goal's material contacts: the fingers'
+#: null space, where a posture term would act
+COMBINED_COUPLINGS = (1.0, 0.75, 0.5, 0.25)
+
+
+def _combined_motion(rec: dict[str, np.ndarray], rot_frac: float, trans_frac: float
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """The rigid motion x -> R x + t that takes the initial virtual frame (the desired pose
+    at t = 0) to the desired pose a fraction of the way along the combined path."""
+    from ipc_core.model.rotations import axis_angle_to_mat, quat_to_mat
+
+    p0, r0 = rec["desired_pos"][0], quat_to_mat(rec["desired_quat"][0])
+    p1, r1 = rec["desired_pos"][-1], quat_to_mat(rec["desired_quat"][-1])
+    w = rot_frac * analysis.rotvec(r1 @ r0.T)
+    angle = float(np.linalg.norm(w))
+    rot = np.eye(3) if angle == 0.0 else axis_angle_to_mat(w / angle, angle)
+    return rot, p0 + trans_frac * (p1 - p0) - rot @ p0
+
+
+def combined_reachability(rec: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Whether the thesis hand can hold the object moved rigidly with the virtual frame along
+    the combined path (:func:`ipc_core.model.grasp.grasp_reachability`): per path point of
+    COMBINED_PATH and finger, the material and the surface (rolling) contact; and the last
+    translation fraction (on a COMBINED_SCAN_STEP grid) whose material contacts are all
+    fingertip contacts."""
+    from ipc_core.model.grasp import grasp_reachability, solve_initial_grasp
+    from ipc_core.model.hand_description import thesis_hand
+    from ipc_core.model.scales import default_object
+
+    hand = thesis_hand()
+    obj = default_object(hand)
+    initial = solve_initial_grasp(hand, obj)
+    keys = ("residual", "penetration", "sigma_min", "limit_margin", "rolling", "reachable",
+            "branches")
+    points = []
+    for label, rf, tf in COMBINED_PATH:
+        rows = grasp_reachability(hand, obj, initial, *_combined_motion(rec, rf, tf))
+        entry: dict[str, Any] = {"label": label, "rotation_fraction": rf,
+                                 "translation_fraction": tf}
+        for kind in ("material", "surface"):
+            sel = [r for r in rows if r.kind == kind]
+            entry[kind] = {k: [getattr(r, k) for r in sel] for k in keys}
+            entry[kind]["q"] = [r.q.tolist() for r in sel]
+        points.append(entry)
+    last, first_out = 0.0, []
+    for k in range(1, int(round(1.0 / COMBINED_SCAN_STEP)) + 1):
+        frac = k * COMBINED_SCAN_STEP
+        rows = grasp_reachability(hand, obj, initial, *_combined_motion(rec, 1.0, frac),
+                                  surface=False)
+        if not all(r.reachable for r in rows):
+            first_out = [i for i, r in enumerate(rows) if not r.reachable]
+            break
+        last = frac
+    # the one-dimensional null space of a 4-joint finger (what a null-space posture term
+    # could move): the material contacts at the goal with theta_3 = alpha theta_4
+    coupled = []
+    for alpha in COMBINED_COUPLINGS:
+        rows = grasp_reachability(hand, obj, initial, *_combined_motion(rec, 1.0, 1.0),
+                                  coupling=alpha, surface=False)
+        coupled.append({"coupling": alpha, "residual": [r.residual for r in rows],
+                        "site_reached": [r.residual <= 1e-6 * max(1.0, f.reach)
+                                         for r, f in zip(rows, hand.fingers, strict=True)],
+                        "penetration": [r.penetration for r in rows],
+                        "reachable": [r.reachable for r in rows]})
+    return {"path": points, "material_reachable_up_to": last,
+            "first_unreachable_fingers": first_out, "scan_step": COMBINED_SCAN_STEP,
+            "goal_with_coupling": coupled}
+
+
+def combined_end_contacts(rec: dict[str, np.ndarray]) -> dict[str, Any]:
+    """The contacts at the combined run's last recorded state, as MuJoCo solves them at rest
+    (the recorded joint angles, object pose and last command, zero velocities): per finger
+    where its contact lies along the distal link measured from the fingertip site (< 0:
+    behind the tip, on the link's side), normal and tangential force, the force on the
+    object, and the force the finger's torques produce at the tip site (J_i^T f = tau_i -
+    bias_i); the resultant on the object; the joint-limit constraints active."""
+    import mujoco
+
+    from ipc_core.model.hand_description import thesis_hand
+    from ipc_core.model.scales import default_object
+    from ipc_core.sim.simulation import HandSimulation
+
+    hand = thesis_hand()
+    sim = HandSimulation(hand, default_object(hand))
+    m, d = sim.model, sim.data
+    nj = hand.n_joints
+    jnt = m.body_jntadr[sim.object_body]
+    qa = int(m.jnt_qposadr[jnt])
+    d.qpos[:nj] = rec["q"][-1]
+    d.qpos[qa:qa + 3] = rec["object_pos"][-1]
+    d.qpos[qa + 3:qa + 7] = rec["object_quat"][-1]
+    d.qvel[:] = 0.0
+    d.ctrl[:nj] = rec["tau"][-1]
+    mujoco.mj_forward(m, d)
+    n = hand.n_fingers
+    along, fn, ft = np.zeros(n), np.zeros(n), np.zeros(n)
+    on_object = np.zeros((n, 3))
+    f6 = np.zeros(6)
+    for c in range(d.ncon):
+        con = d.contact[c]
+        if sim.object_geom not in (con.geom1, con.geom2):
+            continue
+        other = con.geom2 if con.geom1 == sim.object_geom else con.geom1
+        i = int(sim._geom_finger[other])
+        if i < 0:
+            continue
+        mujoco.mj_contactForce(m, d, c, f6)
+        frame = con.frame.reshape(3, 3)
+        # the force is geom1's on geom2, in the contact frame (rows: normal, tangents)
+        force = frame.T @ f6[:3]
+        on_object[i] += force if con.geom2 == sim.object_geom else -force
+        fn[i] += f6[0]
+        ft[i] += float(np.hypot(f6[1], f6[2]))
+        site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, hand.fingers[i].tip_site)
+        along[i] = float((con.pos - d.site_xpos[site]) @ d.site_xmat[site].reshape(3, 3)[:, 0])
+    jac = np.zeros((3, m.nv))
+    commanded = np.zeros((n, 3))
+    for i, (a, b) in enumerate(hand.finger_joints):
+        site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, hand.fingers[i].tip_site)
+        mujoco.mj_jacSite(m, d, jac, None, site)
+        commanded[i] = np.linalg.lstsq(jac[:, a:b].T, (d.qfrc_actuator - d.qfrc_bias)[a:b],
+                                       rcond=None)[0]
+    limits = int(np.sum(d.efc_type[:d.nefc] == mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT))
+    return {"along_distal_link_m": along.tolist(), "normal_force_N": fn.tolist(),
+            "tangential_force_N": ft.tolist(),
+            "friction_use": (ft / np.maximum(fn, 1e-12)).tolist(),
+            "friction_coefficient": float(sim.obj.friction),
+            "force_on_object_N": on_object.tolist(),
+            "commanded_tip_force_N": commanded.tolist(),
+            "resultant_on_object_N": on_object.sum(axis=0).tolist(),
+            "active_joint_limits": limits}
 
 
 # -- renderings -----------------------------------------------------------------------------
@@ -1241,7 +1428,80 @@ def _combined_lines(results: dict[str, Any]) -> list[str]:
                     cells.append(_f(d[key] * scale, 2))
         L.append(f"| {label} | " + " | ".join(cells) + " |")
     L.append("")
+    L.extend(_reachability_lines(results["ipc_if"]["step_combined"]))
+    L.extend(_variant_lines(results["ipc_if"]))
     L.append(_combined_text(results))
+    L.append("")
+    return L
+
+
+def _reachability_lines(d: dict[str, Any]) -> list[str]:
+    """Section 2c's reachability table (per path point and finger) and the end contacts."""
+    reach, end = d.get("reachability"), d.get("end_contacts")
+    if reach is None or end is None:
+        return []
+    n = len(reach["path"][0]["material"]["penetration"])
+    L = ["**Is the pose reachable?** The object moved rigidly with the desired frame (its "
+         "pose relative to the initial one), per finger the fingertip IK of the initial "
+         "grasp (joint limits, theta_3 = theta_4; `ipc_core.model.grasp.grasp_reachability`)"
+         ": 'material', the fingertip site at the moved material contact (no slip, no roll); "
+         "'inside' how far the finger's links would reach into the object beyond the "
+         "fingertip sphere's own 1 mm preload (MuJoCo's geom distances; 0 = the fingertip "
+         "sphere is what touches); sigma the smallest singular value of the finger's "
+         "positional Jacobian (0.41-0.43 at the initial grasp). Where the material contact "
+         "is not a fingertip contact, 'rolled': the nearest fingertip-sphere contact "
+         "anywhere on the surface (rolling allowed; normals searched on rings of 2.5 deg), "
+         "the angle its normal rolls from the material one.\n",
+         "| path point | " + " | ".join(f"finger {i + 1}" for i in range(n)) + " |",
+         "|---|" + "---|" * n]
+    for p in reach["path"]:
+        cells = []
+        m, sf = p["material"], p["surface"]
+        for i in range(n):
+            cell = f"inside {m['penetration'][i] * 1e3:.1f} mm, sigma {m['sigma_min'][i]:.2f}"
+            if not m["reachable"][i]:
+                cell += (f"; rolled {np.degrees(sf['rolling'][i]):.1f} deg, sigma "
+                         f"{sf['sigma_min'][i]:.2f}" if sf["reachable"][i]
+                         else "; no fingertip contact on the surface")
+            cells.append(cell)
+        L.append(f"| {p['label']} | " + " | ".join(cells) + " |")
+    L.append("")
+    L.append("**The contacts at the end** (MuJoCo's constraint forces at the last recorded "
+             "state, at rest): 'along the distal link', the contact measured from the "
+             "fingertip site along the link (< 0: behind the tip, on the link's side); "
+             "'commanded at the tip site', the force the finger's torques produce at its "
+             "fingertip site (J_i^T f = tau_i - bias_i), what the controller's model "
+             "delivers.\n")
+    L.append("| | " + " | ".join(f"finger {i + 1}" for i in range(n)) + " |")
+    L.append("|---|" + "---|" * n)
+    rows = (("along the distal link [mm]", [f"{v * 1e3:+.1f}"
+                                            for v in end["along_distal_link_m"]]),
+            ("normal force [N]", [f"{v:.1f}" for v in end["normal_force_N"]]),
+            (f"tangential / normal force (mu = {end['friction_coefficient']:g})",
+             [f"{v:.3f}" for v in end["friction_use"]]),
+            ("force on the object [N]", [_vec(v, 1) for v in end["force_on_object_N"]]),
+            ("commanded at the tip site [N]", [_vec(v, 1)
+                                               for v in end["commanded_tip_force_N"]]))
+    for label, cells in rows:
+        L.append(f"| {label} | " + " | ".join(cells) + " |")
+    L.append("")
+    return L
+
+
+def _variant_lines(r: dict[str, Any]) -> list[str]:
+    """Section 2c's diagnosis runs: IPC-IF variants with the same final desired pose."""
+    v = r.get("step_combined_variants")
+    if not v:
+        return []
+    L = ["**Variants** (IPC-IF, diagnosis runs; the same final desired pose, the goal's "
+         "figures at the end):\n",
+         "| variant | position error [mm] | orientation error [mrad] | every contact kept | "
+         "frame motion over the last 0.5 s [mm] | saturated ticks |",
+         "|---|---|---|---|---|---|"]
+    for d in v.values():
+        L.append(f"| {d['label']} | {d['final_position_error_m'] * 1e3:.2f} | "
+                 f"{d['final_orientation_error_rad'] * 1e3:.2f} | {d['contacts_kept']} | "
+                 f"{d['tail_motion_m'] * 1e3:.2f} | {d['saturated_ticks']} |")
     L.append("")
     return L
 
@@ -1249,28 +1509,96 @@ def _combined_lines(results: dict[str, Any]) -> list[str]:
 def _combined_text(results: dict[str, Any]) -> str:
     d = results["ipc_if"]["step_combined"]
     st = results["ipc_if"].get("step_combined_steps")
-    ab = d["max_abduction_rad"]
-    sig0, sig = d["initial_jacobian_singular_value"], d["min_jacobian_singular_value"]
-    worst = int(np.argmin(np.array(sig) / np.array(sig0)))
     spike = ("" if st is None else
              f" (peak abs(f_o) {d['peak_impedance_force_N']:.0f} N against "
              f"{st['peak_impedance_force_N']:.0f} N for the steps, which lose contact for "
              f"{st['ticks_without_all_contacts']} ticks)")
-    return (
-        "The goal is not met. For IPC-IF the minimum-jerk path removes the impedance-force "
-        f"spike of a step{spike} and keeps every fingertip in contact, but it does not make "
-        "the combined pose reachable: after the rotation the translation swings fingers 2 "
-        f"and 3 to {ab[1]:.2f} and {ab[2]:.2f} rad of abduction, and finger {worst + 1}'s "
-        f"positional Jacobian nearly loses rank (smallest singular value {sig0[worst]:.2f} "
-        f"-> {sig[worst]:.2f}); the joint torques can then no longer produce the fingertip "
-        "force the impedance asks for along that direction, the frame stays "
-        f"{d['final_position_error_m'] * 1e3:.1f} mm off with "
-        f"{d['final_impedance_force_N']:.1f} N of impedance force unbalanced, and it still "
-        f"moves {d['tail_motion_m'] * 1e3:.1f} mm over the last 0.5 s (the fingertips "
-        "stick and slip). Reaching it needs a posture term in the null space that keeps the "
-        "fingers away from that configuration (`control.potentials.posture`, a gradient so "
-        "that passivity holds) wired into the controller, or a regrasp; neither is part of "
-        "the controller yet.")
+    head = ("The goal is not met. For IPC-IF the minimum-jerk path removes the "
+            f"impedance-force spike of a step{spike} and keeps every fingertip in contact, "
+            "but the pose is out of this grasp's reach.\n\n")
+    reach, end = d.get("reachability"), d.get("end_contacts")
+    if reach is None or end is None:
+        return head
+    goal = reach["path"][-1]
+    mat, sf = goal["material"], goal["surface"]
+    res = max(max(p["material"]["residual"]) for p in reach["path"])
+    margin = min(min(p["material"]["limit_margin"]) for p in reach["path"])
+    bad = [i for i, ok in enumerate(mat["reachable"]) if not ok]
+    names = " and ".join(f"finger {i + 1}" for i in bad)
+    inside = " and ".join(f"{mat['penetration'][i] * 1e3:.1f} mm" for i in bad)
+    rolled = " and ".join(f"{np.degrees(sf['rolling'][i]):.1f} deg" for i in bad)
+    sig = " and ".join(f"{sf['sigma_min'][i]:.2f}" for i in bad)
+    up_to = reach["material_reachable_up_to"] * 0.40
+    coupled = reach["goal_with_coupling"]
+    worst = bad[int(np.argmax([mat["penetration"][i] for i in bad]))] if bad else 0
+    first = " and ".join(f"finger {i + 1}" for i in reach["first_unreachable_fingers"])
+    branch_note = (
+        "the only one within the limits: with theta_3 = theta_4 a finger has as many joints "
+        "as its fingertip has coordinates, and a search from 5 x 5 x 5 starts finds no other"
+        if all(mat["branches"][i] == 1 for i in bad) else
+        "of " + ", ".join(f"{mat['branches'][i]}" for i in bad) + " IK solutions found, "
+        "none a fingertip contact")
+    reached = [c for c in coupled if c["site_reached"][worst]]
+    least = min(c["penetration"][worst] for c in reached)
+    alphas = ", ".join(f"{c['coupling']:g}" for c in reached)
+    kin = (
+        "**Kinematics.** Every fingertip site reaches its moved material contact at every "
+        f"path point within the joint limits (residual <= {res:.0e}, every joint at least "
+        f"{margin:.2f} rad inside its limits), but that is not a fingertip contact for the "
+        f"whole path: beyond a translation of {up_to:.2f} (a scan in steps of "
+        f"{reach['scan_step'] * 0.40:.2f}) {first} would have a link inside the object, and "
+        f"at the goal the solution of {names} ({branch_note}) would put the side of the "
+        f"distal link {inside} inside the sphere. So the combined pose is not reachable "
+        "with the grasp's material contacts. It is, finger by finger, with rolling: "
+        "fingertip-sphere contacts "
+        f"exist for every finger, but {names} must roll {rolled} over the object, which "
+        "moves the contact points the virtual frame is built from, and leaves sigma "
+        f"{sig}. A null-space posture term cannot remove the link from the object: the null "
+        "space of a 4-joint finger (theta_3 and theta_4 traded, the fingertip fixed) keeps "
+        f"finger {worst + 1}'s link at least {least * 1e3:.1f} mm inside for every coupling "
+        f"alpha tried at which its fingertip still reaches the contact ({alphas}); the "
+        "finger's "
+        "plane is set by its abduction, which the fingertip position fixes, and the flexions "
+        "only turn the distal link within that plane.\n\n")
+    fo = np.array(end["force_on_object_N"])
+    fc = np.array(end["commanded_tip_force_N"])
+    side = [i for i, a in enumerate(end["along_distal_link_m"]) if a < -1e-3]
+    extra = " and ".join(f"{np.linalg.norm(fo[i] - fc[i]):.1f} N" for i in side)
+    side_names = " and ".join(f"finger {i + 1}" for i in side)
+    where = " and ".join(f"{-end['along_distal_link_m'][i] * 1e3:.0f} mm" for i in side)
+    loop = (
+        f"**The closed loop.** At the end {side_names} touches the object with the side of "
+        f"its distal link, {where} behind the fingertip site. The controller takes every "
+        "contact at the fingertip site minus the radius along the normal: it builds its "
+        "frame from that point and commands the finger's force with the tip site's lever "
+        "arms, and a contact nearer the joints carries more force for the same torques: "
+        f"{extra} more than the torques produce at the tip site, which is the impedance "
+        f"force the object never feels (abs(f_o) {d['final_impedance_force_N']:.1f} N; the "
+        f"forces on the object sum to {np.linalg.norm(end['resultant_on_object_N']):.2f} "
+        f"N). Friction is not what stops it: every contact uses at most "
+        f"{max(end['friction_use']):.3f} of mu = {end['friction_coefficient']:g}; no joint "
+        f"limit is active ({end['active_joint_limits']} limit constraints), no torque "
+        f"saturates ({d['saturated_ticks']} ticks), the frame is "
+        f"{d['final_position_error_m'] * 1e3:.1f} mm off and still moves "
+        f"{d['tail_motion_m'] * 1e3:.1f} mm over the last 0.5 s.\n\n")
+    v = results["ipc_if"].get("step_combined_variants")
+    variants = ""
+    if v:
+        met = [k for k, x in v.items()
+               if x["contacts_kept"]
+               and x["final_position_error_m"] <= COMBINED_GOALS["position_m"]
+               and x["final_orientation_error_rad"] <= COMBINED_GOALS["orientation_rad"]]
+        best = min(v.values(), key=lambda x: x["final_position_error_m"])
+        variants = (
+            f"None of the {len(v)} variants within the controller's options meets the goal"
+            if not met else f"{len(met)} of the {len(v)} variants meet the goal") + (
+            f" (the closest, {best['label']}: {best['final_position_error_m'] * 1e3:.1f} mm, "
+            f"{best['final_orientation_error_rad'] * 1e3:.1f} mrad). ")
+    return (head + kin + loop + variants
+            + "Reaching the pose needs another grasp for fingers 2 and 3 (a regrasp, or "
+            "initial contacts placed for this pose), or a controller that lets the contacts "
+            "roll and regulates the object's pose with contact kinematics that know where on "
+            "the finger the contact is.")
 
 
 
@@ -1396,8 +1724,8 @@ def _object_goal_rows(results: dict[str, Any]) -> list[str]:
 EXPLANATION = """The object-level rows are not met: the object is softer than the frame by the
 fingertips' rolling (section 2b measures it). The frame-level rows are met as equilibrium
 makes them (section 2b says why); the object-level ones are the figures a user of the hand
-would measure. The combined motion is not met either: a finger's Jacobian nearly loses rank
-on the way (section 2c).
+would measure. The combined motion is not met either: with the grasp's material contacts the
+pose would put the side of a distal link inside the object (section 2c).
 
 Notes on the goals. The stiffness is measured at the virtual frame (the frame
 the controller regulates; with contact-point kinematics, IPC-IF builds it from the contact
@@ -1578,9 +1906,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="also map the workspace: offsets along each axis (in-process, "
                              "72 runs of 2.5 s)")
     parser.add_argument("--no-diagnosis", action="store_true",
-                        help="skip the runs with other contact models (in-process): the "
-                             "gravity diagnosis and the staircase at H_o with a stiffer "
-                             "contact")
+                        help="skip the diagnosis runs (in-process): the gravity diagnosis "
+                             "and the staircase at H_o with other contact models, the "
+                             "combined motion as steps and its variants")
     parser.add_argument("--hand", default="thesis", type=hand_arg, metavar="NAME",
                         help=hand_help() + "; gains, object and scenarios at its scales "
                              "(docs/units.md), and for another hand than the thesis's a 10 s "

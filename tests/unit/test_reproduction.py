@@ -23,7 +23,7 @@ COMMITTED = ROOT / "docs" / "reproduction" / "results.json"
 #: the workspace map, opt-in with --workspace), or that are the machine's (wall time, the
 #: encoder's video sizes)
 NOT_REPRODUCED = ("gravity_diagnosis", "staircase_ho_stiff_contact", "step_combined_steps",
-                  "workspace", "wall_time_s", "videos")
+                  "step_combined_variants", "workspace", "wall_time_s", "videos")
 PER_CONTROLLER = (
     "stiffness_translational_commanded", "stiffness_rotational_commanded",
     "stiffness_translational_measured", "stiffness_rotational_measured",
@@ -167,14 +167,41 @@ def test_combined_motion_min_jerk_keeps_every_contact(
         assert d["saturated_ticks"] == 0
 
 
-@pytest.mark.xfail(strict=True, reason="finger 3's Jacobian nearly loses rank after the "
-                   "rotation: the frame stays about 26 mm / 5 mrad off (section 2c)")
+@pytest.mark.xfail(strict=True, reason="with the grasp's material contacts the goal would put "
+                   "the side of finger 2's distal link inside the object; the loop ends with "
+                   "that side touching, about 26 mm / 5 mrad off (section 2c)")
 def test_ipc_if_combined_motion_goal(reproduction: tuple[Path, dict[str, Any]]) -> None:
     _, res = reproduction
     g, d = res["combined_goals"], res["ipc_if"]["step_combined"]
     assert d["contacts_kept"]
     assert d["final_position_error_m"] <= g["position_m"]
     assert d["final_orientation_error_rad"] <= g["orientation_rad"]
+
+
+def test_combined_pose_is_out_of_the_grasps_reach(
+        reproduction: tuple[Path, dict[str, Any]]) -> None:
+    """Section 2c's answer: every fingertip site reaches its moved material contact within
+    the limits all along the path, but at the goal a finger's links would be more than 1 mm
+    inside the object, also for the couplings its fingertip still reaches the contact with;
+    rolled, every finger has a fingertip contact; the loop ends with a contact behind a
+    fingertip, far inside the friction cone, no joint limit active."""
+    _, res = reproduction
+    d = res["ipc_if"]["step_combined"]
+    reach, end = d["reachability"], d["end_contacts"]
+    for p in reach["path"]:
+        assert max(p["material"]["residual"]) < 1e-9 and min(p["material"]["limit_margin"]) > 0
+    assert all(reach["path"][0]["material"]["reachable"])
+    goal = reach["path"][-1]
+    worst = int(np.argmax(goal["material"]["penetration"]))
+    assert goal["material"]["penetration"][worst] > 1e-3
+    assert all(goal["surface"]["reachable"])
+    for c in reach["goal_with_coupling"]:
+        assert not c["site_reached"][worst] or c["penetration"][worst] > 1e-3, c
+    assert 0.0 < reach["material_reachable_up_to"] < 1.0
+    assert min(end["along_distal_link_m"]) < -1e-3
+    assert max(end["friction_use"]) < 0.5 * end["friction_coefficient"]
+    assert end["active_joint_limits"] == 0
+    assert np.linalg.norm(end["resultant_on_object_N"]) < 0.1 * d["final_impedance_force_N"]
 
 
 def test_fresh_run_reproduces_committed_results(reproduction: tuple[Path, dict[str, Any]]
