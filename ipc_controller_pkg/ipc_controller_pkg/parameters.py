@@ -41,6 +41,16 @@ GAINS: dict[str, tuple[str, str]] = {
     "torque_limit": ("float", "per-joint torque saturation [N m] > 0"),
     "tip_force_limit": ("float", "fingertip force saturation of the internal forces [N] > 0"),
     "grasp_rank_tol": ("float", "IPC-IF grasp-matrix rank tolerance, in (0, 0.1]"),
+    "internal_force_mode": ("str", "IPC-IF squeeze: fixed (the thesis's projected f_s) or "
+                                   "friction_cone (f_s scaled by the least factor >= 1 that "
+                                   "keeps every commanded fingertip force in its cone)"),
+    "friction_coefficient": ("float", "mu of the fingertip/object contacts the "
+                                      "friction_cone mode assumes > 0 (the simulation's: 1.0 "
+                                      "for the shipped objects)"),
+    "friction_cone_margin": ("float", "friction_cone mode: keep |f_t| <= margin mu f_n, "
+                                      "margin in (0, 1]"),
+    "internal_force_max_scale": ("float", "friction_cone mode: the largest factor on f_s, "
+                                          ">= 1"),
 }
 RANGES = {"null_stiffness": (0.0, 1e9), "null_damping": (0.0, 1e9), "coupling": (0.0, 1.0),
           "object_inertia": (0.0, 1e9)}

@@ -578,6 +578,10 @@ BAD_GAINS: dict[str, list[Any]] = {
     "tip_force_limit": [0.0, -1.0],
     "grasp_rank_tol": [0.5, 0.0],
     "fingertip_force_limit": [0.0, -30.0],
+    "internal_force_mode": ["cone", ""],
+    "friction_coefficient": [0.0, -0.5, math.nan],
+    "friction_cone_margin": [0.0, 1.5],
+    "internal_force_max_scale": [0.5, math.inf],
 }
 
 
