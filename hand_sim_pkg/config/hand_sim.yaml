@@ -17,8 +17,10 @@
     state_rate: 0.0             # realtime: /joint_states per sim second [Hz]; 0 = every step
     command_timeout: 0.5        # watchdog [s] (wall time)
     handshake_period: 0.2       # lockstep: re-publish state 0 until the first command [s]
-    watchdog_kp: 1000.0         # watchdog joint hold PD (+ MuJoCo bias forces + last grasp forces)
-    watchdog_kd: 20.0
+    # not set here, so the hand's defaults (carried over by its scales, docs/units.md):
+    #   watchdog_kp, watchdog_kd: the watchdog's joint hold PD (+ MuJoCo bias forces + the
+    #     last grasp forces); 1000 N m/rad, 20 N m s/rad on the thesis hand
+    #   command_max_age: realtime, the oldest command applied [sim s]; 0.05 on the thesis hand
     object_gravity: false       # switchable at run time (ros2 param set / set_parameters)
     scenario: ""                # built-in scenario whose gravity_on_at event to apply
     gravity_on_at: -1.0         # [s], < 0 never

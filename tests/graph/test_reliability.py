@@ -469,6 +469,48 @@ def test_controller_killed_mid_grasp_watchdog_holds_and_recovers(ros_env, tmp_pa
         pr.close()
 
 
+# -- 2b. controller stalls on a hand in SI units ---------------------------------------------
+def test_dlr_hand_controller_stalls_under_gravity_the_watchdog_holds(ros_env,
+                                                                      tmp_path) -> None:  # noqa: ANN001
+    """The DLR Hand II (SI) at speed 1.0, object gravity on, the controller stopped
+    (SIGSTOP) for 0.33 s three times: hand_sim's watchdog holds with the hand's gains
+    (SimulationLoopConfig.for_hand) and the sphere stays. Measured: 0.92 mm at most, the
+    sag under gravity before the stalls; with the thesis hand's kp = 1000 N m/rad (once
+    set in hand_sim.yaml) the first stall threw it 774 m."""
+    pr = Probe(topics=("poses",), depth=5)
+    cmds = _realtime_cmds(1.0, scenario="hold", hand="dlr_hand2",
+                          nodes=("hand_sim", "surface_normals", "ipc_controller"))
+    cmds["hand_sim"] += ["-p", "object_gravity:=true"]
+    procs = {n: start(c, ros_env, tmp_path / f"{n}.log") for n, c in cmds.items()}
+    try:
+        _wait_connected(pr)
+        _unpause(pr)
+        assert pr.spin_until(lambda: len(pr.poses) > 0 and pr.poses[-1][0] * 1e-9 > 2.0,
+                             60), "the run did not start"
+        pose0 = pr.poses[0][1]
+        ctl = procs["ipc_controller"]
+        for _ in range(3):
+            ctl.send_signal(signal.SIGSTOP)
+            time.sleep(0.33)
+            ctl.send_signal(signal.SIGCONT)
+            pr.spin_for(1.5)
+        pr.spin_for(1.0)
+        trips = pr.counter("hand_sim", "watchdog_trips")
+        moved = max(float(np.linalg.norm(p[:3] - pose0[:3])) for _, p in pr.poses)
+        print(f"object moved at most {moved * 1e3:.3f} mm over "
+              f"{pr.poses[-1][0] * 1e-9:.1f} s sim with 3 controller stalls; "
+              f"watchdog trips {trips}")
+        assert moved < 5e-3  # the sphere is 40.5 mm across
+        for name, proc in procs.items():
+            assert proc.poll() is None, f"{name} died"
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGCONT)
+            stop(p)
+        pr.close()
+
+
 # -- 3. simulator restarted under a running controller ------------------------------------------
 def test_simulator_restart_controller_regrasps_without_spike(ros_env, probe,
                                                              tmp_path) -> None:  # noqa: ANN001
