@@ -14,8 +14,8 @@ import time
 from typing import Any
 
 import pytest
+from helpers.graph_probe import LoneHandSim
 from helpers.graph_probe import RecordingProbe as Probe
-from helpers.graph_probe import node_cmds, start, stop
 
 from ipc_core.io.health import ERROR_LEVEL, OK_LEVEL
 from ipc_core.model.hand_description import hand_by_name
@@ -50,38 +50,22 @@ class Statuses:
 
 
 def test_watchdog_hold_and_divergence_are_errors_then_ok(ros_env, tmp_path) -> None:  # noqa: ANN001
-    from geometry_msgs.msg import WrenchStamped
-    from std_msgs.msg import Float64MultiArray
-
     pr = Probe()
     statuses = Statuses(pr)
-    cmd = node_cmds(scenario="hold", duration=1e6, nodes=("hand_sim",))["hand_sim"]
-    cmd += ["-p", "start_paused:=false", "-p", f"diagnostics_period:={PERIOD}",
-            "-p", f"command_timeout:={TIMEOUT}", "-p", "max_wrench_abs:=1e300",
-            "-p", "checkpoint_every:=50"]
-    proc = start(cmd, ros_env, tmp_path / "hand_sim.log")
+    sim = LoneHandSim(pr, ros_env, tmp_path / "hand_sim.log",
+                      f"diagnostics_period:={PERIOD}", f"command_timeout:={TIMEOUT}")
     try:
-        pub = pr.node.create_publisher(Float64MultiArray, "/effort_controller/commands", pr.qos)
-        wpub = pr.node.create_publisher(WrenchStamped, "/hand_sim/external_wrench", pr.qos)
-        assert pr.spin_until(lambda: pub.get_subscription_count() > 0
-                             and wpub.get_subscription_count() > 0 and pr.states, 60)
-        zero = Float64MultiArray(data=[0.0] * 16)  # untagged: answers the latest state
-
-        def step(n: int) -> None:
-            for _ in range(n):
-                k = len(pr.states)
-                pub.publish(zero)
-                pr.spin_until(lambda k=k: len(pr.states) > k, 2.0)
+        sim.wait_ready()
 
         def commanded_until(cond: Any, timeout: float) -> bool:
             end = time.monotonic() + timeout
             while time.monotonic() < end:
-                step(5)
+                sim.step(5)
                 if cond():
                     return True
             return False
 
-        step(50)
+        sim.step(50)
         # 1. no command: the watchdog trips after command_timeout and holds the joints
         t_quiet = time.monotonic()
         assert pr.spin_until(lambda: statuses.first_after(t_quiet, ERROR_LEVEL,
@@ -101,10 +85,7 @@ def test_watchdog_hold_and_divergence_are_errors_then_ok(ros_env, tmp_path) -> N
         ok = statuses.first_after(t_back + PERIOD, OK_LEVEL)
         assert {kv.key: kv.value for kv in ok.values}["active_fallbacks"] == "0"
         # 3. a divergence: reported once as ERROR, then OK (the state was restored)
-        w = WrenchStamped()
-        w.header.stamp.sec, w.header.stamp.nanosec = divmod(pr.states[-1][0], 1_000_000_000)
-        w.wrench.force.x = 1e300  # accepted by the raised bound: MuJoCo's qacc overflows
-        wpub.publish(w)
+        sim.diverge()
         t_div = time.monotonic()
         assert commanded_until(lambda: statuses.first_after(t_div, ERROR_LEVEL, "divergence"),
                                20), "no ERROR status after the divergence"
@@ -114,7 +95,7 @@ def test_watchdog_hold_and_divergence_are_errors_then_ok(ros_env, tmp_path) -> N
         assert commanded_until(lambda: statuses.first_after(t_err + 1e-6, OK_LEVEL), 20), \
             "the status did not return to OK after the divergence"
         print(f"divergence: level {statuses.level(div)}, {div.message!r}; then OK")
-        assert proc.poll() is None
+        assert sim.proc.poll() is None
     finally:
-        stop(proc)
+        sim.stop()
         pr.close()

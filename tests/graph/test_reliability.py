@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 import pytest
+from helpers.graph_probe import LoneHandSim, node_cmds, start, stop
 from helpers.graph_probe import RecordingProbe as Probe
-from helpers.graph_probe import node_cmds, start, stop
 
 pytestmark = pytest.mark.graph
 REPO = Path(__file__).resolve().parents[2]
@@ -627,39 +627,20 @@ def test_every_gain_refuses_bad_values_with_a_reason(ros_env, probe) -> None:  #
 
 # -- 7. a diverging simulator restores its last good state ----------------------------------
 def test_diverging_simulator_restores_last_good_state(ros_env, probe, tmp_path) -> None:  # noqa: ANN001
-    from geometry_msgs.msg import WrenchStamped
-    from std_msgs.msg import Float64MultiArray
-
     pr = probe
-    cmd = node_cmds(scenario="hold", duration=1e6, nodes=("hand_sim",))["hand_sim"]
-    cmd += ["-p", "start_paused:=false", "-p", "max_wrench_abs:=1e300",
-            "-p", "checkpoint_every:=50"]
-    proc = start(cmd, ros_env, tmp_path / "hand_sim.log")
+    sim = LoneHandSim(pr, ros_env, tmp_path / "hand_sim.log")
     try:
-        pub = pr.node.create_publisher(Float64MultiArray, "/effort_controller/commands", pr.qos)
-        wpub = pr.node.create_publisher(WrenchStamped, "/hand_sim/external_wrench", pr.qos)
-        assert pr.spin_until(lambda: pub.get_subscription_count() > 0
-                             and wpub.get_subscription_count() > 0 and pr.states, 60)
-        zero = Float64MultiArray(data=[0.0] * 16)  # untagged: answers the latest state
-
-        def step(n: int) -> None:
-            for _ in range(n):
-                k = len(pr.states)
-                pub.publish(zero)
-                pr.spin_until(lambda k=k: len(pr.states) > k, 2.0)
-        step(120)
-        w = WrenchStamped()
-        w.header.stamp.sec, w.header.stamp.nanosec = divmod(pr.states[-1][0], 1_000_000_000)
-        w.wrench.force.x = 1e300  # accepted by the raised bound: MuJoCo's qacc overflows
-        wpub.publish(w)
+        sim.wait_ready()
+        sim.step(120)
+        sim.diverge()
         pr.spin_for(0.2)
-        step(30)
+        sim.step(30)
         assert pr.spin_until(lambda: pr.counter("hand_sim", "event:divergence") >= 1, 5)
         stamps = [s for s, _, _ in pr.states]
         assert all(np.all(np.isfinite(q)) and np.all(np.isfinite(qd)) for _, q, qd in pr.states)
         assert all(b >= a for a, b in zip(stamps, stamps[1:], strict=False)), "time went back"
-        assert proc.poll() is None
+        assert sim.proc.poll() is None
         print(f"divergences {pr.counter('hand_sim', 'event:divergence')}; {len(stamps)} "
               "states, all finite, stamps monotonic")
     finally:
-        stop(proc)
+        sim.stop()

@@ -138,3 +138,63 @@ class RecordingProbe(Probe):
 
     def counter(self, node: str, key: str) -> int:
         return int(self.diag.get(node, {}).get(key, "0"))
+
+
+class LoneHandSim:
+    """hand_sim alone, in lockstep, unpaused, stepped by a probe's zero commands; the
+    external-wrench bound raised so that :meth:`diverge` can overflow MuJoCo, with a
+    checkpoint every 50 steps to restore from (the diagnostics and reliability tests').
+
+    Starts the process; a test then calls :meth:`wait_ready` and, at the end (``finally``),
+    :meth:`stop`.
+
+    Args:
+        pr: the probe whose recorded states the steps wait for.
+        env: the environment of the process.
+        log: its log file.
+        params: further ``key:=value`` parameters of hand_sim.
+    """
+
+    def __init__(self, pr: RecordingProbe, env: dict[str, str], log: Path, *params: str
+                 ) -> None:
+        from geometry_msgs.msg import WrenchStamped
+        from std_msgs.msg import Float64MultiArray
+
+        self.pr = pr
+        self.pub = pr.node.create_publisher(Float64MultiArray, "/effort_controller/commands",
+                                            pr.qos)
+        self.wpub = pr.node.create_publisher(WrenchStamped, "/hand_sim/external_wrench", pr.qos)
+        self.zero = Float64MultiArray(data=[0.0] * 16)  # untagged: answers the latest state
+        cmd = node_cmds(scenario="hold", duration=1e6, nodes=("hand_sim",))["hand_sim"]
+        for p in ("start_paused:=false", *params, "max_wrench_abs:=1e300",
+                  "checkpoint_every:=50"):
+            cmd += ["-p", p]
+        self.proc = start(cmd, env, log)
+
+    def wait_ready(self) -> None:
+        """Until hand_sim has matched both publishers and sent a state (<= 60 s)."""
+        assert self.pr.spin_until(lambda: self.pub.get_subscription_count() > 0
+                                  and self.wpub.get_subscription_count() > 0
+                                  and self.pr.states, 60)
+
+    def stop(self) -> int:
+        """End the process by its PID; its exit code."""
+        return stop(self.proc)
+
+    def step(self, n: int) -> None:
+        """n zero commands, each after the state the previous one answered (<= 2 s each)."""
+        for _ in range(n):
+            k = len(self.pr.states)
+            self.pub.publish(self.zero)
+            self.pr.spin_until(lambda k=k: len(self.pr.states) > k, 2.0)
+
+    def diverge(self) -> None:
+        """An external force of 1e300 at the latest state's stamp: accepted by the raised
+        bound, it overflows MuJoCo's qacc."""
+        from geometry_msgs.msg import WrenchStamped
+
+        w = WrenchStamped()
+        w.header.stamp.sec, w.header.stamp.nanosec = divmod(self.pr.states[-1][0],
+                                                            1_000_000_000)
+        w.wrench.force.x = 1e300
+        self.wpub.publish(w)
