@@ -10,22 +10,14 @@ and a state without one of the hand's joints is refused naming it.
 
 from __future__ import annotations
 
-import json
-import signal
-import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from helpers.controller_probe import HELD, CoreTwin, controller_cmd, exit_report, run_standin
+from helpers.controller_probe import ControllerProbe as Probe
 from helpers.graph_probe import start, stop
-from test_realtime_controller import (  # tests/graph is on sys.path (rootdir conftest)
-    HELD,
-    HELPER,
-    Probe,
-    _controller_cmd,
-    _exit_report,
-)
 
 pytestmark = pytest.mark.graph
 EXTRAS = ("arm_shoulder", "arm_elbow", "wrist_pitch")
@@ -56,22 +48,13 @@ def test_standin_driver_with_other_order_and_extra_joints_is_held(
     from ipc_core.model.hand_description import thesis_hand
 
     order = _command_order(thesis_hand())
-    ctl = start(_controller_cmd("-p", "gravity_compensation:=true", "-p", _joints_arg(order)),
-                 ros_env, tmp_path / "ipc_controller.log")
-    out = tmp_path / "standin.json"
-    drv = start([sys.executable, str(HELPER), "--duration", "5", "--state-rate", "200",
-                  "--jitter", "0.3", "--normals-rate", "30", "--seed", "3",
-                  "--driver-names", "--command-order", ",".join(order),
-                  "--wall-limit", "40", "--start-timeout", "90", "--out", str(out)],
-                 ros_env, tmp_path / "standin.log")
-    try:
-        drv.wait(timeout=180)
-        assert ctl.poll() is None, "the controller died"
-    finally:
-        stop(drv, signal.SIGKILL)
-        code = stop(ctl)
-    res = json.loads(out.read_text())
-    fallbacks, _safe = _exit_report(tmp_path / "ipc_controller.log")
+    res, code = run_standin(
+        ros_env, tmp_path, ("-p", "gravity_compensation:=true", "-p", _joints_arg(order)),
+        ["--duration", "5", "--state-rate", "200", "--jitter", "0.3", "--normals-rate", "30",
+         "--seed", "3", "--driver-names", "--command-order", ",".join(order),
+         "--wall-limit", "40", "--start-timeout", "90"],
+        timeout=180)
+    fallbacks, _safe = exit_report(tmp_path / "ipc_controller.log")
     log = (tmp_path / "ipc_controller.log").read_text(encoding="utf-8", errors="replace")
     print(f"stand-in driver (other order, extra joints): {res}; controller exit {code}, "
           f"fallback activations {fallbacks}")
@@ -101,53 +84,27 @@ def _driver_state(hand: Any, ns: int, q: np.ndarray, qd: np.ndarray, perm: np.nd
 
 def test_commands_in_joints_order_equal_the_core_loop(ros_env: dict[str, str], probe: Probe,
                                                       tmp_path: Path) -> None:
-    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import JointState, PointCloud2
-
     from ipc_core.io.cloud_layout import NORMAL_FIELDS, pack_normals
-    from ipc_core.loop.controller_loop import ControllerLoop, ControllerLoopConfig
-    from ipc_core.loop.runner import InProcessRunner
     from ipc_ros_common.cdr import CloudCodec
 
-    runner = InProcessRunner(config_overrides={"mode": "ipc_if"})
-    hand = runner.hand
+    twin = CoreTwin(probe, sensor_max_age=10.0, normals_max_age=10.0, state_timeout=10.0)
+    hand, cloud, loop = twin.hand, twin.cloud, twin.loop
     order = _command_order(hand)
     to_cmd = np.array([hand.joint_names.index(j) for j in order])
-    res = runner.extractor.from_contacts(runner.sim.contacts(), 0.0)
-    cloud = (res.points.copy(), res.normals.copy(), res.valid.copy())
-    loop = ControllerLoop(hand, runner.config, ControllerLoopConfig.for_hand(
-        hand, sensor_pairing="latest", sensor_max_age=10.0, normals_max_age=10.0,
-        state_timeout=10.0))
-    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                     reliability=ReliabilityPolicy.RELIABLE)
-    pub_js = probe.node.create_publisher(JointState, "/joint_states", qos)
-    pub_n = probe.node.create_publisher(PointCloud2, "/surface_normals", qos)
     log = tmp_path / "ipc_controller.log"
-    ctl = start(_controller_cmd("-p", "sensor_max_age:=10.0", "-p", "normals_max_age:=10.0",
-                                 "-p", "state_timeout:=10.0", "-p", _joints_arg(order)),
-                 ros_env, log)
+    ctl = start(controller_cmd(*twin.params, "-p", _joints_arg(order)), ros_env, log)
     rng = np.random.default_rng(11)
     perm = rng.permutation(hand.n_joints + len(EXTRAS))
-    q0, qd0 = runner.sim.q.copy(), runner.sim.qd.copy()
+    q0, qd0 = twin.q0, twin.qd0
     try:
-        assert probe.spin_until(lambda: pub_js.get_subscription_count() > 0
-                                and pub_n.get_subscription_count() > 0
-                                and probe.node.count_publishers(
-                                    "/effort_controller/commands") > 0, 60)
-        probe.spin_until(lambda: False, 0.3)
-        pub_n.publish(CloudCodec(NORMAL_FIELDS, "world").encode(0, pack_normals(*cloud)))
+        twin.wait_matched()
+        twin.pub_n.publish(CloudCodec(NORMAL_FIELDS, "world").encode(0, pack_normals(*cloud)))
         loop.offer_normals(0, cloud)
         probe.spin_until(lambda: False, 0.3)
         for k in range(10):
             ns = 10_000_000 * k
-            q = q0 + 1e-3 * rng.standard_normal(hand.n_joints)
-            qd = qd0 + 1e-3 * rng.standard_normal(hand.n_joints)
-            n = len(probe.commands)
-            pub_js.publish(_driver_state(hand, ns, q, qd, perm))
-            assert probe.spin_until(lambda n=n: len(probe.commands) > n, 10), k
-            _, tag, tau = probe.commands[-1]
-            want = loop.step(ns, q, qd)
-            loop.after_tick(want)
+            q, qd = twin.perturbed(rng)
+            tag, tau, want = twin.answer(k, ns, q, qd, _driver_state(hand, ns, q, qd, perm))
             assert tag == ns and tau.size == hand.n_joints
             assert np.all(np.isfinite(tau))
             assert np.array_equal(tau, want.tau[to_cmd]), f"state {k}: not the core's, " \
@@ -155,7 +112,7 @@ def test_commands_in_joints_order_equal_the_core_loop(ros_env: dict[str, str], p
         # a state without one of the hand's joints: refused, naming it; no answer
         gone = hand.joint_names[6]
         n = len(probe.commands)
-        pub_js.publish(_driver_state(hand, 10_000_000 * 10, q0, qd0, perm, drop=gone))
+        twin.pub_js.publish(_driver_state(hand, 10_000_000 * 10, q0, qd0, perm, drop=gone))
         probe.spin_until(lambda: False, 1.0)
         assert len(probe.commands) == n, "a state without a hand joint was answered"
     finally:

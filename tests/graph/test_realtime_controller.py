@@ -9,8 +9,6 @@ ROS_DOMAIN_ID (conftest.py).
 
 from __future__ import annotations
 
-import ast
-import json
 import re
 import signal
 import sys
@@ -20,62 +18,18 @@ from typing import Any
 
 import numpy as np
 import pytest
-from helpers.graph_probe import Probe as GraphProbe
+from helpers.controller_probe import (
+    HELD,
+    REPO,
+    CoreTwin,
+    controller_cmd,
+    exit_report,
+    run_standin,
+)
+from helpers.controller_probe import ControllerProbe as Probe
 from helpers.graph_probe import start, stop
 
 pytestmark = pytest.mark.graph
-REPO = Path(__file__).resolve().parents[2]
-HELPER = Path(__file__).resolve().parent / "helpers" / "standin_driver.py"
-# a held object stays within this distance of its pose at the first command [thesis length
-# units]: the reliability tests' bound, 3.7 % of the sphere's 0.54 diameter. It covers the
-# sag when object gravity switches on (the in-process lockstep runner's peak under the same
-# switch is the same transient, below it); a sphere that slips out falls away from the hand
-# without bound
-HELD = 0.02
-
-
-def _controller_cmd(*extra: str) -> list[str]:
-    return [sys.executable, "-m", "ipc_controller_pkg.ipc_controller_node", "--ros-args",
-            "--params-file", str(REPO / "ipc_controller_pkg/config/ipc_controller.yaml"),
-            "-p", "use_sim_time:=false", *extra]
-
-
-def _exit_report(log: Path) -> tuple[dict[str, int], int]:
-    """(fallback activations, safe commands) from the controller's exit line."""
-    text = log.read_text(encoding="utf-8", errors="replace")
-    m = re.search(r"fallback activations (\{.*?\}), events \{.*?\}, safe commands (\d+)", text)
-    assert m is not None, f"no exit report in the controller's log:\n{text[-2000:]}"
-    return ast.literal_eval(m.group(1)), int(m.group(2))
-
-
-class Probe(GraphProbe):
-    """The test's node: commands (arrival time, tag, data) and /diagnostics by status name."""
-
-    def __init__(self) -> None:
-        from diagnostic_msgs.msg import DiagnosticArray
-        from std_msgs.msg import Float64MultiArray
-
-        super().__init__("realtime_probe", spin_period=0.01)
-        self.commands: list[tuple[float, int, np.ndarray]] = []
-        self.diag: list[tuple[float, str, int, dict[str, str]]] = []
-        self.node.create_subscription(Float64MultiArray, "/effort_controller/commands",
-                                      self._on_cmd, 100)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 100)
-
-    def _on_cmd(self, msg: Any) -> None:
-        label = msg.layout.dim[0].label if msg.layout.dim else ""
-        tag = int(label[7:]) if label.startswith("joints@") else -1
-        self.commands.append((time.monotonic(), tag, np.array(msg.data, dtype=float)))
-
-    def _on_diag(self, msg: Any) -> None:
-        for st in msg.status:
-            level = st.level[0] if isinstance(st.level, bytes) else int(st.level)
-            self.diag.append((time.monotonic(), st.name, level,
-                              {kv.key: kv.value for kv in st.values}))
-
-    def controller_status(self, since: float = 0.0) -> list[tuple[int, dict[str, str]]]:
-        return [(lv, kv) for t, name, lv, kv in self.diag
-                if name == "ipc_controller" and t >= since]
 
 
 @pytest.fixture()
@@ -120,21 +74,12 @@ def _gravity_hold(hand: Any, obj: Any, q: np.ndarray, limit: float) -> np.ndarra
 def test_standin_driver_200hz_jittered_and_30hz_normals_keep_the_sphere_held(
         ros_env: dict[str, str], tmp_path: Path) -> None:
     """10 s of sim (object gravity on from 0.5 s) with the real controller process."""
-    ctl = start(_controller_cmd("-p", "gravity_compensation:=true"), ros_env,
-                 tmp_path / "ipc_controller.log")
-    out = tmp_path / "standin.json"
-    drv = start([sys.executable, str(HELPER), "--duration", "10", "--state-rate", "200",
-                  "--jitter", "0.3", "--normals-rate", "30", "--seed", "12",
-                  "--wall-limit", "60", "--start-timeout", "90", "--out", str(out)],
-                 ros_env, tmp_path / "standin.log")
-    try:
-        drv.wait(timeout=200)  # start-up (<= 90 s) + 10 s sim (<= 60 s wall) + slack
-        assert ctl.poll() is None, "the controller died"
-    finally:
-        stop(drv, signal.SIGKILL)
-        code = stop(ctl)
-    res = json.loads(out.read_text())
-    fallbacks, safe = _exit_report(tmp_path / "ipc_controller.log")
+    res, code = run_standin(
+        ros_env, tmp_path, ("-p", "gravity_compensation:=true"),
+        ["--duration", "10", "--state-rate", "200", "--jitter", "0.3", "--normals-rate", "30",
+         "--seed", "12", "--wall-limit", "60", "--start-timeout", "90"],
+        timeout=200)  # start-up (<= 90 s) + 10 s sim (<= 60 s wall) + slack
+    fallbacks, safe = exit_report(tmp_path / "ipc_controller.log")
     print(f"stand-in driver: {res}; controller exit {code}, fallback activations "
           f"{fallbacks}, safe commands {safe}")
     assert res["status"] == "done", res
@@ -158,7 +103,7 @@ def test_best_effort_joint_states_are_taken(ros_env: dict[str, str], probe: Prob
     reliable = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                           reliability=ReliabilityPolicy.RELIABLE)
     pub_be = probe.node.create_publisher(JointState, "/joint_states", best_effort)
-    ctl = start(_controller_cmd(), ros_env, tmp_path / "ipc_controller.log")
+    ctl = start(controller_cmd(), ros_env, tmp_path / "ipc_controller.log")
     try:
         assert probe.spin_until(lambda: pub_be.get_subscription_count() > 0
                                 and probe.node.count_publishers(
@@ -174,7 +119,7 @@ def test_best_effort_joint_states_are_taken(ros_env: dict[str, str], probe: Prob
     # the same controller with its state input overridden to RELIABLE (the QoS override
     # parameters): a best-effort publisher no longer matches it, a reliable one does
     pub_rel = probe.node.create_publisher(JointState, "/joint_states", reliable)
-    ctl = start(_controller_cmd(
+    ctl = start(controller_cmd(
         "-p", "qos_overrides./joint_states.subscription.reliability:=reliable"), ros_env,
         tmp_path / "ipc_controller_reliable.log")
     try:
@@ -208,8 +153,8 @@ def test_safe_command_after_states_stop_and_at_sigterm(ros_env: dict[str, str],
                      reliability=ReliabilityPolicy.RELIABLE)
     pub = probe.node.create_publisher(JointState, "/joint_states", qos)
     log = tmp_path / "ipc_controller.log"
-    ctl = start(_controller_cmd("-p", f"state_timeout:={STATE_TIMEOUT}",
-                                 "-p", "diagnostics_period:=0.2"), ros_env, log)
+    ctl = start(controller_cmd("-p", f"state_timeout:={STATE_TIMEOUT}",
+                                "-p", "diagnostics_period:=0.2"), ros_env, log)
     rng = np.random.default_rng(5)
     sent: dict[int, np.ndarray] = {}
     k = 0
@@ -280,7 +225,7 @@ def test_safe_command_after_states_stop_and_at_sigterm(ros_env: dict[str, str],
                    for lv, kv in statuses), "the state timeout did not end"  # states back
     finally:
         stop(ctl)
-    fallbacks, safe = _exit_report(log)
+    fallbacks, safe = exit_report(log)
     fired = re.search(r"fallback state_timeout active: no joint state for ([0-9.]+) s",
                       log.read_text(encoding="utf-8", errors="replace"))
     assert fired is not None
@@ -298,57 +243,31 @@ def test_stale_normals_fall_back_as_documented(ros_env: dict[str, str], probe: P
     (0.05 s) old, then held (normals_held) until normals_max_age (0.2 s), then the IPC
     springs, fresh again from 0.3 s. The commands equal the core loop's fed the same
     inputs, bit for bit, and the exit report counts one activation of each fallback."""
-    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from sensor_msgs.msg import JointState, PointCloud2
-
     from ipc_core.io.cloud_layout import NORMAL_FIELDS, pack_normals
-    from ipc_core.loop.controller_loop import ControllerLoop, ControllerLoopConfig
-    from ipc_core.loop.runner import InProcessRunner
     from ipc_ros_common.cdr import CloudCodec
 
-    runner = InProcessRunner(config_overrides={"mode": "ipc_if"})
-    hand = runner.hand
-    res = runner.extractor.from_contacts(runner.sim.contacts(), 0.0)
-    cloud = (res.points.copy(), res.normals.copy(), res.valid.copy())
+    twin = CoreTwin(probe, sensor_max_age=0.05, normals_max_age=0.2, state_timeout=10.0)
+    hand, cloud, loop = twin.hand, twin.cloud, twin.loop
     assert cloud[2].all()
-    loop = ControllerLoop(hand, runner.config, ControllerLoopConfig.for_hand(
-        hand, sensor_pairing="latest", sensor_max_age=0.05, normals_max_age=0.2,
-        state_timeout=10.0))
-    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
-                     reliability=ReliabilityPolicy.RELIABLE)
-    pub_js = probe.node.create_publisher(JointState, "/joint_states", qos)
-    pub_n = probe.node.create_publisher(PointCloud2, "/surface_normals", qos)
     enc = CloudCodec(NORMAL_FIELDS, "world")
     log = tmp_path / "ipc_controller.log"
-    ctl = start(_controller_cmd("-p", "sensor_max_age:=0.05", "-p", "normals_max_age:=0.2",
-                                 "-p", "state_timeout:=10.0"), ros_env, log)
+    ctl = start(controller_cmd(*twin.params), ros_env, log)
     rng = np.random.default_rng(7)
-    q0, qd0 = runner.sim.q.copy(), runner.sim.qd.copy()
     try:
-        assert probe.spin_until(lambda: pub_js.get_subscription_count() > 0
-                                and pub_n.get_subscription_count() > 0
-                                and probe.node.count_publishers(
-                                    "/effort_controller/commands") > 0, 60)
-        probe.spin_until(lambda: False, 0.3)
+        twin.wait_matched()
         for k in range(36):  # the last state pairs with the cloud of 0.3 s, 0.05 s old
             ns = 10_000_000 * k
             if k in (0, 30):  # the cloud well before the state it pairs with
-                pub_n.publish(enc.encode(ns, pack_normals(*cloud)))
+                twin.pub_n.publish(enc.encode(ns, pack_normals(*cloud)))
                 loop.offer_normals(ns, cloud)
                 probe.spin_until(lambda: False, 0.3)
-            q = q0 + 1e-3 * rng.standard_normal(hand.n_joints)
-            qd = qd0 + 1e-3 * rng.standard_normal(hand.n_joints)
-            n = len(probe.commands)
-            pub_js.publish(_state_bytes(hand, ns, q, qd))
-            assert probe.spin_until(lambda n=n: len(probe.commands) > n, 10), k
-            _, tag, tau = probe.commands[-1]
-            want = loop.step(ns, q, qd)
-            loop.after_tick(want)
+            q, qd = twin.perturbed(rng)
+            tag, tau, want = twin.answer(k, ns, q, qd, _state_bytes(hand, ns, q, qd))
             assert tag == ns
             assert np.array_equal(tau, want.tau), f"state {k}: the node differs from the core"
     finally:
         code = stop(ctl)
-    fallbacks, safe = _exit_report(log)
+    fallbacks, safe = exit_report(log)
     core = {k: f.activations for k, f in loop.health.fallbacks.items() if f.activations}
     print(f"graph fallback activations {fallbacks}, core {core}")
     assert code == 0
