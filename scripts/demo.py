@@ -19,17 +19,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from dataclasses import replace
 from pathlib import Path
 
+from ipc_core.report.render import ensure_offscreen_gl
+
 # offscreen GL for the video, chosen before anything imports mujoco or OpenGL (they read it
-# at import; render.ensure_offscreen_gl in render_video comes too late here)
-if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
-    os.environ["MUJOCO_GL"] = "osmesa"
-    os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+# at import; the call in render_video comes too late here)
+ensure_offscreen_gl()
 
 import numpy as np  # noqa: E402
 

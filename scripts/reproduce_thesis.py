@@ -28,8 +28,11 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-os.environ.setdefault("MUJOCO_GL", "osmesa")
-os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+from ipc_core.report.render import ensure_offscreen_gl
+
+# offscreen GL for the renderings and videos, chosen before anything imports mujoco or OpenGL
+# (they read it at import); even under a display, since the videos render in forked workers
+ensure_offscreen_gl(keep_display=False)
 
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402

@@ -8,17 +8,38 @@ when no GL backend was chosen.
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
 
-def ensure_offscreen_gl() -> None:
-    """Default ``MUJOCO_GL`` to osmesa when no display and no backend is set."""
-    if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
-        os.environ["MUJOCO_GL"] = "osmesa"
-        os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+def offscreen_gl_defaults(env: Mapping[str, str], keep_display: bool = True
+                          ) -> dict[str, str]:
+    """The variables to add to ``env`` so that MuJoCo renders offscreen through OSMesa.
+
+    ``MUJOCO_GL=osmesa``, with ``PYOPENGL_PLATFORM=osmesa`` unless that is set, where
+    ``env`` chose no backend; nothing where ``MUJOCO_GL`` is set (egl, osmesa, glfw: the
+    user's choice, and PyOpenGL's platform is left to MuJoCo, which sets the one matching
+    it) or, with ``keep_display``, where a display is (MuJoCo's default GLFW context works
+    there).
+    """
+    if "MUJOCO_GL" in env or (keep_display and env.get("DISPLAY")):
+        return {}
+    chosen = {"MUJOCO_GL": "osmesa"}
+    if "PYOPENGL_PLATFORM" not in env:
+        chosen["PYOPENGL_PLATFORM"] = "osmesa"
+    return chosen
+
+
+def ensure_offscreen_gl(keep_display: bool = True) -> None:
+    """Apply :func:`offscreen_gl_defaults` to ``os.environ``.
+
+    MuJoCo and PyOpenGL read the variables when they are imported, so a script calls this
+    before importing anything that imports them; this module imports neither.
+    """
+    os.environ.update(offscreen_gl_defaults(os.environ, keep_display))
 
 
 #: free-camera views (azimuth, elevation) [deg] for the named cameras; the model's fixed
