@@ -63,6 +63,49 @@ def test_staircase_fit_on_a_perfect_spring() -> None:
     assert np.all(fits["translational"].mse_per_axis < 1e-6)
 
 
+def _reference_as_the_callers_computed(t: np.ndarray, start: float, width: float
+                                       ) -> np.ndarray:
+    """staircase_samples' and contact_point_motion's own reference window, as each wrote it."""
+    ref = analysis.window(t, start - min(width, start), start)
+    if not ref.any():
+        ref = np.zeros_like(t, dtype=bool)
+        ref[0] = True
+    return ref
+
+
+@pytest.mark.parametrize(("start", "width", "expected"), [
+    (0.5, 0.1, np.arange(40, 50)),   # the last width before start, start excluded
+    (0.05, 0.1, np.arange(0, 5)),    # clipped at t = 0
+    (0.0, 0.1, np.array([0])),       # a staircase from t = 0: the first sample
+    (2.0, 0.1, np.array([0])),       # no sample before the start: the first sample
+])
+def test_reference_window_is_the_callers_window(start: float, width: float,
+                                                expected: np.ndarray) -> None:
+    t = np.arange(100) * 0.01
+    got = analysis._reference_window(t, start, width)
+    np.testing.assert_array_equal(np.nonzero(got)[0], expected)
+    np.testing.assert_array_equal(got, _reference_as_the_callers_computed(t, start, width))
+
+
+def test_reference_window_of_the_staircase_profiles() -> None:
+    """The built-in scenario's staircase (from 0.2 s, shorter than its window) and one from
+    t = 0, on a 1 kHz and a jittered time base."""
+    from ipc_core.loop.scenario import scenario_by_name
+
+    rng = np.random.default_rng(3)
+    bases = [np.arange(0.0, 3.0, 1e-3),
+             np.cumsum(np.r_[0.0, rng.uniform(0.5e-3, 1.5e-3, 3000)])]
+    shipped = scenario_by_name("staircase").wrench
+    assert shipped is not None and shipped.start == 0.2
+    for prof in (shipped, WrenchProfile(kind="staircase", start=0.0)):
+        w = 0.3 * prof.step_time  # the callers' default settle_fraction
+        for t in bases:
+            got = analysis._reference_window(t, prof.start, w)
+            np.testing.assert_array_equal(
+                got, _reference_as_the_callers_computed(t, prof.start, w))
+            assert got.any()
+
+
 def test_internal_resultant_of_balanced_forces_is_zero() -> None:
     normals = np.array([[1.0, 0, 0], [-1.0, 0, 0], [0, 1.0, 0], [0, -1.0, 0]])
     points = normals * 0.27

@@ -175,6 +175,17 @@ class StaircaseSamples:
     residual_rotation: Arr
 
 
+def _reference_window(t: Arr, start: float, width: float) -> NDArray[np.bool_]:
+    """Mask of the zero-wrench samples the staircase's displacements are taken from: the
+    last ``width`` before ``start`` (clipped at t = 0), or the first sample where that
+    window holds none (a staircase from t = 0)."""
+    ref = window(t, start - min(width, start), start)
+    if not ref.any():
+        ref = np.zeros_like(t, dtype=bool)
+        ref[0] = True
+    return ref
+
+
 def staircase_samples(rec: dict[str, Arr], profile: WrenchProfile,
                       settle_fraction: float = 0.3) -> StaircaseSamples:
     """Average the pose over the last ``settle_fraction`` of every staircase level.
@@ -186,10 +197,7 @@ def staircase_samples(rec: dict[str, Arr], profile: WrenchProfile,
     """
     t = rec["t"]
     st, w = profile.step_time, settle_fraction * profile.step_time
-    ref = window(t, profile.start - min(w, profile.start), profile.start)
-    if not ref.any():
-        ref = np.zeros_like(t, dtype=bool)
-        ref[0] = True
+    ref = _reference_window(t, profile.start, w)
     p_ref = rec["frame_pos"][ref].mean(axis=0)
     po_ref = rec["object_pos"][ref].mean(axis=0)
     q_ref = rec["frame_quat"][np.nonzero(ref)[0][-1]]
@@ -419,10 +427,7 @@ def contact_point_motion(rec: dict[str, Arr], profile: WrenchProfile,
     """
     t = rec["t"]
     st, w = profile.step_time, settle_fraction * profile.step_time
-    ref = window(t, profile.start - min(w, profile.start), profile.start)
-    if not ref.any():
-        ref = np.zeros_like(t, dtype=bool)
-        ref[0] = True
+    ref = _reference_window(t, profile.start, w)
 
     def body(mask: NDArray[np.bool_]) -> tuple[Arr, Arr, Arr]:
         """Mean contact points and normals over the window, object body frame; and the
