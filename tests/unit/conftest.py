@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pytest
 
 from ipc_core.loop.controller_loop import ControllerLoop, ControllerLoopConfig
-from ipc_core.loop.runner import InProcessRunner
+from ipc_core.loop.runner import InProcessRunner, Recording
 from ipc_core.model.hand_description import HandDescription, thesis_hand
 from ipc_core.model.objects import ObjectSpec
+from ipc_core.model.rotations import quat_to_mat, rotation_angle
 from ipc_core.sim.simulation import HandSimulation
 
 
@@ -54,3 +57,21 @@ def valid_normals(runner: InProcessRunner) -> tuple[np.ndarray, np.ndarray, np.n
     res = runner.extractor.from_contacts(runner.sim.contacts(), runner.sim.time)
     assert res.valid.all()
     return res.points, res.normals, res.valid
+
+
+# -- the closed-loop runs (tests/unit/test_closed_loop.py, test_third_hand.py) ---------------
+PoseErrors = Callable[[Recording], tuple[float, float]]
+
+
+def _final_pose_errors(rec: Recording) -> tuple[float, float]:
+    pos_err = float(np.linalg.norm(rec["frame_pos"][-1] - rec["desired_pos"][-1]))
+    rot_err = rotation_angle(quat_to_mat(rec["frame_quat"][-1]),
+                             quat_to_mat(rec["desired_quat"][-1]))
+    return pos_err, rot_err
+
+
+@pytest.fixture(scope="session")
+def pose_errors() -> PoseErrors:
+    """The virtual frame's distance and rotation angle [rad] from the desired pose at the
+    last tick of a recording."""
+    return _final_pose_errors

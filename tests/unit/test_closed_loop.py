@@ -10,20 +10,13 @@ from ipc_core.loop.scenario import PoseStep, Scenario, scenario_by_name
 from ipc_core.model.rotations import quat_to_mat, rotation_angle
 
 
-def _pose_errors(rec) -> tuple[float, float]:
-    pos_err = float(np.linalg.norm(rec["frame_pos"][-1] - rec["desired_pos"][-1]))
-    rot_err = rotation_angle(quat_to_mat(rec["frame_quat"][-1]),
-                             quat_to_mat(rec["desired_quat"][-1]))
-    return pos_err, rot_err
-
-
 @pytest.mark.parametrize("mode", ["ipc", "ipc_if"])
-def test_holds_the_sphere_for_10_s_with_all_contacts(mode) -> None:
+def test_holds_the_sphere_for_10_s_with_all_contacts(mode, pose_errors) -> None:
     rec = InProcessRunner(config_overrides={"mode": mode}).run(scenario_by_name("hold"))
     counts = rec["contact_count"]
     assert counts.min() >= 1, f"a fingertip lost contact: per-finger minimum {counts.min(0)}"
     drift = np.linalg.norm(rec["object_pos"][-1] - rec["object_pos"][0])
-    pos_err, rot_err = _pose_errors(rec)
+    pos_err, rot_err = pose_errors(rec)
     print(f"{mode}: hold 10 s, object drift {drift:.2e}, frame error {pos_err:.2e} / "
           f"{rot_err:.2e} rad, min normal force {rec['contact_force'].min():.1f} N")
     # the frame holds its pose; the object settles into the fingertips' contact springs
@@ -34,9 +27,9 @@ def test_holds_the_sphere_for_10_s_with_all_contacts(mode) -> None:
 
 @pytest.mark.parametrize("mode", ["ipc", "ipc_if"])
 @pytest.mark.parametrize("name", ["rotz", "tranx"])
-def test_step_responses_settle(mode, name) -> None:
+def test_step_responses_settle(mode, name, pose_errors) -> None:
     rec = InProcessRunner(config_overrides={"mode": mode}).run(scenario_by_name(name))
-    pos_err, rot_err = _pose_errors(rec)
+    pos_err, rot_err = pose_errors(rec)
     tail = rec["t"] > rec["t"][-1] - 0.5
     motion = np.ptp(rec["frame_pos"][tail], axis=0).max()
     force = np.linalg.norm(rec["force"][-1])

@@ -12,16 +12,12 @@ from ipc_core.loop.scenario import Scenario, scenario_by_name
 from ipc_core.model.hand_description import hand_by_name
 from ipc_core.model.rotations import quat_to_mat, rotation_angle
 
-
-def _pose_errors(rec) -> tuple[float, float]:
-    pos_err = float(np.linalg.norm(rec["frame_pos"][-1] - rec["desired_pos"][-1]))
-    rot_err = rotation_angle(quat_to_mat(rec["frame_quat"][-1]),
-                             quat_to_mat(rec["desired_quat"][-1]))
-    return pos_err, rot_err
+from .conftest import PoseErrors
 
 
 @pytest.mark.parametrize("mode", ["ipc", "ipc_if"])
-def test_tripod_holds_its_object_against_gravity_for_10_s(mode: str) -> None:
+def test_tripod_holds_its_object_against_gravity_for_10_s(mode: str, pose_errors: PoseErrors
+                                                          ) -> None:
     """Object gravity on from the start, compensated (3.4.2): every fingertip touches the
     object at every tick, the object stays, no joint saturates."""
     hand = hand_by_name("tripod")
@@ -32,7 +28,7 @@ def test_tripod_holds_its_object_against_gravity_for_10_s(mode: str) -> None:
     assert rec["t"][-1] >= 10.0 - 2 * hand.timestep and rec["object_gravity"].min() == 1.0
     counts = rec["contact_count"]
     moved = np.linalg.norm(rec["object_pos"] - rec["object_pos"][0], axis=1).max()
-    pos_err, rot_err = _pose_errors(rec)
+    pos_err, rot_err = pose_errors(rec)
     print(f"{mode}: per-finger minimum contact count {counts.min(0)}, object displacement "
           f"max {moved:.2e}, frame error {pos_err:.2e} / {rot_err:.2e} rad, min normal "
           f"force {rec['contact_force'].min():.1f} N")
@@ -43,12 +39,12 @@ def test_tripod_holds_its_object_against_gravity_for_10_s(mode: str) -> None:
 
 
 @pytest.mark.parametrize("mode", ["ipc", "ipc_if"])
-def test_tripod_rotation_step_settles(mode: str) -> None:
+def test_tripod_rotation_step_settles(mode: str, pose_errors: PoseErrors) -> None:
     """The thesis's rotz(0.6 rad) step: the frame reaches and holds the set-point, the
     object turns with it and every fingertip is on it at the end."""
     rec = InProcessRunner(hand_by_name("tripod"),
                           config_overrides={"mode": mode}).run(scenario_by_name("rotz"))
-    pos_err, rot_err = _pose_errors(rec)
+    pos_err, rot_err = pose_errors(rec)
     tail = rec["t"] > rec["t"][-1] - 0.5
     motion = np.ptp(rec["frame_pos"][tail], axis=0).max()
     turned = rotation_angle(quat_to_mat(rec["object_quat"][0]),
