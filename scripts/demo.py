@@ -11,7 +11,8 @@ loop instead (simulation + normals + controller, no ROS; the same trajectory).
 ``--out DIR`` also gets ``summary.json``: the run's figures in SI
 (``ipc_core.report.summary.run_summary``: hand, object, scenario, mode, contacts_kept,
 object_displacement_max_m, frame_position_error_final_m, frame_orientation_error_final_rad,
-saturated_fraction, ...; lengths converted to metres with the hand's ``length_unit``).
+saturated_fraction, ...; lengths in metres by ``metres_per_length_unit``). The console
+lines give lengths in mm for an SI hand, in the hand's own unit otherwise (``length_text``).
 ``--json`` prints the same summary as the last line of stdout (one JSON object).
 """
 
@@ -30,7 +31,6 @@ from ipc_core.report.render import ensure_offscreen_gl
 # at import; the call in render_video comes too late here)
 ensure_offscreen_gl()
 
-import numpy as np  # noqa: E402
 
 from ipc_core.control.controller_config import MODES  # noqa: E402
 from ipc_core.io.cli_specs import (  # noqa: E402
@@ -46,7 +46,11 @@ from ipc_core.model.hand_description import hand_by_name  # noqa: E402
 from ipc_core.model.rotations import quat_to_mat, rotation_angle  # noqa: E402
 from ipc_core.report.plots import PlotUnits, plot_run  # noqa: E402
 from ipc_core.report.progress import PhaseLog  # noqa: E402
-from ipc_core.report.summary import run_summary  # noqa: E402
+from ipc_core.report.summary import (  # noqa: E402
+    length_text,
+    metres_per_length_unit,
+    run_summary,
+)
 from ipc_core.report.video import render_video  # noqa: E402
 
 
@@ -109,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
                           backend=args.backend)
     (args.out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n",
                                            encoding="utf-8")
-    moved = (arrays["object_pos"][-1] - arrays["object_pos"][0]) * hand.length_unit
+    moved = (arrays["object_pos"][-1] - arrays["object_pos"][0]) * metres_per_length_unit(hand)
     turned = rotation_angle(quat_to_mat(arrays["object_quat"][0]),
                             quat_to_mat(arrays["object_quat"][-1]))
     with log.phase("plots"):
@@ -118,11 +122,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"scenario {scenario.name} ({scenario.duration:.1f} s simulated, {wall:.1f} s wall, "
           f"{where}), controller {args.mode}, hand {args.hand}, object {summary['object']}")
     print(f"final virtual-frame position error: "
-          f"{summary['frame_position_error_final_m'] * 1e3:.3f} mm")
+          f"{length_text(summary['frame_position_error_final_m'], hand)}")
     print(f"final virtual-frame orientation error: "
           f"{summary['frame_orientation_error_final_rad'] * 1e3:.3f} mrad")
-    print(f"object moved {np.round(moved * 1e3, 3).tolist()} mm (at most "
-          f"{summary['object_displacement_max_m'] * 1e3:.3f} mm), turned {turned:.4f} rad")
+    print(f"object moved {length_text(moved, hand)} (at most "
+          f"{length_text(summary['object_displacement_max_m'], hand)}), turned {turned:.4f} rad")
     print(f"fingertip contacts kept throughout: {summary['contacts_kept']}")
     print(f"ticks with a joint at its torque limit: {summary['saturated_fraction']:.2%}")
     print(f"recording: {args.out / 'recording.npz'}, summary: {args.out / 'summary.json'}")

@@ -19,7 +19,14 @@ import pytest
 
 from ipc_core.loop.runner import InProcessRunner, Recording
 from ipc_core.loop.scenario import PoseStep, Scenario
-from ipc_core.report.summary import SUMMARY_KEYS, run_summary, saturated_ticks
+from ipc_core.model.hand_description import dlr_hand2, thesis_hand
+from ipc_core.report.summary import (
+    SUMMARY_KEYS,
+    length_text,
+    metres_per_length_unit,
+    run_summary,
+    saturated_ticks,
+)
 
 REPO = Path(__file__).resolve().parents[2]
 # a small rotation step early in a short run
@@ -116,18 +123,78 @@ def test_lengths_in_metres_by_the_hand_length_unit(
     assert s["saturated_fraction"] == base["saturated_fraction"]
 
 
-def test_demo_json_is_the_last_line_and_summary_json(tmp_path: Path) -> None:
+def test_an_si_hand_is_in_metres_whatever_its_scale() -> None:
+    """dlr_hand2's length_unit (0.075) is its scale against the thesis hand; its model is in
+    metres. A hand in another unit converts by its length_unit."""
+    assert dlr_hand2().length_unit == 0.075 and dlr_hand2().length_unit_name == "m"
+    assert metres_per_length_unit(dlr_hand2()) == 1.0
+    assert metres_per_length_unit(thesis_hand()) == 1.0
+    mm_hand = replace(thesis_hand(), length_unit=1e-3, length_unit_name="mm")
+    assert metres_per_length_unit(mm_hand) == 1e-3
+
+
+def test_dlr_hand2_summary_in_metres() -> None:
+    runner = InProcessRunner(dlr_hand2())
+    rec = runner.run(Scenario("short", 0.02))
+    s = run_summary(rec.arrays, runner.hand, runner.obj, hand_name="dlr_hand2",
+                    scenario="short", mode="ipc_if")
+    assert s["length_unit_m"] == 1.0
+    assert s["object_size_m"] == pytest.approx([0.0405], rel=1e-12)  # the 40.5 mm sphere
+    moved = np.linalg.norm(rec["object_pos"] - rec["object_pos"][0], axis=1).max()
+    assert s["object_displacement_max_m"] == pytest.approx(moved, rel=1e-12)
+    err = np.linalg.norm(rec["frame_pos"][-1] - rec["desired_pos"][-1])
+    assert s["frame_position_error_final_m"] == pytest.approx(err, rel=1e-12)
+
+
+def test_length_text_in_the_hands_unit() -> None:
+    assert length_text(0.0505, thesis_hand()) == "0.050500 thesis length unit"
+    assert length_text([0.25, -0.001, 1e-7], thesis_hand()) == \
+        "[0.25, -0.001, 0.0] thesis length unit"
+    assert length_text(0.0015, dlr_hand2()) == "1.500 mm"
+    assert length_text([0.0015, -2e-6, 0.0], dlr_hand2()) == "[1.5, -0.002, 0.0] mm"
+    mm_hand = replace(thesis_hand(), length_unit=1e-3, length_unit_name="mm")
+    assert length_text(0.0015, mm_hand) == "1.500000 mm"
+
+
+def _demo(argv: list[str]) -> tuple[int, str]:
+    """scripts/demo.py's main on ``argv``: its exit code and its stdout."""
     spec = importlib.util.spec_from_file_location("_demo", REPO / "scripts" / "demo.py")
     assert spec is not None and spec.loader is not None
     demo = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(demo)
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
-        code = demo.main(["--backend", "inprocess", "--scenario", "rotz", "--duration", "0.1",
-                          "--object", "sphere:0.5:0.7", "--out", str(tmp_path), "--json",
-                          "--no-video"])
+        code = demo.main(argv)
+    return code, out.getvalue()
+
+
+@pytest.mark.parametrize(("hand", "unit", "scale", "digits"),
+                         [("thesis", "thesis length unit", 1.0, 6), ("dlr_hand2", "mm", 1e3, 3)])
+def test_demo_console_lengths_in_the_hands_unit(tmp_path: Path, hand: str, unit: str,
+                                                scale: float, digits: int) -> None:
+    code, out = _demo(["--backend", "inprocess", "--scenario", "tranx", "--duration", "0.1",
+                       "--hand", hand, "--out", str(tmp_path), "--no-video"])
     assert code == 0
-    last = json.loads(out.getvalue().strip().splitlines()[-1])
+    s = json.loads((tmp_path / "summary.json").read_text(encoding="utf-8"))
+    rec = np.load(tmp_path / "recording.npz")
+    # the summary's figures are the recording's lengths as they are (1 m per length unit)
+    err = np.linalg.norm(rec["frame_pos"][-1] - rec["desired_pos"][-1])
+    assert s["frame_position_error_final_m"] == pytest.approx(err, rel=1e-12)
+    lines = out.splitlines()
+    want = f"final virtual-frame position error: {err * scale:.{digits}f} {unit}"
+    assert want in lines, out
+    moved = [ln for ln in lines if ln.startswith("object moved ")]
+    assert len(moved) == 1 and moved[0].count(f" {unit}") == 2, out
+    if unit != "mm":
+        assert " mm" not in out, out
+
+
+def test_demo_json_is_the_last_line_and_summary_json(tmp_path: Path) -> None:
+    code, out = _demo(["--backend", "inprocess", "--scenario", "rotz", "--duration", "0.1",
+                       "--object", "sphere:0.5:0.7", "--out", str(tmp_path), "--json",
+                       "--no-video"])
+    assert code == 0
+    last = json.loads(out.strip().splitlines()[-1])
     assert last == json.loads((tmp_path / "summary.json").read_text(encoding="utf-8"))
     assert set(SUMMARY_KEYS) <= set(last)
     assert last["object"] == "sphere:0.5:0.7" and last["scenario"] == "rotz"

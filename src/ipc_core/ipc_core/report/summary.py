@@ -14,9 +14,10 @@ read back from a ROS bag) and reports what a user or a CI job checks first:
   torque limit (``|tau_j| >= limit_j``, from the commanded ``tau``: the bag has no
   saturation flag, the command is on both backends).
 
-Lengths are converted to metres with the hand's ``length_unit`` (metres per model length
-unit; 1.0 for an SI model). The summary also carries ``length_unit_m``, so a figure can be
-taken back to the model's units.
+Lengths are converted to metres with :func:`metres_per_length_unit` (1.0 for an SI model,
+else the hand's ``length_unit``). The summary also carries ``length_unit_m``, so a figure
+can be taken back to the model's units. :func:`length_text` shows such a length to a person
+(``scripts/demo.py``'s console lines): in mm for an SI model, else in the model's own unit.
 """
 
 from __future__ import annotations
@@ -32,7 +33,8 @@ from ..model.hand_description import HandDescription
 from ..model.objects import ObjectSpec
 from ..model.rotations import quat_to_mat, rotation_angle
 
-__all__ = ["SUMMARY_KEYS", "run_summary", "saturated_ticks", "contact_kept_ticks"]
+__all__ = ["SUMMARY_KEYS", "run_summary", "saturated_ticks", "contact_kept_ticks",
+           "metres_per_length_unit", "length_text"]
 
 #: the keys every summary has (more may follow)
 SUMMARY_KEYS = ("hand", "object", "scenario", "mode", "contacts_kept",
@@ -42,6 +44,31 @@ SUMMARY_KEYS = ("hand", "object", "scenario", "mode", "contacts_kept",
 # a command within this relative distance of its limit is at the limit (the controller
 # clips to the limit exactly; the tolerance only absorbs a limit given in another rounding)
 AT_LIMIT_RTOL = 1e-9
+
+
+def metres_per_length_unit(hand: HandDescription) -> float:
+    """Metres per model length of ``hand``.
+
+    1.0 for a model in SI (``length_unit_name`` ``m``): its ``length_unit`` is then its
+    scale against the thesis hand (0.075 for ``dlr_hand2``, whose lengths are metres
+    already), not a conversion. Otherwise the hand's ``length_unit`` (1.0 for the thesis
+    hand: its lengths are reported as they are).
+    """
+    return 1.0 if hand.length_unit_name == "m" else float(hand.length_unit)
+
+
+def length_text(metres: ArrayLike, hand: HandDescription) -> str:
+    """A length, or a vector of lengths, in metres as :func:`run_summary` gives them, as a
+    person reads it: in mm (3 decimals) for a model in SI, else in the model's own unit
+    (``length_unit_name``, 6 decimals: the same resolution for a metre-sized unit)."""
+    m = np.asarray(metres, dtype=float)
+    if hand.length_unit_name == "m":
+        value, unit, decimals = m * 1e3, "mm", 3
+    else:
+        value, unit, decimals = m / metres_per_length_unit(hand), hand.length_unit_name, 6
+    if value.ndim == 0:
+        return f"{float(value):.{decimals}f} {unit}"
+    return f"{np.round(value, decimals).tolist()} {unit}"
 
 
 def contact_kept_ticks(contact_count: NDArray[np.float64]) -> NDArray[np.bool_]:
@@ -66,7 +93,7 @@ def run_summary(arrays: Mapping[str, NDArray[np.float64]], hand: HandDescription
     Args:
         arrays: the recording (keys ``t``, ``object_pos``, ``frame_pos``, ``frame_quat``,
             ``desired_pos``, ``desired_quat``, ``tau``, ``contact_count``).
-        hand: the hand that ran (its ``length_unit`` converts lengths to metres).
+        hand: the hand that ran (:func:`metres_per_length_unit` converts its lengths).
         obj: the grasped object.
         hand_name: the hand as the user named it (``--hand``).
         scenario: the scenario's name.
@@ -78,7 +105,7 @@ def run_summary(arrays: Mapping[str, NDArray[np.float64]], hand: HandDescription
     t = np.asarray(arrays["t"], dtype=float).reshape(-1)
     if t.size == 0:
         raise ValueError("run_summary: the recording has no ticks")
-    lu = float(hand.length_unit)
+    lu = metres_per_length_unit(hand)
     obj_pos = np.asarray(arrays["object_pos"], dtype=float)
     moved = np.linalg.norm(obj_pos - obj_pos[0], axis=1)
     pos_err = np.asarray(arrays["frame_pos"][-1], float) - np.asarray(arrays["desired_pos"][-1],
