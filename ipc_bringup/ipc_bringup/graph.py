@@ -80,6 +80,7 @@ LOCKSTEP_NORMALS_TIMEOUT = 0.3  # [wall s] ipc_controller normals_timeout in loc
 LOCKSTEP_CLOCK_EVERY = 25  # hand_sim clock_every in lockstep runs (1 with a wrench)
 RT_PRIORITY = 0  # default GraphOptions.rt_priority (normal scheduling)
 RT_NODES = ("hand_sim", "ipc_controller")  # at rt_priority; surface_normals at half of it
+DISTURBANCE_MATCH_WAIT = 2.5  # [wall s] > disturbance_node.MATCH_WAIT (its deferral bound)
 # topics that must have a publisher before the run starts when recording
 PUBLISHED = [t for t in TOPICS if t != "/ipc_controller/desired_pose"]
 # variables of the node environment the launcher's own participant must share (read by
@@ -570,7 +571,13 @@ def run_graph(opts: GraphOptions, env: Mapping[str, str] | None = None, *,
         summary["run_wall_time"] = time.monotonic() - t_run
         if recorder is not None:  # drain what is still in flight
             end = time.monotonic() + 0.5
-            while time.monotonic() < end:
+            # the disturbance's one zero wrench (kind none) waits up to its MATCH_WAIT for
+            # a writer-side match with the recorder; a short run can end before it goes out
+            owed = end + (DISTURBANCE_MATCH_WAIT if "disturbance" in procs else 0.0)
+            while time.monotonic() < end or (
+                    time.monotonic() < owed
+                    and recorder.counts.get(topic_name("/hand_sim/external_wrench", ns), 0)
+                    == 0):
                 executor.spin_once(timeout_sec=0.02)
     except (RuntimeError, TimeoutError) as exc:
         summary["status"] = "failed"

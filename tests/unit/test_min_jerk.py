@@ -38,6 +38,14 @@ def test_min_jerk_blend_ends_at_rest() -> None:
         assert fd == pytest.approx(30 * tau ** 2 * (1 - tau) ** 2, abs=1e-6)
 
 
+def _angle(rot: np.ndarray) -> float:
+    """The rotation angle of ``rot`` from both its trace and its skew part (atan2): well
+    conditioned at every angle, where arccos of the trace turns a rounding of 1e-16 near
+    the identity into 2e-8 rad."""
+    skew = np.array([rot[2, 1] - rot[1, 2], rot[0, 2] - rot[2, 0], rot[1, 0] - rot[0, 1]])
+    return float(np.arctan2(0.5 * np.linalg.norm(skew), 0.5 * (np.trace(rot) - 1.0)))
+
+
 def test_blend_is_the_geodesic() -> None:
     r0, r1 = np.array([0.0, 0.0, 0.6]), np.array([0.3, -0.2, 0.1])
     t0, t1 = np.array([0.1, 0.0, 0.0]), np.array([0.0, 0.4, 0.0])
@@ -48,8 +56,7 @@ def test_blend_is_the_geodesic() -> None:
         # whole one, about a fixed axis
         whole = _rot(r1) @ _rot(r0).T
         part = _rot(rv) @ _rot(r0).T
-        angle = np.arccos(np.clip((np.trace(whole) - 1) / 2, -1, 1))
-        angle_s = np.arccos(np.clip((np.trace(part) - 1) / 2, -1, 1))
+        angle, angle_s = _angle(whole), _angle(part)
         assert angle_s == pytest.approx(s * angle, abs=1e-12)
     np.testing.assert_allclose(blend_offset((t0, r0), (t1, r1), 1.0)[1], r1, atol=1e-12)
 
