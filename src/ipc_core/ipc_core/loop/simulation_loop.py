@@ -262,8 +262,8 @@ class SimulationLoop:
         watchdog's hold (``why`` names the cause when it trips). At most the schedule's
         ``max_steps_per_wake`` steps (a target of ``next_state`` is always within them: the
         schedule slips rather than ask for more), and none after ``steps`` reached
-        ``step_limit`` (>= 0; -1: no limit). The steps that run after their due time at ``wall`` are counted in
-        the schedule's ``late_steps``.
+        ``step_limit`` (>= 0; -1: no limit). The steps that run after their due time at
+        ``wall`` are counted in the schedule's ``late_steps``.
 
         Returns:
             the number of steps run.
