@@ -158,6 +158,9 @@ def print_summary(res: dict[str, Any]) -> None:
               f"{st['late_steps']}, watchdog trips {st['watchdog_trips']}, handshake "
               f"re-publishes {st.get('handshake_republished', 0)}")
     print(f"exit codes: {res['exit_codes']}")
+    if res.get("teardown_killed"):
+        print(f"warning: killed after 15 s of teardown (middleware hang): "
+              f"{', '.join(res['teardown_killed'])}")
     if res.get("logs"):
         print(f"node logs: {res['logs']}")
     if res.get("bag"):

@@ -422,20 +422,24 @@ def _call_pause(node: Any, executor: Any, paused: bool, deadline: float,
             raise TimeoutError(f"{service} did not answer")
 
 
-def _stop_all(procs: dict[str, subprocess.Popen[bytes]], grace: float = 15.0) -> None:
-    """SIGINT every node still running; SIGKILL those not ended within ``grace`` seconds."""
+def _stop_all(procs: dict[str, subprocess.Popen[bytes]], grace: float = 15.0) -> list[str]:
+    """SIGINT every node still running; SIGKILL those not ended within ``grace`` seconds
+    (their names are returned)."""
     # generous: a node can still be importing rclpy/numpy when a short run ends (first run
     # of a fresh checkout, loaded machine) and only handles SIGINT once that is done
     for p in procs.values():
         if p.poll() is None:
             p.send_signal(signal.SIGINT)
     end = time.monotonic() + grace
-    for p in procs.values():
+    killed = []
+    for name, p in procs.items():
         try:
             p.wait(timeout=max(0.1, end - time.monotonic()))
         except subprocess.TimeoutExpired:
             p.kill()
             p.wait()
+            killed.append(name)
+    return killed
 
 
 def _cpu_of(procs: dict[str, subprocess.Popen[bytes]]) -> dict[str, float]:
@@ -494,7 +498,9 @@ def run_graph(opts: GraphOptions, env: Mapping[str, str] | None = None, *,
 
     Returns:
         A summary: ``status`` ('done', 'interrupted', 'timeout', 'failed'), ``failed_node``,
-        ``error``, ``exit_codes``, hand_sim ``stats`` (rtf, rate_hz, steps, ...), ``bag``
+        ``error``, ``exit_codes``, ``teardown_killed`` (nodes SIGKILLed because they had
+        not ended 15 s after SIGINT; after a run that reached its duration this does not
+        fail it), hand_sim ``stats`` (rtf, rate_hz, steps, ...), ``bag``
         and per-topic ``recorded`` counts, ``cpu_s`` of each process over the run,
         ``run_wall_time``, ``commands`` and ``logs`` (the folder of the node logs when
         ``quiet``).
@@ -583,7 +589,8 @@ def run_graph(opts: GraphOptions, env: Mapping[str, str] | None = None, *,
         summary["status"] = "failed"
         summary["error"] = str(exc)
     finally:
-        _stop_all(procs)
+        teardown_killed = _stop_all(procs)
+        summary["teardown_killed"] = teardown_killed
         if recorder is not None:
             end = time.monotonic() + 0.3
             while time.monotonic() < end:
@@ -602,8 +609,12 @@ def run_graph(opts: GraphOptions, env: Mapping[str, str] | None = None, *,
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
     if summary["status"] == "done":
+        # a node killed after the run reached its duration had done its work: its middleware
+        # teardown hung (rare in this rclpy build; the node's own watchdog could not run),
+        # which the summary names without failing the run
         bad = {n: c for n, c in summary["exit_codes"].items()
-               if c not in (0, -signal.SIGINT)}
+               if c not in (0, -signal.SIGINT)
+               and not (c == -signal.SIGKILL and n in summary["teardown_killed"])}
         if bad:
             summary["status"] = "failed"
             summary["failed_node"] = next(iter(bad))

@@ -38,7 +38,14 @@ def spin(executor: Any, future: Any = None) -> None:
     """
     future = future if future is not None else Future()
     while rclpy.ok() and not future.done():
-        executor.spin_until_future_complete(future, timeout_sec=0.5)
+        try:
+            executor.spin_until_future_complete(future, timeout_sec=0.5)
+        except RuntimeError:
+            # the EventsExecutor's binding can raise ("Unable to convert call argument")
+            # while a signal shuts the context down: that is the end of the spin
+            if rclpy.ok() and not future.done():
+                raise
+            return
 
 
 def default_executor() -> Any:
