@@ -391,6 +391,12 @@ def _wait_graph(node: Any, executor: Any, opts: GraphOptions, procs: dict[str, A
                 raise RuntimeError(f"node {name} exited with code {p.returncode} at start-up")
         ok = all(node.count_subscribers(topic_name(t, ns)) >= n for t, n in need_sub.items()) \
             and all(node.count_publishers(topic_name(t, ns)) >= n for t, n in need_pub.items())
+        # the disturbance answers /clock: its subscription known before state 0 is sent (a
+        # slow start of that node alone once missed every clock of a 0.3 s run); /clock has
+        # other subscribers (every node on sim time), so it is looked up by node name
+        if ok and "disturbance" in opts.nodes:
+            ok = any(i.node_name == "disturbance" for i in
+                     node.get_subscriptions_info_by_topic(topic_name("/clock", ns)))
         if ok:
             return
     raise TimeoutError("the graph did not connect in time")
