@@ -274,6 +274,31 @@ def _diag_rkrt(r, k, diagonal, out, oo):
 
 
 @numba.njit(**_JIT)
+def _set_squeeze(values, scale, tip_limit, grasp, normals, internal, wrench, tip_forces):
+    """The squeeze ``internal`` := clip(scale * values, 0, tip_limit); the change of its
+    resultant, grasp (new - old), is taken back from the frame ``wrench``, and the
+    fingertip forces are -n_i f_i (the projection, and the friction-cone rescaling)."""
+    n = internal.shape[0]
+    delta = np.empty(n)
+    for i in range(n):
+        x = scale * values[i]
+        if 0.0 > x:
+            x = 0.0
+        if tip_limit < x:
+            x = tip_limit
+        delta[i] = x - internal[i]
+        internal[i] = x
+    for k in range(6):
+        acc = 0.0
+        for i in range(n):
+            acc += grasp[k, i] * delta[i]
+        wrench[k] -= acc
+    for i in range(n):
+        for j in range(3):
+            tip_forces[3 * i + j] = -(normals[i, j] * internal[i])
+
+
+@numba.njit(**_JIT)
 def _tip_force(coef, z, tip_forces, n_top, tipf):
     """tick_spec's tip_force: coordinate_map^T z + the internal forces, (3N,)."""
     for kk in range(tipf.shape[0]):
@@ -612,23 +637,10 @@ def _control_law(p, fingers, joints, couplings, tips, jac, gravity, q, qd, pos_d
                     f[j] -= vt[r, j] * proj
         for i in range(n):
             projected[i] = f[i]
-        tip_limit = p.tip_force_limit
-        for i in range(n):
-            x = f[i]
-            if 0.0 > x:
-                x = 0.0
-            if tip_limit < x:
-                x = tip_limit
-            f[i] = x
-            internal[i] = x
-        for k in range(6):  # the resultant taken back through the frame wrench
-            acc = 0.0
-            for i in range(n):
-                acc += grasp[k, i] * f[i]
-            wrench[k] -= acc
-        for i in range(n):
-            for j in range(3):
-                tip_forces[3 * i + j] = -(normals[i, j] * f[i])
+            internal[i] = 0.0
+        # the resultant taken back through the frame wrench
+        _set_squeeze(projected, 1.0, p.tip_force_limit, grasp, normals, internal, wrench,
+                     tip_forces)
     # -- M^-1 rows^T (MuJoCo's factorization from the hand-model update) -------------------
     minv = np.empty((n_top + nn, nv))
     _mj_solveM(m, d, minv.ctypes, rows.ctypes, n_top + nn)
@@ -667,23 +679,8 @@ def _control_law(p, fingers, joints, couplings, tips, jac, gravity, q, qd, pos_d
         if p.friction_cone:
             scale = _cone_scale(p, coef, grasp, normals, projected, tipf)
         if scale != 1.0:
-            tip_limit = p.tip_force_limit
-            for i in range(n):
-                x = scale * projected[i]
-                if 0.0 > x:
-                    x = 0.0
-                if tip_limit < x:
-                    x = tip_limit
-                projected[i] = x - internal[i]  # (now the change of the squeeze)
-                internal[i] = x
-            for k in range(6):
-                acc = 0.0
-                for i in range(n):
-                    acc += grasp[k, i] * projected[i]
-                z[k] -= acc
-            for i in range(n):
-                for j in range(3):
-                    tip_forces[3 * i + j] = -(normals[i, j] * internal[i])
+            _set_squeeze(projected, scale, p.tip_force_limit, grasp, normals, internal, z,
+                         tip_forces)
             _tip_force(coef, z, tip_forces, n_top, tipf)
         if not _cone_held(tipf, normals, p.cone_mu):
             held = 0.0
