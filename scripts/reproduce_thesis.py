@@ -141,7 +141,8 @@ def run_scenario_inprocess(scenario: Scenario, mode: str,
                            progress: Callable[[int, int], None] | None = None,
                            config_overrides: dict[str, Any] | None = None,
                            contact: Any = None, model_options: dict[str, Any] | None = None,
-                           hand: str = "thesis", obj: Any = None
+                           hand: str = "thesis", obj: Any = None,
+                           loop_options: dict[str, Any] | None = None
                            ) -> dict[str, np.ndarray]:
     """One run with the in-process runner. Also records the normals and contact points the
     controller used (for the IPC-IF internal-force resultant), keys 'normals', 'points'.
@@ -150,13 +151,18 @@ def run_scenario_inprocess(scenario: Scenario, mode: str,
     fields, e.g. ``noslip_iterations``) change the simulated contact model; they are for the
     gravity diagnosis and the object-level stiffness (the ROS backend's hand_sim does not
     take them). ``hand`` is ``--hand``; ``obj`` (an ``ipc_core.model.objects.ObjectSpec``
-    or its ``sphere:D:M | ...`` text, ``--object``) replaces the hand's default object."""
+    or its ``sphere:D:M | ...`` text, ``--object``) replaces the hand's default object;
+    ``loop_options`` are ControllerLoopConfig fields (e.g. ``object_feedback``)."""
+    from ipc_core.loop.controller_loop import ControllerLoopConfig
     from ipc_core.loop.runner import InProcessRunner
     from ipc_core.model.hand_description import hand_by_name
     from ipc_core.sim.simulation import HandSimulation
 
-    runner = InProcessRunner(hand_by_name(hand), obj,
-                             config_overrides=config_overrides or {"mode": mode})
+    the_hand = hand_by_name(hand)
+    runner = InProcessRunner(the_hand, obj,
+                             config_overrides=config_overrides or {"mode": mode},
+                             loop_config=ControllerLoopConfig.for_hand(
+                                 the_hand, **(loop_options or {})))
     if contact is not None:
         runner.sim = HandSimulation(runner.hand, runner.obj, None, contact)
     for key, value in (model_options or {}).items():
@@ -228,6 +234,10 @@ SETUPS = {
     "staircase_ho_stiff_contact": (
         "the staircase at H_o with a stiffer contact: solref (0.002, 1), "
         "solimp (0.99, 0.999, 0.001)"),
+    "staircase_ho_object_feedback": (
+        "the staircase at H_o with object-pose feedback (the option "
+        "ControllerLoopConfig.object_feedback; the simulator's object pose stands in for a "
+        "tracker)"),
     "step_combined": ("rotz(0.6) then tranx(0.40) without undoing the rotation, each a "
                       "minimum-jerk path over 1 s (the orientation workspace, thesis 5.2)"),
     "step_combined_steps": "the same combined motion as two steps (at 0.2 s and 1.6 s)",
@@ -296,6 +306,8 @@ def setup_scenarios(scen: dict[str, Scenario]) -> dict[tuple[str, str], Scenario
         out[(mode, "gravity_cylinder")] = replace(scen["gravity"], name="gravity_cylinder")
         out[(mode, "staircase_ho")] = ho
         out[(mode, "staircase_ho_stiff_contact")] = replace(ho, name="staircase_ho_stiff_contact")
+        out[(mode, "staircase_ho_object_feedback")] = replace(
+            ho, name="staircase_ho_object_feedback")
         out[(mode, "step_combined")] = combined_scenario()
         out[(mode, "step_combined_steps")] = combined_scenario(smooth=False)
     for name, (_, _, scenario) in combined_variants().items():
@@ -319,9 +331,11 @@ def _setup_job(mode: str, name: str, scenario: Scenario, out: Path,
         return mode, name, rec, (_plots(rec, out, name, mode) if name == "step_combined"
                                  else [])
     contact = ContactParams(**STIFF_CONTACT) if name.endswith("stiff_contact") else None
+    feedback = {"object_feedback": True} if name.endswith("object_feedback") else None
     rec = in_frame(run_scenario_inprocess(scenario, mode, config_overrides=overrides,
-                                          contact=contact), scenario.wrench)
-    if contact is not None:
+                                          contact=contact, loop_options=feedback),
+                   scenario.wrench)
+    if contact is not None or feedback is not None:
         return mode, name, rec, []
     paths = [p.name for p in _plot_frame_staircase(rec, out, name, mode)]
     return mode, name, rec, paths
@@ -722,7 +736,8 @@ def analyse_setups(recs: dict[tuple[str, str], dict[str, np.ndarray]],
                        "mass": THESIS_CYLINDER.mass},
             **analysis.gravity_metrics(recs[(mode, "gravity_cylinder")], g.gravity_on_at,
                                        g.compensation_on_at)}
-        for name in ("staircase_ho", "staircase_ho_stiff_contact"):
+        for name in ("staircase_ho", "staircase_ho_stiff_contact",
+                     "staircase_ho_object_feedback"):
             if (mode, name) not in setups:
                 continue
             sc = setups[(mode, name)]
@@ -1361,10 +1376,61 @@ def _staircase_ho_lines(results: dict[str, Any]) -> list[str]:
     L.append("")
     L.append(EQUILIBRIUM_TEXT)
     L.append("")
+    L.extend(_object_feedback_lines(results))
     L.append(f"![stiffness at H_o IPC]({results['ipc']['staircase_ho']['plots']['stiffness_fit']})"
              f" ![stiffness at H_o IPC-IF]"
              f"({results['ipc_if']['staircase_ho']['plots']['stiffness_fit']})\n")
     return L
+
+
+def _object_feedback_lines(results: dict[str, Any]) -> list[str]:
+    """Section 2b's last table: the staircase at H_o with object-pose feedback."""
+    if "staircase_ho_object_feedback" not in results["ipc_if"]:
+        return []
+    L = ["**With object-pose feedback (an option).** `ControllerLoopConfig.object_feedback` "
+         "(node parameter `object_feedback` of `ipc_controller`, which then subscribes "
+         "`/hand_sim/object_pose`; a pose tracker on a real hand): the desired pose is "
+         "shifted by the low-pass filtered offset of the virtual frame from the frame the "
+         "object carries (fixed to the object at the first tick), so the impedance acts on "
+         "the object (`ipc_core.loop.object_feedback`). The same staircase at H_o, "
+         "diagonal stiffness and deviation from the commanded one:\n",
+         "| axis | IPC object | IPC object, feedback | IPC frame, feedback | IPC-IF object "
+         "| IPC-IF object, feedback | IPC-IF frame, feedback |",
+         "|---|---|---|---|---|---|---|"]
+    for kind, cmd, unit in (("translational", 700.0, "N/m"), ("rotational", 200.0, "N m/rad")):
+        for a_ in range(3):
+            cells = []
+            for mode in CONTROLLERS:
+                d = results[mode]["staircase_ho"]
+                f = results[mode]["staircase_ho_object_feedback"]
+                for k in (np.array(d[f"stiffness_{kind}_measured_object"])[a_, a_],
+                          np.array(f[f"stiffness_{kind}_measured_object"])[a_, a_],
+                          np.array(f[f"stiffness_{kind}_measured"])[a_, a_]):
+                    cells.append(f"{k:.1f} ({100 * (k / cmd - 1):+.2f} %)")
+            L.append(f"| {kind[:5]}. {'xyz'[a_]} [{unit}] | " + " | ".join(cells) + " |")
+    for kind in ("translational", "rotational"):
+        cells = []
+        for mode in CONTROLLERS:
+            d = results[mode]["staircase_ho"]
+            f = results[mode]["staircase_ho_object_feedback"]
+            cells += [f"{100 * d[f'coupling_{kind}_object']:.2f}",
+                      f"{100 * f[f'coupling_{kind}_object']:.2f}",
+                      f"{100 * f[f'coupling_{kind}']:.2f}"]
+        L.append(f"| coupling [%] {kind[:5]}. | " + " | ".join(cells) + " |")
+    L += ["", FEEDBACK_TEXT, ""]
+    return L
+
+
+FEEDBACK_TEXT = """With the feedback, IPC-IF's object is as stiff as commanded and its frame
+is the softer one by the rolling: the set-point moves the frame past the object by the offset
+the fingertips have rolled. IPC gains the rolling share only: its object ends as stiff as its
+frame was without the feedback (-10.4 % in rotation), because the rest of its error is in
+the wrench it applies, not in its kinematics (its frame is built from the fingertip centres,
+so the commanded moment reaches the object with the contact points' shorter levers), and a
+shift of the set-point by the kinematic offset does not remove it. The feedback is an outer
+loop on a measurement, not part of the passive law: the law's storage function no longer
+bounds the closed loop, which is why it is an option (off by default) with its measurement
+filtered and its correction clamped."""
 
 
 EQUILIBRIUM_TEXT = """Why the frame figure follows from equilibrium, and the object figure does not.
@@ -1682,6 +1748,13 @@ def object_goal_values(r: dict[str, Any]) -> dict[str, float]:
         "obj_de_t": max(abs(v) for v in d["diagonal_error_translational_object"]),
         "obj_de_r": max(abs(v) for v in d["diagonal_error_rotational_object"]),
         "obj_c": max(d["coupling_translational_object"], d["coupling_rotational_object"]),
+        **({} if "staircase_ho_object_feedback" not in r else {
+            "fb_de_t": max(abs(v) for v in r["staircase_ho_object_feedback"][
+                "diagonal_error_translational_object"]),
+            "fb_de_r": max(abs(v) for v in r["staircase_ho_object_feedback"][
+                "diagonal_error_rotational_object"]),
+            "fb_c": max(r["staircase_ho_object_feedback"]["coupling_translational_object"],
+                        r["staircase_ho_object_feedback"]["coupling_rotational_object"])}),
         "cyl_sag": r["gravity_cylinder"]["error_after_compensation_m"],
         "cyl_tilt": r["gravity_cylinder"]["tilt_after_compensation_rad"],
         "comb_pos": r["step_combined"]["final_position_error_m"],
@@ -1709,6 +1782,15 @@ def _object_goal_rows(results: dict[str, Any]) -> list[str]:
          "obj_de_r", 100, "%", og["stiffness_rotational_rel"]),
         (f"object level, staircase at H_o: coupling < {100 * og['coupling']:.0f} %", "obj_c",
          100, "%", og["coupling"]),
+        *([] if "fb_de_t" not in v else [
+            (f"object level with object-pose feedback (option): diagonal stiffness within "
+             f"{100 * og['stiffness_translational_rel']:.1f} % (translational)", "fb_de_t", 100,
+             "%", og["stiffness_translational_rel"]),
+            (f"object level with object-pose feedback (option): diagonal stiffness within "
+             f"{100 * og['stiffness_rotational_rel']:.1f} % (rotational)", "fb_de_r", 100, "%",
+             og["stiffness_rotational_rel"]),
+            (f"object level with object-pose feedback (option): coupling < "
+             f"{100 * og['coupling']:.0f} %", "fb_c", 100, "%", og["coupling"])]),
         ("gravity on the cylinder: object sag after compensation <= 0.5 mm", "cyl_sag", 1e3,
          "mm", GOALS["sag_m"]),
         ("gravity on the cylinder: object tilt after compensation <= 1 mrad", "cyl_tilt", 1e3,
@@ -1724,8 +1806,9 @@ def _object_goal_rows(results: dict[str, Any]) -> list[str]:
             f"| {w[key] * scale:.3f} {unit} |" for label, key, scale, unit, lim in items]
 
 
-EXPLANATION = """The object-level rows are not met: the object is softer than the frame by the
-fingertips' rolling (section 2b measures it). The frame-level rows are met as equilibrium
+EXPLANATION = """The object-level rows of the thesis's controller are not met: the object is
+softer than the frame by the fingertips' rolling (section 2b measures it); with object-pose
+feedback (an option, section 2b) IPC-IF meets them. The frame-level rows are met as equilibrium
 makes them (section 2b says why); the object-level ones are the figures a user of the hand
 would measure. The combined motion is not met either: with the grasp's material contacts the
 pose would put the side of a distal link inside the object (section 2c).

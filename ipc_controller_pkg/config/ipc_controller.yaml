@@ -23,6 +23,7 @@
     sensor_max_age: 0.1                # [s] latest: the oldest normals still paired with a state
     state_timeout: 0.5                 # [s] wall: no joint state for this long -> safe_command
     safe_command: gravity_hold         # gravity_hold | zero | none (lockstep; the launcher sets it)
+    object_feedback: false             # true: subscribe hand_sim/object_pose (a tracker) and put the impedance on the object
     diagnostics_every: 1
     markers_every: 50
     rt_priority: 0              # SCHED_FIFO priority once started (0 = normal; docs/performance.md "Real-time priority")

@@ -56,6 +56,7 @@ from ipc_core.io.input_checks import (
 )
 from ipc_core.loop.controller_loop import ControllerLoop
 from ipc_core.model.hand_description import hand_by_name
+from ipc_core.model.rotations import quat_to_mat
 from ipc_ros_common.cdr import encode_float64_array
 from ipc_ros_common.cycle_trace import COMMAND_OUT, STATE_IN, CycleTrace
 from ipc_ros_common.node_runtime import (
@@ -125,6 +126,9 @@ class IpcControllerNode(Node):
                                  sensor_input(exact), raw=True,
                                  qos_overriding_options=OVERRIDES)
         self.create_subscription(PoseStamped, "~/desired_pose", self._on_desired, QOS)
+        if loop_config.object_feedback:  # a pose tracker's; hand_sim's in simulation
+            self.create_subscription(PoseStamped, "hand_sim/object_pose", self._on_object_pose,
+                                     sensor_input(exact), qos_overriding_options=OVERRIDES)
         # wall-clock timer: in lockstep the sim clock does not advance while we wait
         self.wait_timer = self.create_timer(loop_config.normals_timeout or 1e-3,
                                             self._on_wait_timeout,
@@ -239,6 +243,22 @@ class IpcControllerNode(Node):
             return
         self.loop.set_desired(pos, quat)
 
+    def _on_object_pose(self, msg: PoseStamped) -> None:
+        p, o = msg.pose.position, msg.pose.orientation
+        pos = np.array([p.x, p.y, p.z])
+        quat = np.array([o.w, o.x, o.y, o.z])
+        res = check_pose(pos, quat, self.bounds)
+        if res.ok and msg.header.frame_id not in ("", "world", "palm"):
+            res = CheckResult.bad("header.frame_id", msg.header.frame_id,
+                                  "must be world, palm or empty")
+        if not res.ok:
+            self._reject("hand_sim/object_pose", res)
+            return
+        ns = _ns(msg.header.stamp)
+        self.loop.offer_object_pose(ns, pos, quat_to_mat(quat))
+        if self.pending is not None and self.need_ns == ns and self.loop.has_inputs(ns):
+            self._compute()
+
     def _on_normals_raw(self, raw: bytes) -> None:
         got = self.dec_normals.decode(raw)
         if isinstance(got, CheckResult):
@@ -246,7 +266,7 @@ class IpcControllerNode(Node):
             return
         ns, normals = got
         self.loop.offer_normals(ns, normals)
-        if self.pending is not None and self.need_ns == ns:
+        if self.pending is not None and self.need_ns == ns and self.loop.has_inputs(ns):
             self._compute()
 
     def _on_joints_raw(self, raw: bytes) -> None:

@@ -144,6 +144,21 @@ def _policy_parameters(hand: HandDescription) -> list[tuple[str, Any, ParameterD
             "the command at a state timeout and at SIGINT/SIGTERM: gravity_hold (the hold "
             "law at the last state: its gravity torques), zero, or none (no safe stop: a "
             "lockstep simulator steps only on answers)", ro)),
+        ("object_feedback", False, _d(
+            "object-pose feedback: subscribe hand_sim/object_pose (a pose tracker on a real "
+            "hand; remap it) and shift the desired pose by the filtered offset of the virtual "
+            "frame from the frame the object carries, so the impedance acts on the object "
+            "(ipc_core.loop.object_feedback); paired with the states as the normals are",
+            ro)),
+        ("object_feedback_time_constant", loop.object_feedback_time_constant, _d(
+            "object_feedback: the offset's low-pass time constant [sim s]", ro,
+            lo=1e-6, hi=1e3)),
+        ("object_feedback_max_translation", loop.object_feedback_max_translation, _d(
+            "object_feedback: the largest position correction [length unit]", ro,
+            lo=1e-9, hi=1e3)),
+        ("object_feedback_max_rotation", loop.object_feedback_max_rotation, _d(
+            "object_feedback: the largest orientation correction [rad]", ro, lo=1e-9,
+            hi=3.2)),
     ]
 
 
@@ -207,7 +222,11 @@ def declare(node: Node, hand_param: str = "hand") -> tuple[ControllerConfig,
         safe_command=str(g("safe_command").value),
         normals_timeout=float(g("normals_timeout").value),
         first_normals_timeout=float(g("first_normals_timeout").value),
-        max_desired_offset=float(g("max_desired_offset").value))
+        max_desired_offset=float(g("max_desired_offset").value),
+        object_feedback=bool(g("object_feedback").value),
+        object_feedback_time_constant=float(g("object_feedback_time_constant").value),
+        object_feedback_max_translation=float(g("object_feedback_max_translation").value),
+        object_feedback_max_rotation=float(g("object_feedback_max_rotation").value))
     return config, loop_config
 
 

@@ -154,7 +154,8 @@ def test_object_softer_than_frame_by_rolling(reproduction: tuple[Path, dict[str,
 
 
 @pytest.mark.xfail(strict=True, reason="the fingertips roll on the object: at H_o the object "
-                   "is 1.7-2.5 % soft in translation and 9.3-10.4 % in rotation (section 2b)")
+                   "is 1.7-2.5 % soft in translation and 9.3-10.4 % in rotation (section 2b); "
+                   "the object_feedback option meets the goals (the test below)")
 def test_ipc_if_object_level_goals(reproduction: tuple[Path, dict[str, Any]]) -> None:
     """The object-level goals of the report (the thesis's own worst deviations)."""
     _, res = reproduction
@@ -165,6 +166,29 @@ def test_ipc_if_object_level_goals(reproduction: tuple[Path, dict[str, Any]]) ->
                   <= og["stiffness_rotational_rel"])
     assert max(d["coupling_translational_object"], d["coupling_rotational_object"]) \
         <= og["coupling"]
+
+
+def test_ipc_if_object_level_goals_with_object_pose_feedback(
+        reproduction: tuple[Path, dict[str, Any]]) -> None:
+    """The object-level goals, met by IPC-IF with object-pose feedback (the option that
+    puts the impedance on the frame the object carries), every contact kept; the object is
+    then the stiffer one and the frame the softer by the rolling (section 2b)."""
+    _, res = reproduction
+    og = res["object_goals"]
+    d = res["ipc_if"]["staircase_ho_object_feedback"]
+    plain = res["ipc_if"]["staircase_ho"]
+    assert d["contacts_kept"]
+    assert np.all(np.abs(d["diagonal_error_translational_object"])
+                  <= og["stiffness_translational_rel"])
+    assert np.all(np.abs(d["diagonal_error_rotational_object"])
+                  <= og["stiffness_rotational_rel"])
+    assert max(d["coupling_translational_object"], d["coupling_rotational_object"]) \
+        <= og["coupling"]
+    # the feedback moved the frame past the object by the rolling the plain run measured
+    for kind in ("translational", "rotational"):
+        rolled = np.array(plain[f"diagonal_error_{kind}"]) - np.array(
+            plain[f"diagonal_error_{kind}_object"])
+        assert np.all(np.array(d[f"diagonal_error_{kind}"]) > 0.5 * rolled), (kind, d)
 
 
 def test_combined_motion_min_jerk_keeps_every_contact(

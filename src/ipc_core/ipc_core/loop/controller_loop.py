@@ -16,7 +16,10 @@ backends agree by construction, fallbacks included. One tick, for the joint stat
    the frame is built from).
 3. **Scenario playback** at ``t = ns * 1e-9``: the desired pose (initial virtual frame +
    the scenario's offset, until :meth:`ControllerLoop.set_desired` overrides it) and the
-   gravity-compensation switch.
+   gravity-compensation switch. With ``object_feedback``
+   (:mod:`~ipc_core.loop.object_feedback`), the desired pose is then shifted by the filtered
+   offset of the virtual frame from the frame the tracked object carries (the object poses
+   offered with :meth:`ControllerLoop.offer_object_pose`, paired as the normals are).
 4. **Normals degradation** (IPC-IF): fresh normals; else the last valid ones
    (``normals_held``, ``contact_lost`` naming the invalid fingers) for ``normals_max_age``;
    then the IPC springs (``ipc_springs``: the controller forgets the held normals).
@@ -73,6 +76,7 @@ from ..model.hand_description import HandDescription
 from ..model.rotations import mat_to_quat
 from ..model.scales import hand_scales
 from ..validation import fail, positive
+from .object_feedback import ObjectPoseFeedback
 from .scenario import Scenario, desired_pose
 from .sensor_buffer import PAIRINGS, SensorBuffer
 
@@ -141,6 +145,13 @@ class ControllerLoopConfig:
             the state meanwhile).
         max_desired_offset: the farthest a desired pose from outside may be from the
             initial virtual frame [length unit], > 0 (inf = any).
+        object_feedback: correct the desired pose by the tracked object's rolling offset
+            from the virtual frame (:mod:`~ipc_core.loop.object_feedback`; the object poses
+            come with :meth:`ControllerLoop.offer_object_pose`, paired with the state as the
+            normals are). Off by default: the thesis's controller.
+        object_feedback_time_constant: the offset's low-pass time constant [sim s], > 0.
+        object_feedback_max_translation: the largest position correction [length unit], > 0.
+        object_feedback_max_rotation: the largest orientation correction [rad], > 0.
     """
 
     scenario: Scenario = field(default_factory=lambda: Scenario("topic", 1.0))
@@ -158,6 +169,10 @@ class ControllerLoopConfig:
     normals_timeout: float = 0.05
     first_normals_timeout: float = 5.0
     max_desired_offset: float = math.inf
+    object_feedback: bool = False
+    object_feedback_time_constant: float = 0.02
+    object_feedback_max_translation: float = 0.05
+    object_feedback_max_rotation: float = 0.1
 
     def __post_init__(self) -> None:
         o = "ControllerLoopConfig"
@@ -184,6 +199,11 @@ class ControllerLoopConfig:
         positive(o, "first_normals_timeout", self.first_normals_timeout, allow_zero=True)
         if not self.max_desired_offset > 0:
             raise fail(o, "max_desired_offset", self.max_desired_offset, "> 0 (inf = any)")
+        if not isinstance(self.object_feedback, bool):
+            raise fail(o, "object_feedback", self.object_feedback, "a bool")
+        positive(o, "object_feedback_time_constant", self.object_feedback_time_constant)
+        positive(o, "object_feedback_max_translation", self.object_feedback_max_translation)
+        positive(o, "object_feedback_max_rotation", self.object_feedback_max_rotation)
 
     @classmethod
     def for_hand(cls, hand: HandDescription, **changes: object) -> ControllerLoopConfig:
@@ -196,6 +216,9 @@ class ControllerLoopConfig:
             "hold_kp": scales.torque * cls.hold_kp,
             "hold_kd": scales.damping_rotational * cls.hold_kd,
             "normals_max_age": scales.time * cls.normals_max_age,
+            "object_feedback_time_constant": scales.time * cls.object_feedback_time_constant,
+            "object_feedback_max_translation": (scales.length
+                                                * cls.object_feedback_max_translation),
         }
         base.update(changes)
         return cls(**base)  # type: ignore[arg-type]
@@ -255,6 +278,9 @@ class ControllerLoop:
         self._zeros = np.zeros(hand.n_joints)
         self._finger_joints = FingerJoints.of(hand)  # the tip-force checks' layout
         self._normals: SensorBuffer[Normals] = SensorBuffer(8)
+        self._poses: SensorBuffer[tuple[NDArray[np.float64], NDArray[np.float64]]] = \
+            SensorBuffer(8)
+        self.feedback: ObjectPoseFeedback | None = None
         self._set_scenario(self.loop_config.scenario)
         self._need = -1
         self._state_wall: float | None = None  # wall time of the last new state (expect)
@@ -270,6 +296,12 @@ class ControllerLoop:
         # the clouds newer than the state must not push out the ones it pairs with
         self._normals.capacity = 64 if self._latest else 8
         self._max_age_ns = int(round(lc.sensor_max_age * 1e9))
+        self._poses.capacity = self._normals.capacity
+        if lc.object_feedback and self.feedback is None:
+            self.feedback = ObjectPoseFeedback(lc.object_feedback_max_translation,
+                                               lc.object_feedback_max_rotation)
+        elif not lc.object_feedback:
+            self.feedback = None
         self._scenario = scenario
         self._pose_times = sorted(s.time for s in scenario.pose_steps)
         # a Scenario subclass or a min-jerk step varies the offset between steps: evaluate
@@ -305,6 +337,12 @@ class ControllerLoop:
         self._compensation = False
         if clear_normals:
             self._normals.clear()
+            self._poses.clear()
+        self._nominal: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+        self._last_frame: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+        self._fb_ns = -1
+        if self.feedback is not None:
+            self.feedback.reset()
         self._q_hold: NDArray[np.float64] | None = None
         self._normals_ok_ns = -1
         self.last_answered = -1
@@ -339,6 +377,18 @@ class ControllerLoop:
     def has_normals(self, ns: int) -> bool:
         return ns in self._normals
 
+    def has_inputs(self, ns: int) -> bool:
+        """The sensor samples stamped ``ns`` a tick waits for are all here: the normals, and
+        the object pose with ``object_feedback``."""
+        return ns in self._normals and (self.feedback is None or ns in self._poses)
+
+    def offer_object_pose(self, ns: int, pos: NDArray[np.float64],
+                          rot: NDArray[np.float64]) -> None:
+        """The tracked object pose stamped ``ns`` (position (3,), rotation matrix (3, 3), in
+        the frame of the joint states' kinematics); kept only with ``object_feedback``."""
+        if self.feedback is not None:
+            self._poses.offer(ns, (pos, rot))
+
     @property
     def waits_for_normals(self) -> bool:
         """Whether a state is worth holding back for its normals (``exact`` pairing only:
@@ -360,6 +410,7 @@ class ControllerLoop:
     def set_desired(self, pos: NDArray[np.float64], quat: NDArray[np.float64]) -> None:
         """A desired pose from outside: it overrides the scenario's pose steps from now on."""
         self.controller.set_desired(pos, quat)
+        self._nominal = (self.controller.pos_des, self.controller.rot_des)
         self.topic_desired = True
 
     def expect(self, ns: int, wall: float | None = None) -> tuple[int, bool]:
@@ -373,6 +424,7 @@ class ControllerLoop:
         was_reset = False
         if 0 <= ns < self.last_answered:
             self._normals.keep_not_newer(ns)  # the new run's
+            self._poses.keep_not_newer(ns)
             self.health.event("sim_reset_detected")
             self._reset(clear_normals=False)
             was_reset = True
@@ -392,7 +444,7 @@ class ControllerLoop:
         its time). The caller wakes up after ``normals_timeout`` (:meth:`wait_expired`)
         or when the normals arrive."""
         if (self._latest or self.loop_config.normals_timeout <= 0
-                or self._need in self._normals):
+                or self.has_inputs(self._need)):
             return False
         if self.last_answered < 0:
             if self._first_wait is None:
@@ -447,8 +499,13 @@ class ControllerLoop:
             self._frame0_provisional = False
             self._pose_index = -2
             self._last_offset = None
+            if self.feedback is not None:  # fix the new frame to the object
+                self.feedback.reset()
+                self._last_frame = None
         if not self.topic_desired:
             self._play_pose(t)
+        if self.feedback is not None:
+            self._feed_back(ns, need)
         sc = self._scenario
         if (sc.compensation_on_at is not None and not self._compensation
                 and t >= sc.compensation_on_at - _TIME_EPS):
@@ -471,6 +528,8 @@ class ControllerLoop:
         except (FloatingPointError, np.linalg.LinAlgError, IpcError, ValueError) as exc:
             why = f"control law undefined ({type(exc).__name__}: {exc})"
         result = self._safe(q, qd, out, why, nrm)
+        if out is not None and self.feedback is not None:
+            self._last_frame = (out.frame_pos, out.frame_rot)
         self.last_answered = ns
         self._q_last = q  # not copied: read only by safe_command, before the next state
         self.ticks += 1
@@ -482,7 +541,37 @@ class ControllerLoop:
                 store.forget_before(got[0])
         else:
             store.forget_before(ns)
+        if self.feedback is not None:
+            poses = self._poses
+            got_pose = poses.latest(ns) if self._latest else None
+            poses.forget_before(got_pose[0] if got_pose is not None else ns)
         return result
+
+    def _feed_back(self, ns: int, need: int) -> None:
+        """Object-pose feedback: one filter step with the last tick's frame and the object
+        pose of its state (``need``; ``latest``: the newest within ``sensor_max_age``), then
+        the corrected desired pose. No pose: the correction is held (``object_pose_stale``)."""
+        fb = self.feedback
+        assert fb is not None
+        if self._nominal is None:
+            self._nominal = (self.controller.pos_des, self.controller.rot_des)
+        frame = self._last_frame if self._last_frame is not None else self.frame0
+        if self._latest:
+            got = self._poses.paired(ns, self._max_age_ns)
+            pose = None if got is None else got[1]
+        else:
+            pose = self._poses.get(need)
+        if pose is None or frame is None:
+            self.health.event("object_pose_stale")
+        else:
+            dt = (ns - self._fb_ns) * 1e-9 if fb.captured else 0.0
+            tau = self.loop_config.object_feedback_time_constant
+            fb.update(frame[0], frame[1], pose[0], pose[1], -math.expm1(-dt / tau))
+            self._fb_ns = ns
+            if fb.clamped:
+                self.health.event("object_feedback_clamped")
+        pos, rot = fb.apply(*self._nominal)
+        self.controller.pos_des, self.controller.rot_des = pos, rot
 
     def _play_pose(self, t: float) -> None:
         """The scenario's desired pose at t (evaluated when t crosses a pose step)."""
@@ -496,6 +585,7 @@ class ControllerLoop:
             assert self.frame0 is not None
             pos_d, rot_d = desired_pose(self.frame0[0], self.frame0[1], translation, rotation)
             self.controller.set_desired(pos_d, mat_to_quat(rot_d))
+            self._nominal = (self.controller.pos_des, self.controller.rot_des)
             self._last_offset = offset
 
     def _degrade(self, ns: int, nrm: Normals | None, valid: bool, used: int, paired: bool

@@ -33,7 +33,7 @@ from ..model.hand_description import HandDescription, thesis_hand
 from ..model.hand_model import HandModel
 from ..model.mjcf import ContactParams
 from ..model.objects import ObjectSpec
-from ..model.rotations import mat_to_quat
+from ..model.rotations import mat_to_quat, quat_to_mat
 from ..model.scales import default_object
 from ..sim.normals import (
     SUM_COUNT,
@@ -188,6 +188,9 @@ class InProcessRunner:
         normals = _NormalsStage(self, scenario)
         ns = stamp_ns_of(sim.time)
         loop.offer_normals(ns, normals.initial(ns))
+        tracker = loop.feedback is not None  # the object's pose, as a tracker would see it
+        if tracker:
+            loop.offer_object_pose(ns, sim.object_pos.copy(), quat_to_mat(sim.object_quat))
         qpos = sim.data.qpos
         obj = sim._obj_qpos
         desired_rot: Any = None
@@ -238,6 +241,9 @@ class InProcessRunner:
             loop.after_tick(res)
             ns = stamp_ns_of(data.time)
             loop.offer_normals(ns, normals.after_step(ns, buf[k, post:]))
+            if tracker:
+                loop.offer_object_pose(ns, sim.object_pos.copy(),
+                                       quat_to_mat(sim.object_quat))
             if progress is not None:
                 progress(k, steps)
                 # the callback may change the simulation: re-apply the events' effects

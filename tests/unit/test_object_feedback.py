@@ -1,0 +1,221 @@
+"""Object-pose feedback (``ipc_core.loop.object_feedback``, ``ControllerLoopConfig.
+object_feedback``): the correction's algebra, its filter and clamp, its place in the loop,
+and the closed loop it is for: the object as stiff as commanded."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from ipc_core.errors import ConfigError
+from ipc_core.loop.controller_loop import ControllerLoop, ControllerLoopConfig
+from ipc_core.loop.object_feedback import (
+    ObjectPoseFeedback,
+    rotation_from_vector,
+    rotation_vector,
+)
+from ipc_core.loop.runner import InProcessRunner
+from ipc_core.loop.scenario import Scenario
+from ipc_core.model.hand_description import thesis_hand
+from ipc_core.model.rotations import quat_to_mat
+from ipc_core.report.analysis import rotvec
+from ipc_core.sim.disturbance import WrenchProfile
+
+
+def _random_rotation(rng: np.random.Generator, scale: float = math.pi) -> np.ndarray:
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    return rotation_from_vector(axis * rng.uniform(0.0, scale))
+
+
+def test_rotation_vector_is_the_log_of_the_exp_and_agrees_with_the_reports() -> None:
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        rot = _random_rotation(rng, 3.0)
+        vec = rotation_vector(rot)
+        np.testing.assert_allclose(rotation_from_vector(vec), rot, atol=1e-12)
+        # the report's log map (arccos of the trace), another way to the same vector
+        np.testing.assert_allclose(vec, rotvec(rot), atol=1e-9)
+    # small angles, where the arccos form loses digits: the vector stays exact
+    tiny = np.array([3e-9, -1e-9, 2e-9])
+    np.testing.assert_allclose(rotation_vector(rotation_from_vector(tiny)), tiny, rtol=1e-6,
+                               atol=1e-22)
+
+
+def test_the_corrected_set_point_puts_the_springs_error_on_the_tracked_frame() -> None:
+    """With the filter passing the measurement (alpha = 1): p_d + c_p - p_o = p_d - p_t and
+    R_o^T (R_c R_d) = R_t^T R_d, for random grasps and motions."""
+    rng = np.random.default_rng(2)
+    for _ in range(50):
+        fb = ObjectPoseFeedback(10.0, 3.0)
+        p_o0, r_o0 = rng.normal(size=3), _random_rotation(rng)
+        p_b0, r_b0 = rng.normal(size=3), _random_rotation(rng)
+        fb.update(p_o0, r_o0, p_b0, r_b0, 1.0)  # captures
+        assert fb.captured and np.all(fb.correction_pos == 0.0)
+        # the object moves, the frame moves with it and rolls away by a small offset
+        p_b, r_b = p_b0 + rng.normal(size=3), _random_rotation(rng) @ r_b0
+        carried_p = p_b + r_b @ r_b0.T @ (p_o0 - p_b0)
+        carried_r = r_b @ r_b0.T @ r_o0
+        p_o = carried_p + 0.01 * rng.normal(size=3)
+        r_o = _random_rotation(rng, 0.05) @ carried_r
+        fb.update(p_o, r_o, p_b, r_b, 1.0)
+        p_t, r_t = fb.tracked(p_b, r_b)
+        np.testing.assert_allclose(p_t, carried_p, atol=1e-12)
+        np.testing.assert_allclose(r_t, carried_r, atol=1e-12)
+        p_d, r_d = rng.normal(size=3), _random_rotation(rng)
+        p_c, r_c = fb.apply(p_d, r_d)
+        np.testing.assert_allclose(p_c - p_o, p_d - p_t, atol=1e-12)
+        np.testing.assert_allclose(r_o.T @ r_c, r_t.T @ r_d, atol=1e-12)
+
+
+def test_a_rigid_motion_needs_no_correction() -> None:
+    rng = np.random.default_rng(3)
+    fb = ObjectPoseFeedback(10.0, 3.0)
+    p_o, r_o, p_b, r_b = rng.normal(size=3), _random_rotation(rng), rng.normal(size=3), \
+        _random_rotation(rng)
+    fb.update(p_o, r_o, p_b, r_b, 1.0)
+    move_r, move_p = _random_rotation(rng), rng.normal(size=3)
+    fb.update(move_r @ p_o + move_p, move_r @ r_o, move_r @ p_b + move_p, move_r @ r_b, 1.0)
+    np.testing.assert_allclose(fb.correction_pos, 0.0, atol=1e-12)
+    np.testing.assert_allclose(fb.correction_rotvec, 0.0, atol=1e-12)
+
+
+def test_the_filter_approaches_a_constant_offset_by_its_weights_and_the_clamp_holds() -> None:
+    fb = ObjectPoseFeedback(0.05, 0.02)
+    eye = np.eye(3)
+    fb.update(np.zeros(3), eye, np.zeros(3), eye, 1.0)
+    offset = np.array([0.01, -0.02, 0.005])
+    turn = np.array([0.0, 0.004, 0.0])
+    alpha = 0.1
+    for k in range(1, 31):
+        fb.update(offset, rotation_from_vector(turn), np.zeros(3), eye, alpha)
+        share = 1.0 - (1.0 - alpha) ** k
+        np.testing.assert_allclose(fb.correction_pos, share * offset, rtol=1e-12)
+        np.testing.assert_allclose(fb.correction_rotvec, share * turn, rtol=1e-9)
+        assert not fb.clamped
+    # alpha 0 holds the correction (no new information)
+    held = fb.correction_pos.copy()
+    fb.update(10 * offset, eye, np.zeros(3), eye, 0.0)
+    np.testing.assert_array_equal(fb.correction_pos, held)
+    # a tracker glitch: clamped to the limits, flagged
+    fb.update(np.array([5.0, 0.0, 0.0]), rotation_from_vector(np.array([0.0, 0.0, 1.0])),
+              np.zeros(3), eye, 1.0)
+    assert fb.clamped
+    assert np.linalg.norm(fb.correction_pos) == pytest.approx(0.05)
+    assert np.linalg.norm(fb.correction_rotvec) == pytest.approx(0.02)
+
+
+@pytest.mark.parametrize(("field", "value"), [
+    ("object_feedback", 1), ("object_feedback_time_constant", 0.0),
+    ("object_feedback_max_translation", -1.0), ("object_feedback_max_rotation", math.nan)])
+def test_bad_feedback_settings_are_refused_naming_the_field(field: str, value: object) -> None:
+    with pytest.raises(ConfigError, match=field):
+        ControllerLoopConfig(**{field: value})  # type: ignore[arg-type]
+
+
+def test_the_option_scales_with_the_hand_and_is_off_by_default() -> None:
+    from ipc_core.model.hand_description import hand_by_name
+    from ipc_core.model.scales import hand_scales
+
+    dlr = hand_by_name("dlr_hand2")
+    s = hand_scales(dlr)
+    lc = ControllerLoopConfig.for_hand(dlr)
+    assert lc.object_feedback is False
+    assert lc.object_feedback_time_constant == pytest.approx(0.02 * s.time)
+    assert lc.object_feedback_max_translation == pytest.approx(0.05 * s.length)
+
+
+def _runner(feedback: bool) -> InProcessRunner:
+    hand = thesis_hand()
+    return InProcessRunner(hand, config_overrides={"mode": "ipc_if"},
+                           loop_config=ControllerLoopConfig.for_hand(
+                               hand, object_feedback=feedback))
+
+
+def test_without_poses_the_loop_waits_then_holds_and_counts_them_stale() -> None:
+    runner = _runner(True)
+    loop = ControllerLoop(runner.hand, runner.config, runner.loop_config)
+    sim = runner.sim
+    sim.reset()
+    loop.offer_normals(0, (np.zeros((4, 3)), np.tile([1.0, 0.0, 0.0], (4, 1)),
+                           np.zeros(4, dtype=bool)))
+    loop.expect(0)
+    assert loop.has_normals(0) and not loop.has_inputs(0)
+    assert loop.wait_for_normals(0.0, lambda: 1)  # exact pairing waits for the pose too
+    loop.step(0, sim.q, sim.qd)
+    assert loop.health.events.get("object_pose_stale", 0) == 1
+    # with no pose ever, the set-point is the scenario's (no correction)
+    assert loop.feedback is not None and not loop.feedback.captured
+    loop.offer_object_pose(0, sim.object_pos.copy(), quat_to_mat(sim.object_quat))
+    assert loop.has_inputs(0)
+
+
+def test_off_the_loop_ignores_poses_and_runs_as_before() -> None:
+    scenario = Scenario("rotz_short", 0.3, wrench=WrenchProfile())
+    from ipc_core.loop.scenario import PoseStep
+    scenario = replace(scenario, pose_steps=(PoseStep(0.05, rotation=(0.0, 0.0, 0.3)),))
+    base = _runner(False).run(scenario)
+    runner = _runner(False)
+    assert runner.loop_config.object_feedback is False
+    rec = runner.run(scenario)
+    assert runner.controller_loop is not None and runner.controller_loop.feedback is None
+    np.testing.assert_array_equal(rec["tau"], base["tau"])
+
+
+def _object_turn(rec: dict[str, np.ndarray], t0: float, t1: float) -> float:
+    t = rec["t"]
+    r0 = quat_to_mat(rec["object_quat"][np.searchsorted(t, t0)])
+    r1 = quat_to_mat(rec["object_quat"][np.searchsorted(t, t1)])
+    return float(rotation_vector(r1 @ r0.T)[2])
+
+
+def test_with_feedback_the_object_turns_as_the_commanded_stiffness_says() -> None:
+    """A 3 N m torque about z on the object from 0.2 s: at rest the object turns by
+    M / K_r = 0.015 rad with the feedback (within 1 %), about 10 % more without it (the
+    fingertips roll; docs/reproduction section 2b)."""
+    torque = 3.0
+    scenario = Scenario("torque_z", 1.4, wrench=WrenchProfile(
+        kind="step", wrench=(0.0, 0.0, 0.0, 0.0, 0.0, torque), start=0.2))
+    k_r = 200.0
+    turns = {}
+    for feedback in (False, True):
+        rec = _runner(feedback).run(scenario).arrays
+        assert np.all(rec["contact_count"] >= 1)
+        turns[feedback] = _object_turn(rec, 0.19, 1.39)
+        # settled: the last 0.2 s move it by under 0.2 % of the turn
+        assert abs(_object_turn(rec, 1.19, 1.39)) < 2e-3 * abs(turns[feedback])
+    stiff = {f: torque / turns[f] for f in turns}
+    assert stiff[True] == pytest.approx(k_r, rel=0.01), stiff
+    assert stiff[False] < 0.95 * k_r, stiff
+
+
+def test_latest_pairing_takes_the_newest_pose_within_the_sensor_age() -> None:
+    """Real time: the pose paired with a state is the newest not newer than it and at most
+    ``sensor_max_age`` older; an older one is stale and the correction is held."""
+    hand = thesis_hand()
+    runner = InProcessRunner(hand, config_overrides={"mode": "ipc_if"})
+    loop = ControllerLoop(hand, runner.config, ControllerLoopConfig.for_hand(
+        hand, object_feedback=True, sensor_pairing="latest", sensor_max_age=0.01))
+    sim = runner.sim
+    sim.reset()
+    pos, rot = sim.object_pos.copy(), quat_to_mat(sim.object_quat)
+    ms = 1_000_000
+    loop.offer_object_pose(0, pos, rot)
+    loop.step(0, sim.q, sim.qd)  # captures the grasp
+    fb = loop.feedback
+    assert fb is not None and fb.captured and fb.updates == 0
+    # a pose 5 ms old pairs with the state at 5 ms: the object 1e-3 away, a correction
+    loop.offer_object_pose(ms, pos + np.array([1e-3, 0.0, 0.0]), rot)
+    loop.step(6 * ms, sim.q, sim.qd)
+    assert fb.updates == 1 and loop.health.events.get("object_pose_stale", 0) == 0
+    held = fb.correction_pos.copy()
+    assert np.linalg.norm(held) > 0.0
+    # 20 ms later with no newer pose: stale, the correction held
+    loop.step(26 * ms, sim.q, sim.qd)
+    assert fb.updates == 1 and loop.health.events["object_pose_stale"] == 1
+    np.testing.assert_array_equal(fb.correction_pos, held)
+    assert loop.frame0 is not None  # the nominal set-point: the initial frame (no steps)
+    np.testing.assert_allclose(loop.controller.pos_des - loop.frame0[0], held, atol=1e-15)
