@@ -407,6 +407,8 @@ def run_workspace(jobs: int) -> dict[str, Any]:
             res[mode][name] = d
             bar.update(1)
     bar.close()
+    # the scenarios' order, whatever order the workers finished in (a stable results.json)
+    res = {m: {n: res[m][n] for n in scen} for m in CONTROLLERS}
     res["offsets"] = {a: list(WORKSPACE_TRANSLATIONS if i < 3 else WORKSPACE_ROTATIONS)
                       for i, a in enumerate(AXIS_NAMES)}
     return res
@@ -1421,16 +1423,16 @@ def _object_feedback_lines(results: dict[str, Any]) -> list[str]:
     return L
 
 
-FEEDBACK_TEXT = """With the feedback, IPC-IF's object is as stiff as commanded and its frame
-is the softer one by the rolling: the set-point moves the frame past the object by the offset
-the fingertips have rolled. IPC gains the rolling share only: its object ends as stiff as its
-frame was without the feedback (-10.4 % in rotation), because the rest of its error is in
-the wrench it applies, not in its kinematics (its frame is built from the fingertip centres,
-so the commanded moment reaches the object with the contact points' shorter levers), and a
-shift of the set-point by the kinematic offset does not remove it. The feedback is an outer
-loop on a measurement, not part of the passive law: the law's storage function no longer
-bounds the closed loop, which is why it is an option (off by default) with its measurement
-filtered and its correction clamped."""
+FEEDBACK_TEXT = """With the feedback, IPC-IF's object is as stiff as commanded, and its frame
+now measures stiffer than commanded by the rolling: the frame moves less than the object by
+the offset the fingertips roll, which the set-point takes up. IPC gains the rolling share
+only: its object ends as stiff as its frame was without the feedback (-10.4 % in rotation),
+because the rest of its error is in the wrench it applies, not in its kinematics (its frame
+is built from the fingertip centres, so the commanded moment reaches the object with the
+contact points' shorter levers), and a shift of the set-point by the kinematic offset does
+not remove it. The feedback is an outer loop on a measurement, not part of the passive law:
+the law's storage function no longer bounds the closed loop, which is why it is an option
+(off by default) with its measurement filtered and its correction clamped."""
 
 
 EQUILIBRIUM_TEXT = """Why the frame figure follows from equilibrium, and the object figure does not.

@@ -251,10 +251,12 @@ class IpcControllerNode(Node):
         if res.ok and msg.header.frame_id not in ("", "world", "palm"):
             res = CheckResult.bad("header.frame_id", msg.header.frame_id,
                                   "must be world, palm or empty")
-        if not res.ok:
-            self._reject("hand_sim/object_pose", res)
-            return
         ns = _ns(msg.header.stamp)
+        if res.ok:
+            res = check_stamp_age("header.stamp", ns, self._sim_now_ns(), self.max_state_age)
+        if not res.ok:
+            self._reject("/hand_sim/object_pose", res)
+            return
         self.loop.offer_object_pose(ns, pos, quat_to_mat(quat))
         if self.pending is not None and self.need_ns == ns and self.loop.has_inputs(ns):
             self._compute()
@@ -294,27 +296,33 @@ class IpcControllerNode(Node):
             self.get_logger().info("joint state time went backwards: simulator reset, "
                                    "restarting from the initial frame")
         self.pending = (ns, q.copy(), qd.copy())
-        if self.loop.wait_for_normals(time.monotonic(), self._normals_publishers):
+        if self.loop.wait_for_normals(time.monotonic(), self._input_publishers):
             self._waiting = True
             self.wait_timer.reset()
         else:
             self._compute()
 
-    def _normals_publishers(self) -> int:
-        return self.count_publishers("surface_normals")
+    def _input_publishers(self) -> int:
+        """Publishers of the inputs a state waits for (a wait is pointless while one has
+        none): the normals, and the object pose with object_feedback."""
+        n = self.count_publishers("surface_normals")
+        if self.loop.feedback is not None:
+            n = min(n, self.count_publishers("hand_sim/object_pose"))
+        return n
 
     def _on_wait_timeout(self) -> None:
         self.wait_timer.cancel()
         self._waiting = False
         if self.pending is None:
             return
-        if not self.loop.wait_expired(time.monotonic(), self._normals_publishers):
+        if not self.loop.wait_expired(time.monotonic(), self._input_publishers):
             self._waiting = True  # the first state: hand_sim holds
             self.wait_timer.reset()
             return
+        missing = " or ".join(self.loop.missing_inputs(self.need_ns)) or "/surface_normals"
         self.get_logger().warning(
-            f"no /surface_normals for t={self.need_ns * 1e-9:.6f}s within "
-            f"{self.loop.loop_config.normals_timeout}s; using the latest earlier normals",
+            f"no {missing} for t={self.need_ns * 1e-9:.6f}s within "
+            f"{self.loop.loop_config.normals_timeout}s; ticking with the latest earlier ones",
             throttle_duration_sec=2.0)
         self._compute()
 

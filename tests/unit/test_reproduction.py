@@ -171,8 +171,8 @@ def test_ipc_if_object_level_goals(reproduction: tuple[Path, dict[str, Any]]) ->
 def test_ipc_if_object_level_goals_with_object_pose_feedback(
         reproduction: tuple[Path, dict[str, Any]]) -> None:
     """The object-level goals, met by IPC-IF with object-pose feedback (the option that
-    puts the impedance on the frame the object carries), every contact kept; the object is
-    then the stiffer one and the frame the softer by the rolling (section 2b)."""
+    puts the impedance on the frame the object carries), every contact kept; the frame then
+    measures stiffer than commanded by the rolling (section 2b)."""
     _, res = reproduction
     og = res["object_goals"]
     d = res["ipc_if"]["staircase_ho_object_feedback"]

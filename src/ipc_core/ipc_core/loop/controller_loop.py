@@ -297,11 +297,23 @@ class ControllerLoop:
         self._normals.capacity = 64 if self._latest else 8
         self._max_age_ns = int(round(lc.sensor_max_age * 1e9))
         self._poses.capacity = self._normals.capacity
-        if lc.object_feedback and self.feedback is None:
-            self.feedback = ObjectPoseFeedback(lc.object_feedback_max_translation,
-                                               lc.object_feedback_max_rotation)
-        elif not lc.object_feedback:
+        fb = self.feedback
+        if lc.object_feedback:
+            if fb is None or (fb.max_translation, fb.max_rotation, fb.time_constant) != (
+                    lc.object_feedback_max_translation, lc.object_feedback_max_rotation,
+                    lc.object_feedback_time_constant):
+                # latest: a tracker's pose meets the frame of its instant, up to
+                # sensor_max_age back (a history of the answered ticks' frames)
+                self.feedback = ObjectPoseFeedback(
+                    lc.object_feedback_max_translation, lc.object_feedback_max_rotation,
+                    lc.object_feedback_time_constant, 512 if self._latest else 8)
+                if fb is not None and fb.captured:
+                    self.health.event("object_feedback_restarted")
+        elif fb is not None:
             self.feedback = None
+            nominal = getattr(self, "_nominal", None)
+            if nominal is not None:  # the set-point without the correction
+                self.controller.pos_des, self.controller.rot_des = nominal
         self._scenario = scenario
         self._pose_times = sorted(s.time for s in scenario.pose_steps)
         # a Scenario subclass or a min-jerk step varies the offset between steps: evaluate
@@ -339,8 +351,6 @@ class ControllerLoop:
             self._normals.clear()
             self._poses.clear()
         self._nominal: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
-        self._last_frame: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
-        self._fb_ns = -1
         if self.feedback is not None:
             self.feedback.reset()
         self._q_hold: NDArray[np.float64] | None = None
@@ -492,6 +502,8 @@ class ControllerLoop:
             self.frame0 = ctl.current_frame(
                 q.copy(), nrm[1] if nrm is not None and nrm[2].all() else None)
             self._frame0_provisional = self._latest and not (fresh and paired)
+            if self.feedback is not None:
+                self.feedback.offer_frame(ns, *self.frame0)
         elif self._frame0_provisional and fresh and paired:
             # the first paired normals of a real-time run: the frame of the contact points
             # the control law will use (the springs ran on the fingertip centres until now)
@@ -501,7 +513,7 @@ class ControllerLoop:
             self._last_offset = None
             if self.feedback is not None:  # fix the new frame to the object
                 self.feedback.reset()
-                self._last_frame = None
+                self.feedback.offer_frame(ns, *self.frame0)
         if not self.topic_desired:
             self._play_pose(t)
         if self.feedback is not None:
@@ -528,8 +540,8 @@ class ControllerLoop:
         except (FloatingPointError, np.linalg.LinAlgError, IpcError, ValueError) as exc:
             why = f"control law undefined ({type(exc).__name__}: {exc})"
         result = self._safe(q, qd, out, why, nrm)
-        if out is not None and self.feedback is not None:
-            self._last_frame = (out.frame_pos, out.frame_rot)
+        if self.feedback is not None and out is not None and not result.hold:
+            self.feedback.offer_frame(ns, out.frame_pos, out.frame_rot)
         self.last_answered = ns
         self._q_last = q  # not copied: read only by safe_command, before the next state
         self.ticks += 1
@@ -548,30 +560,41 @@ class ControllerLoop:
         return result
 
     def _feed_back(self, ns: int, need: int) -> None:
-        """Object-pose feedback: one filter step with the last tick's frame and the object
-        pose of its state (``need``; ``latest``: the newest within ``sensor_max_age``), then
-        the corrected desired pose. No pose: the correction is held (``object_pose_stale``)."""
+        """Object-pose feedback: the pose paired with this state (``exact``: the one stamped
+        ``need``, whose frame is the last tick's; ``latest``: the newest within
+        ``sensor_max_age``, against the frame of its own stamp) updates the correction once,
+        then the corrected desired pose. Without a usable pose the correction is held
+        (``object_pose_stale``: none; ``object_feedback_skipped``: no frame of its instant,
+        or not finite; ``object_feedback_clamped``: at the limit)."""
         fb = self.feedback
         assert fb is not None
         if self._nominal is None:
             self._nominal = (self.controller.pos_des, self.controller.rot_des)
-        frame = self._last_frame if self._last_frame is not None else self.frame0
         if self._latest:
             got = self._poses.paired(ns, self._max_age_ns)
-            pose = None if got is None else got[1]
+            max_frame_age = self._max_age_ns
         else:
-            pose = self._poses.get(need)
-        if pose is None or frame is None:
+            pose_exact = self._poses.get(need)
+            got = None if pose_exact is None else (need, pose_exact)
+            max_frame_age = 0
+        if got is None:
             self.health.event("object_pose_stale")
         else:
-            dt = (ns - self._fb_ns) * 1e-9 if fb.captured else 0.0
-            tau = self.loop_config.object_feedback_time_constant
-            fb.update(frame[0], frame[1], pose[0], pose[1], -math.expm1(-dt / tau))
-            self._fb_ns = ns
-            if fb.clamped:
+            stamp, (pos, rot) = got
+            res = fb.update(stamp, pos, rot, max_frame_age)
+            if res in ("no_frame", "non_finite"):
+                self.health.event("object_feedback_skipped")
+            elif res == "clamped":
                 self.health.event("object_feedback_clamped")
-        pos, rot = fb.apply(*self._nominal)
-        self.controller.pos_des, self.controller.rot_des = pos, rot
+        pos_d, rot_d = fb.apply(*self._nominal)
+        self.controller.pos_des, self.controller.rot_des = pos_d, rot_d
+
+    def missing_inputs(self, ns: int) -> list[str]:
+        """The inputs stamped ``ns`` a tick waits for that are not here (for a warning)."""
+        out = [] if ns in self._normals else ["/surface_normals"]
+        if self.feedback is not None and ns not in self._poses:
+            out.append("the object pose")
+        return out
 
     def _play_pose(self, t: float) -> None:
         """The scenario's desired pose at t (evaluated when t crosses a pose step)."""
