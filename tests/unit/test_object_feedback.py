@@ -269,21 +269,34 @@ def _object_turn(rec: dict[str, np.ndarray], t0: float, t1: float) -> float:
     return float(rotation_vector(r1 @ r0.T)[2])
 
 
-def test_with_feedback_the_object_turns_as_the_commanded_stiffness_says() -> None:
-    """A 3 N m torque about z on the object from 0.2 s: at rest the object turns by
-    M / K_r = 0.015 rad with the feedback (within 1 %), about 10 % more without it (the
-    fingertips roll; docs/reproduction section 2b)."""
-    torque = 3.0
-    scenario = Scenario("torque_z", 1.4, wrench=WrenchProfile(
-        kind="step", wrench=(0.0, 0.0, 0.0, 0.0, 0.0, torque), start=0.2))
-    k_r = 200.0
+@pytest.mark.parametrize("hand_name", ["thesis", "dlr_hand2", "tripod"])
+def test_with_feedback_the_object_turns_as_the_commanded_stiffness_says(hand_name: str
+                                                                        ) -> None:
+    """A torque about z on the object (3 N m at the thesis hand's scale) from 0.2 s (scaled
+    times): at rest the object turns by M / K_r with the feedback (within 1 %), at least 5 %
+    more without it (the fingertips roll; docs/reproduction section 2b). Measured: thesis
+    200.1 / 179.3 against 200, DLR Hand II 1.138 / 1.011 against 1.131 N m/rad, the tripod
+    141.9 / 112.1 against 141.8."""
+    from ipc_core.model.hand_description import hand_by_name
+    from ipc_core.model.scales import hand_scales
+
+    hand = hand_by_name(hand_name)
+    scales = hand_scales(hand)
+    torque, tt = 3.0 * scales.torque, scales.time
+    scenario = Scenario("torque_z", 1.4 * tt, wrench=WrenchProfile(
+        kind="step", wrench=(0.0, 0.0, 0.0, 0.0, 0.0, torque), start=0.2 * tt))
     turns = {}
+    k_r = math.nan
     for feedback in (False, True):
-        rec = _runner(feedback).run(scenario).arrays
+        runner = InProcessRunner(hand, config_overrides={"mode": "ipc_if"},
+                                 loop_config=ControllerLoopConfig.for_hand(
+                                     hand, object_feedback=feedback))
+        k_r = float(np.asarray(runner.config.stiffness_rotational).reshape(-1)[-1])
+        rec = runner.run(scenario).arrays
         assert np.all(rec["contact_count"] >= 1)
-        turns[feedback] = _object_turn(rec, 0.19, 1.39)
+        turns[feedback] = _object_turn(rec, 0.19 * tt, 1.39 * tt)
         # settled: the last 0.2 s move it by under 0.2 % of the turn
-        assert abs(_object_turn(rec, 1.19, 1.39)) < 2e-3 * abs(turns[feedback])
+        assert abs(_object_turn(rec, 1.19 * tt, 1.39 * tt)) < 2e-3 * abs(turns[feedback])
     stiff = {f: torque / turns[f] for f in turns}
     assert stiff[True] == pytest.approx(k_r, rel=0.01), stiff
     assert stiff[False] < 0.95 * k_r, stiff
