@@ -69,10 +69,10 @@ class StatePublisher:
         if self.clock_every == 1 or k % self.clock_every == 0 or final:
             self.pub_clock.publish(encode_clock(ns))
             pub["/clock"] += 1
-        if self.contacts_watch.count:
+        if self.contacts_watch.any:
             self.pub_contacts.publish(self.enc_cloud.encode(ns, sim.contact_rows().tobytes()))
             pub["/hand_sim/contacts"] += 1
-        if self.pose_watch.count:
+        if self.pose_watch.any:
             pos, quat = sim.object_pos, sim.object_quat
             pb = self._pose_buf
             pb[:3] = pos

@@ -128,7 +128,7 @@ class SimulationView:
                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _tick(self) -> None:
-        if not self.watch.count:
+        if not self.watch.any:
             return
         sim = self.sim
         self.pub_markers.publish(self.markers.update(sim.data.qpos, stamp_ns_of(sim.time)))

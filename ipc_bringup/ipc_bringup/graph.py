@@ -85,7 +85,10 @@ DISTURBANCE_MATCH_WAIT = 2.5  # [wall s] > disturbance_node.MATCH_WAIT (its defe
 PUBLISHED = [t for t in TOPICS if t != "/ipc_controller/desired_pose"]
 # variables of the node environment the launcher's own participant must share (read by
 # rcl_init: a participant in another domain or discovery range would not see the nodes)
-_PARTICIPANT_VARS = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS")
+_PARTICIPANT_VARS = ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_STATIC_PEERS",
+                     "FASTRTPS_DEFAULT_PROFILES_FILE")
+#: Fast DDS reads its default participant profile from this variable (Fast DDS 2.x, Jazzy)
+DDS_PROFILES_VAR = "FASTRTPS_DEFAULT_PROFILES_FILE"
 
 
 def normalize_namespace(namespace: str) -> str:
@@ -121,14 +124,36 @@ def graph_env(base: Mapping[str, str] | None = None) -> dict[str, str]:
 
     Returns:
         A new dict: ``base`` with loopback discovery unless set, no ``ROS_LOCALHOST_ONLY``
-        (superseded by the discovery range) and unbuffered output; ``os.environ`` is not
-        changed.
+        (superseded by the discovery range), unbuffered output and the launcher's Fast DDS
+        discovery profile (:func:`discovery_profile`) unless a profile file is set;
+        ``os.environ`` is not changed.
     """
     env = dict(os.environ if base is None else base)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env.pop("ROS_LOCALHOST_ONLY", None)
     env.setdefault("PYTHONUNBUFFERED", "1")
+    profile = discovery_profile()
+    if profile is not None:
+        env.setdefault(DDS_PROFILES_VAR, profile)
     return env
+
+
+def discovery_profile() -> str | None:
+    """The launcher's Fast DDS discovery profile, ``config/fastdds_discovery.xml`` of
+    ipc_bringup (source tree or share directory), or None if neither has it: start-up
+    announcements every 50 ms, then every 0.25 s instead of 3 s, so that two node
+    processes that missed each other's first announcements still meet before a short run
+    is over (see the file)."""
+    path = Path(__file__).resolve().parents[1] / "config" / "fastdds_discovery.xml"
+    if path.is_file():
+        return str(path)
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        share = Path(get_package_share_directory("ipc_bringup"))
+    except Exception:  # noqa: BLE001 - not indexed, or no AMENT_PREFIX_PATH
+        return None
+    path = share / "config" / "fastdds_discovery.xml"
+    return str(path) if path.is_file() else None
 
 
 def node_config(name: str) -> str:

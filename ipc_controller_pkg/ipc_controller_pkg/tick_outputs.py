@@ -57,23 +57,23 @@ class TickDiagnostics:
         if out is None or loop.ticks % self.diag_every:
             return
         b = self._buf
-        if self.vf_watch.count:
+        if self.vf_watch.any:
             b[:3] = out.frame_pos
             qv = mat_to_quat(out.frame_rot)
             b[3:6] = qv[1:]  # geometry_msgs order x, y, z, w
             b[6] = qv[0]
             self.pub_vf.publish(self.enc_vf.encode(ns, b))
-        if self.wrench_watch.count:
+        if self.wrench_watch.any:
             b[:3] = out.force
             b[3:6] = out.torque
             self.pub_wrench.publish(self.enc_w.encode(ns, b[:6]))
-        if self.internal_watch.count:
+        if self.internal_watch.any:
             self.pub_internal.publish(encode_float64_array(np.asarray(out.internal,
                                                                       dtype=float)))
         # a MarkerArray costs milliseconds of Python: every markers_every ticks, for RViz
         # or a recorder only
         if self.markers_every > 0 and loop.ticks % self.markers_every == 0 \
-                and self.markers_watch.count:
+                and self.markers_watch.any:
             self.pub_markers.publish(markers(
                 ns, out, res.normals, loop.controller.model.tips, loop.hand.length_unit,
                 loop.config.mode == "ipc"))

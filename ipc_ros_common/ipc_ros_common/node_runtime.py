@@ -85,16 +85,25 @@ class SubscriberWatch:
     A message published on a volatile topic nobody subscribes reaches nobody, so the
     per-tick diagnostics are built and published only while :attr:`any` is true: at
     1.5 kHz in lockstep, building and writing them costs the processes CPU that the
-    2-core machine needs for the cycle itself. The count changes in the DDS match callback,
-    with no polling; a subscriber that has just matched gets the next message.
+    2-core machine needs for the cycle itself. The count changes in the DDS match callback;
+    while it is 0, :attr:`any` also asks the middleware for the publisher's matched count
+    (0.5 us): the event reaches the node through its executor, after the match, and a
+    message published in between (a recorder's state 0) would otherwise not be sent.
+
+    Args:
+        publisher: the watched publisher (None: the event count alone).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, publisher: Any = None) -> None:
         self.count = 0
+        self.publisher = publisher
 
     @property
     def any(self) -> bool:
-        return self.count > 0
+        if self.count > 0:
+            return True
+        pub = self.publisher
+        return pub is not None and pub.get_subscription_count() > 0
 
     def matched(self, status: Any) -> None:
         self.count = int(status.current_count)
@@ -108,6 +117,7 @@ def watched_publisher(node: Any, msg_type: Any, topic: str,
     watch = SubscriberWatch()
     pub = node.create_publisher(msg_type, topic, qos,
                                 event_callbacks=PublisherEventCallbacks(matched=watch.matched))
+    watch.publisher = pub
     return pub, watch
 
 

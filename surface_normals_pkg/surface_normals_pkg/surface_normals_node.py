@@ -182,7 +182,7 @@ class SurfaceNormalsNode(Node):
         publish_health(self, self.pub_diag, self.health, self.hand.name, extra)
 
     def _margin(self, fm: FrictionMargin | None) -> None:
-        if fm is not None and self.margin_watch.count:
+        if fm is not None and self.margin_watch.any:
             self.pub_margin.publish(encode_float64_array(np.concatenate([fm.margin, fm.ratio])))
 
     def _new(self, ns: int) -> bool:
@@ -212,7 +212,7 @@ class SurfaceNormalsNode(Node):
             packed = self.loop.fused(ns, self._rows(data))
             if packed is not None:
                 self._publish(ns, packed)
-                self._margin(self.loop.fused_friction(bool(self.margin_watch.count)))
+                self._margin(self.loop.fused_friction(bool(self.margin_watch.any)))
                 return
         try:
             contacts = unpack_contacts(data, len(data) // self.dec_contacts.point_step)

@@ -1,4 +1,5 @@
-"""SubscriberWatch: the matched count that gates the diagnostics-only publications."""
+"""SubscriberWatch: the matched count that gates the diagnostics-only publications, and the
+middleware's matched count it asks while the event has not arrived."""
 
 from __future__ import annotations
 
@@ -31,6 +32,11 @@ def settle(want, timeout=10.0):
 print("initial", watch.count, watch.any)
 got = []
 sub = b.create_subscription(Float64MultiArray, "/watched_topic", lambda m: got.append(m), 10)
+# matched in the middleware before the executor has delivered the event: any already says so
+end = time.monotonic() + 10.0
+while time.monotonic() < end and pub.get_subscription_count() == 0:
+    time.sleep(0.01)
+print("matched before its event", watch.count, watch.any)
 print("subscribed", settle(1), watch.any)
 pub.publish(Float64MultiArray(data=[1.0]))
 end = time.monotonic() + 5.0
@@ -48,6 +54,8 @@ def test_watch_follows_the_matched_subscriptions(ros_env: dict[str, str]) -> Non
     assert out.returncode == 0, out.stderr
     lines = out.stdout.split("\n")
     assert "initial 0 False" in lines, out.stdout
+    # the event count lags the middleware's match; the gate does not
+    assert "matched before its event 0 True" in lines, out.stdout
     assert "subscribed 1 True" in lines, out.stdout
     assert "received 1" in lines, out.stdout
     assert "unsubscribed 0 False" in lines, out.stdout
