@@ -258,7 +258,10 @@ def combined_scenario(smooth: bool = True) -> Scenario:
         PoseStep(1.6, translation=(0.40, 0.0, 0.0), rotation=(0.0, 0.0, 0.6), **kw)))
 def combined_variants() -> dict[str, tuple[str, dict[str, Any], Scenario]]:
     """IPC-IF variants of the combined motion within the controller's options, the same
-    final desired pose (diagnosis runs): name -> (what it changes, overrides, scenario)."""
+    final desired pose (diagnosis runs): name -> (what it changes, overrides, scenario).
+    The overrides are ControllerConfig fields, and ControllerLoopConfig fields under the key
+    ``loop`` (object-pose feedback: its figures are then the object's tracked frame, which
+    the corrected set-point puts the spring on, against the desired pose)."""
     from ipc_core.loop.scenario import PoseStep
 
     rot, tr = (0.0, 0.0, 0.6), (0.40, 0.0, 0.0)
@@ -266,6 +269,9 @@ def combined_variants() -> dict[str, tuple[str, dict[str, Any], Scenario]]:
     return {
         "step_combined_fint75": ("internal force 75 N (default 150 N)",
                                  {"internal_force": 75.0}, combined_scenario()),
+        "step_combined_object_feedback": (
+            "object-pose feedback (the object's tracked frame against the desired pose)",
+            {"loop": {"object_feedback": True}}, combined_scenario()),
         "step_combined_stiff": ("translational stiffness 1400 N/m (default 700 N/m)",
                                 {"stiffness_translational": (1400.0,) * 3},
                                 combined_scenario()),
@@ -325,9 +331,10 @@ def _setup_job(mode: str, name: str, scenario: Scenario, out: Path,
                                      obj=THESIS_CYLINDER)
         return mode, name, rec, _plots(rec, out, name, mode)
     if name.startswith("step_combined"):
-        variant = combined_variants().get(name)
+        variant = dict(combined_variants()[name][1]) if name in combined_variants() else {}
+        loop = variant.pop("loop", None)
         rec = run_scenario_inprocess(scenario, mode, config_overrides={
-            **overrides, **(variant[1] if variant else {})})
+            **overrides, **variant}, loop_options=loop)
         return mode, name, rec, (_plots(rec, out, name, mode) if name == "step_combined"
                                  else [])
     contact = ContactParams(**STIFF_CONTACT) if name.endswith("stiff_contact") else None
@@ -1667,9 +1674,9 @@ def _combined_text(results: dict[str, Any]) -> str:
             f"{best['final_orientation_error_rad'] * 1e3:.1f} mrad). ")
     return (head + kin + loop + variants
             + "Reaching the pose needs another grasp for fingers 2 and 3 (a regrasp, or "
-            "initial contacts placed for this pose), or a controller that lets the contacts "
-            "roll and regulates the object's pose with contact kinematics that know where on "
-            "the finger the contact is.")
+            "initial contacts placed for this pose), or contact kinematics that know where on "
+            "the finger the contact is: regulating the object's own pose (object-pose "
+            "feedback, a variant above) does not remove the link contact.")
 
 
 
