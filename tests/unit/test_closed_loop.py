@@ -95,7 +95,7 @@ def _tangential_push(internal_force_mode: str, mu: float, force: float
     runner = InProcessRunner(config_overrides={
         "mode": "ipc_if", "internal_force_mode": internal_force_mode,
         "friction_coefficient": mu})
-    runner.sim.model.geom_friction[:, 0] = mu  # every geom: the object's decides
+    runner.sim.model.geom_friction[:, 0] = mu  # (MuJoCo takes the larger of a pair's two)
     assert runner.sim.contact_friction == mu
     ctl, n = runner.controller, runner.hand.n_fingers
     commanded: list[np.ndarray] = []

@@ -272,10 +272,9 @@ def test_the_scale_is_capped_by_the_tip_force_limit(hand: HandDescription,
 
 
 def test_runner_takes_the_simulations_friction() -> None:
-    """The controller's mu is the one MuJoCo gives the fingertip/object contacts, read from
-    the built model: the object's (its geom has the higher priority), below the fingertip
-    geoms' 1.0 too."""
-    for friction, expected in ((1.5, 1.5), (0.5, 0.5), (0.3, 0.3)):
+    """The controller's mu is the one MuJoCo gives the fingertip/object contacts (the
+    larger of the two geoms' at equal priority), read from the built model."""
+    for friction, expected in ((1.5, 1.5), (0.5, 1.0)):  # the fingertips' geoms have 1
         runner = InProcessRunner(obj=ObjectSpec(friction=friction),
                                  config_overrides={"mode": "ipc_if"})
         mujoco.mj_forward(runner.sim.model, runner.sim.data)

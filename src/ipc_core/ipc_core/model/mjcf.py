@@ -119,13 +119,9 @@ def _add_object(world: ET.Element, obj: ObjectSpec, pos: NDArray[np.float64],
                          gravcomp="1")
     ET.SubElement(body, "freejoint", name=OBJECT_BODY)
     gtype = {"sphere": "sphere", "cylinder": "cylinder", "box": "box"}[obj.shape]
-    # priority 1: the object's geom decides its contacts' parameters (friction, condim,
-    # solref, solimp) against any finger geom of a model file (at equal priority MuJoCo
-    # would take the larger friction of the two, so a slippery object had none of its own)
     ET.SubElement(body, "geom", name=OBJECT_BODY, type=gtype, size=_fmt(obj.size),
                   mass=repr(obj.mass), contype="1", conaffinity="2", condim="3",
-                  priority="1", friction=_fmt([obj.friction, 0.005, 0.0001]),
-                  rgba="0.3 0.5 0.8 0.9")
+                  friction=_fmt([obj.friction, 0.005, 0.0001]), rgba="0.3 0.5 0.8 0.9")
     ET.SubElement(body, "site", name="object_com", pos="0 0 0", size=repr(0.05 * obj.size[0]))
 
 

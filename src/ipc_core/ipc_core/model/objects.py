@@ -25,9 +25,7 @@ class ObjectSpec:
         shape: 'sphere', 'cylinder' (axis along the object z) or 'box'.
         size: sphere (radius,), cylinder (radius, half_height), box (hx, hy, hz).
         mass: object mass.
-        friction: sliding friction coefficient of its contacts with the fingertips (the
-            object's geom has the higher priority in the scene: its friction, and the
-            contact model's solref / solimp, are the contacts').
+        friction: sliding friction coefficient of its contacts with the fingertips.
     """
 
     shape: str = "sphere"
