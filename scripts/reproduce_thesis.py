@@ -269,9 +269,12 @@ def combined_variants() -> dict[str, tuple[str, dict[str, Any], Scenario]]:
     return {
         "step_combined_fint75": ("internal force 75 N (default 150 N)",
                                  {"internal_force": 75.0}, combined_scenario()),
+        # held to 12 s: with the feedback the pose creeps by stick-slip until about 8 s
         "step_combined_object_feedback": (
-            "object-pose feedback (the object's tracked frame against the desired pose)",
-            {"loop": {"object_feedback": True}}, combined_scenario()),
+            "object-pose feedback, held to 12 s (the object's tracked frame, which it "
+            "regulates, against the desired pose; not ranked with the frame's figures)",
+            {"loop": {"object_feedback": True}},
+            replace(combined_scenario(), name="step_combined_object_feedback", duration=12.0)),
         "step_combined_stiff": ("translational stiffness 1400 N/m (default 700 N/m)",
                                 {"stiffness_translational": (1400.0,) * 3},
                                 combined_scenario()),
@@ -1662,6 +1665,8 @@ def _combined_text(results: dict[str, Any]) -> str:
     v = results["ipc_if"].get("step_combined_variants")
     variants = ""
     if v:
+        # the variants that measure the virtual frame (object feedback measures the object)
+        v = {k: x for k, x in v.items() if "loop" not in combined_variants()[k][1]}
         met = [k for k, x in v.items()
                if x["contacts_kept"]
                and x["final_position_error_m"] <= COMBINED_GOALS["position_m"]

@@ -8,7 +8,7 @@
   each other's first announcements found each other only at the next periodic one, 3 s
   later by default: on this project's 2-core machines the disturbance node then missed every
   /clock of a short lockstep run (about 1 run in 4 of tests/graph/test_bag_mcap.py; none in
-  20 with this profile). More start-up announcements and a 0.25 s period bound that delay.
+  32 with this profile). More start-up announcements and a 0.25 s period bound that delay.
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>

@@ -53,7 +53,7 @@ def read_bag_arrays(bag: str | Path, scenario: Any, timestep: float,
 
     Raises:
         RuntimeError: the bag holds fewer states than the duration, or a state without the
-            controller's output or the object's pose.
+            controller's output, its wrench or internal forces, or the object's pose.
     """
     ts = get_typestore(Stores.ROS2_JAZZY)
     steps = int(round(scenario.duration / timestep))
@@ -124,10 +124,13 @@ def read_bag_arrays(bag: str | Path, scenario: Any, timestep: float,
     if missing:
         raise RuntimeError(f"bag {bag}: no controller output for {len(missing)} states (first "
                            f"t={missing[0] * 1e-9:.6f}s); record with diagnostics_every 1")
-    no_pose = [ns for ns in stamps if ns not in pose]
-    if no_pose:
-        raise RuntimeError(f"bag {bag}: no /hand_sim/object_pose for {len(no_pose)} states "
-                           f"(first t={no_pose[0] * 1e-9:.6f}s)")
+    for topic, have in (("/hand_sim/object_pose", pose),
+                        ("/ipc_controller/object_wrench", wrench_obj),
+                        ("/ipc_controller/internal_forces", internal_at)):
+        lost = [ns for ns in stamps if ns not in have]
+        if lost:
+            raise RuntimeError(f"bag {bag}: no {topic} for {len(lost)} states (first "
+                               f"t={lost[0] * 1e-9:.6f}s)")
     rec: dict[str, Any] = {"t": np.array(stamps, dtype=float) * 1e-9}
     rec["object_pos"] = np.array([pose[ns][0] for ns in stamps])
     rec["object_quat"] = np.array([pose[ns][1] for ns in stamps])

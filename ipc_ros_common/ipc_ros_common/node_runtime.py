@@ -86,24 +86,35 @@ class SubscriberWatch:
     per-tick diagnostics are built and published only while :attr:`any` is true: at
     1.5 kHz in lockstep, building and writing them costs the processes CPU that the
     2-core machine needs for the cycle itself. The count changes in the DDS match callback;
-    while it is 0, :attr:`any` also asks the middleware for the publisher's matched count
-    (0.5 us): the event reaches the node through its executor, after the match, and a
-    message published in between (a recorder's state 0) would otherwise not be sent.
+    while it is 0, :attr:`any` also asks the middleware for the publisher's matched count,
+    at its first evaluation and then every :attr:`POLL_EVERY` th: the event reaches the node
+    through its executor, after the match, and a message published in between (a
+    recorder's state 0) would otherwise not be sent. Asking on every tick would cost each
+    ungated topic a few microseconds per cycle for a lag that only matters at the match.
 
     Args:
         publisher: the watched publisher (None: the event count alone).
     """
 
+    POLL_EVERY = 50
+
     def __init__(self, publisher: Any = None) -> None:
         self.count = 0
         self.publisher = publisher
+        self._until_poll = 0
 
     @property
     def any(self) -> bool:
         if self.count > 0:
             return True
         pub = self.publisher
-        return pub is not None and pub.get_subscription_count() > 0
+        if pub is None:
+            return False
+        self._until_poll -= 1
+        if self._until_poll > 0:
+            return False
+        self._until_poll = self.POLL_EVERY
+        return bool(pub.get_subscription_count() > 0)
 
     def matched(self, status: Any) -> None:
         self.count = int(status.current_count)

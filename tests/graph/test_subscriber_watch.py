@@ -36,7 +36,9 @@ sub = b.create_subscription(Float64MultiArray, "/watched_topic", lambda m: got.a
 end = time.monotonic() + 10.0
 while time.monotonic() < end and pub.get_subscription_count() == 0:
     time.sleep(0.01)
-print("matched before its event", watch.count, watch.any)
+# within POLL_EVERY evaluations (one a tick) the gate opens without the event
+print("matched before its event", watch.count,
+      any(watch.any for _ in range(watch.POLL_EVERY)), watch.count)
 print("subscribed", settle(1), watch.any)
 pub.publish(Float64MultiArray(data=[1.0]))
 end = time.monotonic() + 5.0
@@ -55,7 +57,7 @@ def test_watch_follows_the_matched_subscriptions(ros_env: dict[str, str]) -> Non
     lines = out.stdout.split("\n")
     assert "initial 0 False" in lines, out.stdout
     # the event count lags the middleware's match; the gate does not
-    assert "matched before its event 0 True" in lines, out.stdout
+    assert "matched before its event 0 True 0" in lines, out.stdout
     assert "subscribed 1 True" in lines, out.stdout
     assert "received 1" in lines, out.stdout
     assert "unsubscribed 0 False" in lines, out.stdout

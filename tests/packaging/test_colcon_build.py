@@ -142,6 +142,8 @@ def test_bringup_package_is_runnable_by_ros2_run(colcon_build: dict[str, Path]) 
     assert (prefix / "share" / BRINGUP_PACKAGE / "package.xml").is_file()
     # the diagnostic_aggregator analyzers ship with the launcher
     assert (prefix / "share" / BRINGUP_PACKAGE / "config" / "diagnostic_analyzers.yaml").is_file()
+    # and the Fast DDS discovery profile graph_env points the node processes at
+    assert (prefix / "share" / BRINGUP_PACKAGE / "config" / "fastdds_discovery.xml").is_file()
     for executable in BRINGUP_EXECUTABLES:
         exe = prefix / "lib" / BRINGUP_PACKAGE / executable
         assert exe.is_file(), f"{exe} not installed (setup.cfg install_scripts?)"

@@ -25,7 +25,10 @@ class ObjectSpec:
         shape: 'sphere', 'cylinder' (axis along the object z) or 'box'.
         size: sphere (radius,), cylinder (radius, half_height), box (hx, hy, hz).
         mass: object mass.
-        friction: sliding friction coefficient of its contacts with the fingertips.
+        friction: sliding friction coefficient of the object's geom. MuJoCo gives a contact
+            the larger of its two geoms' coefficients (at equal priority), so against the
+            shipped fingertips (1.0) a value below 1 has no effect;
+            ``HandSimulation.contact_friction`` is what the contacts use.
     """
 
     shape: str = "sphere"
