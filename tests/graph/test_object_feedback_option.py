@@ -54,3 +54,31 @@ def test_lockstep_graph_with_object_feedback_equals_the_runner(
     print("max abs differences graph vs runner (object_feedback):", diffs)
     for name, d in diffs.items():
         assert d == 0.0, f"{name}: max abs difference {d:.3g}"
+
+
+def test_realtime_graph_pairs_the_object_poses_with_the_states(
+        ros_env: dict[str, str]) -> None:
+    """Real time at speed 1.0 (latest pairing, best-effort inputs, a real driver's set-up):
+    the controller pairs hand_sim's object pose with nearly every state. A pose stream that
+    did not reach it, or never paired, would count one object_pose_stale per tick (about 3000
+    in this run); the start, before the first pose and frame, counts a few."""
+    import ast
+    import os
+    import re
+
+    opts = options(parser().parse_args([
+        "--scenario", "rotz", "--mode", "ipc_if", "--sim-mode", "realtime",
+        "--speed-factor", "1.0", "--duration", "2", "-p",
+        "ipc_controller:object_feedback:=true", "--quiet", "--timeout", "120"]))
+    res = run_graph(opts, ros_env)
+    assert res["status"] == "done", res
+    with open(os.path.join(res["logs"], "ipc_controller.log")) as fh:
+        log = fh.read()
+    m = re.search(r"\[ipc_controller\] (\d+) ticks, .* events (\{[^}]*\})", log)
+    assert m is not None, log[-2000:]
+    ticks, events = int(m.group(1)), ast.literal_eval(m.group(2))
+    print("ticks", ticks, "events", events)
+    assert ticks > 1000
+    missed = events.get("object_pose_stale", 0) + events.get("object_feedback_skipped", 0)
+    assert missed <= 0.01 * ticks, events
+    assert events.get("object_feedback_clamped", 0) == 0, events
