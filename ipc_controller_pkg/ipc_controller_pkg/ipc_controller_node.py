@@ -225,17 +225,23 @@ class IpcControllerNode(Node):
         return SetParametersResult(successful=True)
 
     # -- inputs ------------------------------------------------------------------------------
-    def _on_desired(self, msg: PoseStamped) -> None:
+    def _pose_in(self, msg: PoseStamped) -> tuple[int, np.ndarray, np.ndarray, CheckResult]:
+        """(stamp ns, position, quaternion w-first, check) of a pose message: finite, unit
+        quaternion, a palm frame_id, not older than max_state_age (both pose inputs)."""
         p, o = msg.pose.position, msg.pose.orientation
         pos = np.array([p.x, p.y, p.z])
         quat = np.array([o.w, o.x, o.y, o.z])
+        ns = _ns(msg.header.stamp)
         res = check_pose(pos, quat, self.bounds)
         if res.ok and msg.header.frame_id not in ("", "world", "palm"):
             res = CheckResult.bad("header.frame_id", msg.header.frame_id,
                                   "must be world, palm or empty")
         if res.ok:
-            res = check_stamp_age("header.stamp", _ns(msg.header.stamp), self._sim_now_ns(),
-                                  self.max_state_age)
+            res = check_stamp_age("header.stamp", ns, self._sim_now_ns(), self.max_state_age)
+        return ns, pos, quat, res
+
+    def _on_desired(self, msg: PoseStamped) -> None:
+        _, pos, quat, res = self._pose_in(msg)
         if res.ok:
             res = self.loop.check_desired(pos)
         if not res.ok:
@@ -244,16 +250,7 @@ class IpcControllerNode(Node):
         self.loop.set_desired(pos, quat)
 
     def _on_object_pose(self, msg: PoseStamped) -> None:
-        p, o = msg.pose.position, msg.pose.orientation
-        pos = np.array([p.x, p.y, p.z])
-        quat = np.array([o.w, o.x, o.y, o.z])
-        res = check_pose(pos, quat, self.bounds)
-        if res.ok and msg.header.frame_id not in ("", "world", "palm"):
-            res = CheckResult.bad("header.frame_id", msg.header.frame_id,
-                                  "must be world, palm or empty")
-        ns = _ns(msg.header.stamp)
-        if res.ok:
-            res = check_stamp_age("header.stamp", ns, self._sim_now_ns(), self.max_state_age)
+        ns, pos, quat, res = self._pose_in(msg)
         if not res.ok:
             self._reject("/hand_sim/object_pose", res)
             return

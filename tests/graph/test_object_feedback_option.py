@@ -6,34 +6,23 @@ that did not arrive, or arrived for another state, would show)."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
+from helpers.option_runs import assert_graph_equals_runner, lockstep_rotz, rotz_scenario
 
 from ipc_bringup.cli import options, parser
 from ipc_bringup.graph import run_graph
 
 pytestmark = pytest.mark.graph
 
-DURATION = 0.4
-
 
 def test_lockstep_graph_with_object_feedback_equals_the_runner(
         ros_env: dict[str, str], tmp_path) -> None:
     from ipc_core.loop.controller_loop import ControllerLoopConfig
     from ipc_core.loop.runner import InProcessRunner
-    from ipc_core.loop.scenario import Scenario, scenario_by_name
     from ipc_core.model.hand_description import thesis_hand
 
-    traj = tmp_path / "traj.npz"
-    opts = options(parser().parse_args([
-        "--scenario", "rotz", "--mode", "ipc_if", "--duration", str(DURATION),
-        "-p", "ipc_controller:object_feedback:=true",
-        "--trajectory", str(traj), "--quiet", "--timeout", "200"]))
-    res = run_graph(opts, ros_env)
-    assert res["status"] == "done", res
-    got = np.load(traj)["traj"]
-
-    scenario = Scenario("rotz", DURATION, scenario_by_name("rotz").pose_steps)
+    got = lockstep_rotz(ros_env, tmp_path, "ipc_controller:object_feedback:=true")
+    scenario = rotz_scenario()
     hand = thesis_hand()
     runner = InProcessRunner(hand, config_overrides={"mode": "ipc_if"},
                              loop_config=ControllerLoopConfig.for_hand(
@@ -42,18 +31,7 @@ def test_lockstep_graph_with_object_feedback_equals_the_runner(
     assert runner.controller_loop is not None
     assert runner.controller_loop.health.events.get("object_pose_stale", 0) == 0
     plain = InProcessRunner(config_overrides={"mode": "ipc_if"}).run(scenario)
-    k = len(rec["t"])
-    nj = runner.hand.n_joints
-    assert got.shape[0] >= k, f"graph produced {got.shape[0]} states, runner {k}"
-    # the option acts in this run
-    assert np.abs(plain["q"] - rec["q"]).max() > 1e-6
-    diffs = {
-        "object_pos": np.abs(got[:k, 1:4] - rec["object_pos"]).max(),
-        "q": np.abs(got[:k, 8:8 + nj] - rec["q"]).max(),
-    }
-    print("max abs differences graph vs runner (object_feedback):", diffs)
-    for name, d in diffs.items():
-        assert d == 0.0, f"{name}: max abs difference {d:.3g}"
+    assert_graph_equals_runner(got, rec, plain, runner.hand.n_joints, "object_feedback")
 
 
 def test_realtime_graph_pairs_the_object_poses_with_the_states(

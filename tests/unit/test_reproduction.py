@@ -153,6 +153,16 @@ def test_object_softer_than_frame_by_rolling(reproduction: tuple[Path, dict[str,
         assert d["contacts_kept"]
 
 
+def _assert_object_goals(d: dict[str, Any], og: dict[str, float]) -> None:
+    """A staircase-at-H_o result ``d`` meets the object-level goals ``og``."""
+    assert np.all(np.abs(d["diagonal_error_translational_object"])
+                  <= og["stiffness_translational_rel"])
+    assert np.all(np.abs(d["diagonal_error_rotational_object"])
+                  <= og["stiffness_rotational_rel"])
+    assert max(d["coupling_translational_object"], d["coupling_rotational_object"]) \
+        <= og["coupling"]
+
+
 @pytest.mark.xfail(strict=True, reason="the fingertips roll on the object: at H_o the object "
                    "is 1.7-2.5 % soft in translation and 9.3-10.4 % in rotation (section 2b); "
                    "the object_feedback option meets the goals (the test below)")
@@ -160,12 +170,7 @@ def test_ipc_if_object_level_goals(reproduction: tuple[Path, dict[str, Any]]) ->
     """The object-level goals of the report (the thesis's own worst deviations)."""
     _, res = reproduction
     og, d = res["object_goals"], res["ipc_if"]["staircase_ho"]
-    assert np.all(np.abs(d["diagonal_error_translational_object"])
-                  <= og["stiffness_translational_rel"])
-    assert np.all(np.abs(d["diagonal_error_rotational_object"])
-                  <= og["stiffness_rotational_rel"])
-    assert max(d["coupling_translational_object"], d["coupling_rotational_object"]) \
-        <= og["coupling"]
+    _assert_object_goals(d, og)
 
 
 def test_ipc_if_object_level_goals_with_object_pose_feedback(
@@ -178,12 +183,7 @@ def test_ipc_if_object_level_goals_with_object_pose_feedback(
     d = res["ipc_if"]["staircase_ho_object_feedback"]
     plain = res["ipc_if"]["staircase_ho"]
     assert d["contacts_kept"]
-    assert np.all(np.abs(d["diagonal_error_translational_object"])
-                  <= og["stiffness_translational_rel"])
-    assert np.all(np.abs(d["diagonal_error_rotational_object"])
-                  <= og["stiffness_rotational_rel"])
-    assert max(d["coupling_translational_object"], d["coupling_rotational_object"]) \
-        <= og["coupling"]
+    _assert_object_goals(d, og)
     # the feedback moved the frame past the object by the rolling the plain run measured
     for kind in ("translational", "rotational"):
         rolled = np.array(plain[f"diagonal_error_{kind}"]) - np.array(
